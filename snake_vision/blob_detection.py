@@ -24,6 +24,7 @@ _KERNEL = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 _PAD = 4            # refinement window margin around a blob's bounding box [px]
 _SUPPORT_GROW = 2   # dilation (iterations) of the blob mask the centroid integrates over
 _RING_GROW = 3      # pixels beyond this dilation are background
+_SIMD_BLOCK = 64    # pixels per row OpenCV's vectorized colour conversion handles at once
 
 
 class DetectionError(ValueError):
@@ -52,6 +53,8 @@ class FrameImage:
         self.height, self.width = array.shape[:2]
         self._hsv = None
         self._grey = None
+        #: blobs already found in this image, keyed by the searcher (see MarkerTracker._search)
+        self.searches = {}
 
     def hsv(self, window=None):
         if self.order == 'mono':
@@ -62,7 +65,11 @@ class FrameImage:
                 self._hsv = cv2.cvtColor(self.array, code)
             return self._hsv
         x0, y0, x1, y1 = window
-        return cv2.cvtColor(self.array[y0:y1, x0:x1], code)
+        # OpenCV converts rows in 64-pixel SIMD blocks and the rest pixel by pixel: a 49 px wide
+        # tracking window costs 18 us, the same rows widened to 64 px 6 us.  Convert the widened
+        # region and return the window's part of it.
+        wide0, wide1 = _widened(x0, x1, self.width)
+        return cv2.cvtColor(self.array[y0:y1, wide0:wide1], code)[:, x0 - wide0:x1 - wide0]
 
     def grey(self, window=None):
         if window is None:
@@ -84,7 +91,10 @@ class FrameImage:
         region = self.array[y0:y1, x0:x1]
         if not colour:
             return self.grey(window).astype(np.float32)
-        return (region.max(axis=2).astype(np.float32) - region.min(axis=2))
+        # Chained two-operand ufuncs: 7x faster than max/min over the 3-long channel axis.
+        b, g, r = region[..., 0], region[..., 1], region[..., 2]
+        return (np.maximum(np.maximum(b, g), r).astype(np.float32)
+                - np.minimum(np.minimum(b, g), r))
 
     def clip_window(self, u, v, half_size):
         """Window ``(x0, y0, x1, y1)`` (end exclusive) of half-size ``half_size`` around ``(u, v)``,
@@ -96,6 +106,14 @@ class FrameImage:
         if x1 - x0 < 3 or y1 - y0 < 3:
             return None
         return x0, y0, x1, y1
+
+
+def _widened(x0, x1, width, block=_SIMD_BLOCK):
+    """Columns ``[x0, x1)`` grown (right first, then left) to a multiple of ``block`` pixels,
+    within ``[0, width)``."""
+    wanted = -(-(x1 - x0) // block) * block
+    x1 = min(x0 + wanted, width)
+    return max(x1 - wanted, 0), x1
 
 
 def colour_mask(frame, hsv_low, hsv_high, window=None):
@@ -156,7 +174,7 @@ def _refine(frame, contour, bx, by, w, h, ox, oy, colour, limits):
     signal = frame.signal(colour, (gx0, gy0, gx1, gy1))
     support = cv2.dilate(component, _KERNEL, iterations=_SUPPORT_GROW)
     ring = cv2.dilate(support, _KERNEL, iterations=_RING_GROW - _SUPPORT_GROW) == 0
-    background = float(np.median(signal[ring])) if np.any(ring) else 0.0
+    background = _median(signal[ring]) if ring.any() else 0.0
     weight = np.maximum(signal - background, 0.0)
     weight[support == 0] = 0.0
     weighted = cv2.moments(weight)
@@ -164,6 +182,15 @@ def _refine(frame, contour, bx, by, w, h, ox, oy, colour, limits):
         return None
     return Blob(gx0 + weighted['m10'] / weighted['m00'], gy0 + weighted['m01'] / weighted['m00'],
                 float(area), float(roundness))
+
+
+def _median(values):
+    """Median of a non-empty 1-D array (``np.median`` without its 20 us of dispatch)."""
+    middle = values.size // 2
+    if values.size % 2:
+        return float(np.partition(values, middle)[middle])
+    low, high = np.partition(values, (middle - 1, middle))[middle - 1:middle + 1]
+    return 0.5 * (float(low) + float(high))
 
 
 def search(frame, layout, marker_index, window=None):

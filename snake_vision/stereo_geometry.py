@@ -36,17 +36,19 @@ class StereoGeometry:
         self._rotation = left_pose.rotation
         self._translation = left_pose.translation
 
-    def closed_form_world(self, u_left, v_left, u_right, v_right):
-        """Rectified closed-form triangulation (arrays broadcast) -> world points (..., 3).
+    def closed_form_height(self, u_left, v_left, u_right, v_right):
+        """World ``z`` of the rectified closed-form triangulation (arrays broadcast).
 
-        Fast gate for candidate pairs; non-positive disparity gives NaN."""
-        disparity = np.asarray(u_left, dtype=float) - u_right
+        Fast gate for candidate pairs: ``Z = fx b / (u_l - u_r)``, ``X = (u_l - cx) Z / fx``,
+        ``Y = (v - cy) Z / fy`` with ``v`` the mean row, then the left camera's pose; a
+        non-positive disparity gives NaN."""
+        disparity = u_left - u_right
         with np.errstate(divide='ignore', invalid='ignore'):
             z = np.where(disparity > 0, self.fx * self.baseline / disparity, np.nan)
-        v = (np.asarray(v_left, dtype=float) + v_right) / 2.0
-        camera = np.stack([(u_left - self.cx) * z / self.fx, (v - self.cy) * z / self.fy, z],
-                          axis=-1)
-        return camera @ self._rotation.T + self._translation
+        r = self._rotation[2]
+        return ((r[0] / self.fx) * (u_left - self.cx) * z
+                + (r[1] / self.fy) * ((v_left + v_right) / 2.0 - self.cy) * z
+                + r[2] * z + self._translation[2])
 
     def triangulate(self, left_pixels, right_pixels):
         """``(world (N, 3), camera (N, 3))`` from (N, 2) centroids by ``cv2.triangulatePoints``."""
@@ -67,18 +69,23 @@ class StereoGeometry:
         return np.sqrt((errors[0] + errors[1]) / 2.0)
 
     def points_on_plane(self, left_pixels, right_pixels, height):
-        """World ``(x, y)`` (N, 2) of points known to lie at ``z = height`` seen at the centroids."""
-        out = np.empty((len(left_pixels), 2))
-        for index, (left, right) in enumerate(zip(left_pixels, right_pixels)):
-            rows, rhs = [], []
-            for p, (u, v) in ((self.world_p_left, left), (self.world_p_right, right)):
-                for coordinate, row in ((u, p[0]), (v, p[1])):
-                    # (coordinate * p3 - row) . [X, Y, height, 1] = 0
-                    line = coordinate * p[2] - row
-                    rows.append(line[:2])
-                    rhs.append(-(line[2] * height + line[3]))
-            out[index] = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0]
-        return out
+        """World ``(x, y)`` (N, 2) of points known to lie at ``z = height`` seen at the centroids.
+
+        Per point, the four DLT rows ``(c p_3 - p_row) . [X, Y, height, 1] = 0`` (``c`` = u or v,
+        both cameras) are solved for ``(X, Y)`` by least squares through the 2x2 normal
+        equations, all points at once (the rows are well conditioned: two views of one point)."""
+        left = np.asarray(left_pixels, dtype=float).reshape(-1, 2)
+        right = np.asarray(right_pixels, dtype=float).reshape(-1, 2)
+        pl, pr = self.world_p_left, self.world_p_right
+        lines = np.stack([left[:, :1] * pl[2] - pl[0], left[:, 1:] * pl[2] - pl[1],
+                          right[:, :1] * pr[2] - pr[0], right[:, 1:] * pr[2] - pr[1]], axis=1)
+        a, b = lines[..., 0], lines[..., 1]                      # (N, 4) columns for X and Y
+        rhs = -(lines[..., 2] * height + lines[..., 3])
+        aa, ab, bb = (a * a).sum(1), (a * b).sum(1), (b * b).sum(1)
+        ar, br = (a * rhs).sum(1), (b * rhs).sum(1)
+        determinant = aa * bb - ab * ab
+        return np.column_stack([(bb * ar - ab * br) / determinant,
+                                (aa * br - ab * ar) / determinant])
 
     def project(self, world_points):
         """World points (N, 3) -> ``(left (N, 2), right (N, 2))`` pixels."""
@@ -100,11 +107,12 @@ def head_pose_from_markers(points_xy, distances):
     from their layout (a wrong blob, or a marker off the link, shows here)."""
     points = np.asarray(points_xy, dtype=float)
     s = np.asarray(distances, dtype=float)
-    design = np.column_stack([np.ones_like(s), s])
-    solution = np.linalg.lstsq(design, points, rcond=None)[0]    # rows: P_0, d
-    direction = solution[1]
+    # The least-squares line fit in closed form (the layout guarantees distinct s_k).
+    centred_s = s - s.mean()
+    direction = centred_s @ (points - points.mean(axis=0))
     theta = math.atan2(direction[1], direction[0])
     unit = np.array([math.cos(theta), math.sin(theta)])
-    origin = np.mean(points - s[:, None] * unit, axis=0)
-    residual = np.linalg.norm(points - origin - s[:, None] * unit, axis=1)
-    return float(origin[0]), float(origin[1]), theta, float(np.max(residual))
+    offsets = points - s[:, None] * unit
+    origin = offsets.mean(axis=0)
+    residual = np.sqrt(((offsets - origin) ** 2).sum(axis=1)).max()
+    return float(origin[0]), float(origin[1]), theta, float(residual)

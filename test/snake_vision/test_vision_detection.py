@@ -135,3 +135,52 @@ def test_brightness_markers_identified_by_their_spacing(renderer):
                                           FrameImage(images[1], order))
             assert math.hypot(measurement.x_h - q[0], measurement.y_h - q[1]) < 0.001
             assert angle_error(measurement.theta_h, q[2]) < math.radians(0.5)
+
+
+@pytest.mark.parametrize('window', [(355, 210, 405, 260), (0, 0, 49, 49), (600, 430, 640, 480),
+                                    (10, 5, 140, 40)])
+def test_window_colour_conversion_equals_the_full_frame_one(renderer, window):
+    left, _ = renderer.render(configuration(0.55, 0.75, 0.6), np.random.default_rng(3))
+    x0, y0, x1, y1 = window
+    np.testing.assert_array_equal(FrameImage(left).hsv(window),
+                                  cv2.cvtColor(left, cv2.COLOR_BGR2HSV)[y0:y1, x0:x1])
+
+
+@pytest.mark.parametrize('x0, x1, width', [(355, 405, 640), (0, 49, 640), (600, 640, 640),
+                                           (10, 140, 640), (5, 30, 40)])
+def test_widened_columns_hold_the_window_within_the_image(x0, x1, width):
+    from snake_vision.blob_detection import _widened
+    wide0, wide1 = _widened(x0, x1, width)
+    assert 0 <= wide0 <= x0 and x1 <= wide1 <= width
+    assert (wide1 - wide0) % 64 == 0 or (wide0, wide1) == (0, width)
+
+
+@pytest.mark.parametrize('size', [1, 2, 7, 120, 121])
+def test_ring_median_is_numpys(size):
+    from snake_vision.blob_detection import _median
+    values = np.random.default_rng(size).random(size).astype(np.float32)
+    assert _median(values) == pytest.approx(float(np.median(values)), rel=1e-6)
+
+
+def test_points_on_the_marker_plane_are_recovered_from_their_projections(renderer):
+    geometry = geometry_of(renderer)
+    world = np.array([[0.40, 0.70, 0.03], [0.55, 0.82, 0.03], [0.71, 0.64, 0.03]])
+    left, right = geometry.project(world)
+    np.testing.assert_allclose(geometry.points_on_plane(left, right, 0.03), world[:, :2],
+                               atol=1e-9)
+    # Off the assumed plane, the fit is no longer exact.
+    shifted = geometry.points_on_plane(left, right, 0.05)
+    assert np.max(np.abs(shifted - world[:, :2])) > 1e-4
+
+
+def test_head_pose_fit_of_markers_on_the_link():
+    from snake_vision.stereo_geometry import head_pose_from_markers
+    x_h, y_h, theta_h = 0.3, -0.2, 2.5
+    distances = np.array([0.02, 0.07, 0.11])
+    direction = np.array([math.cos(theta_h), math.sin(theta_h)])
+    points = np.array([x_h, y_h]) + distances[:, None] * direction
+    fitted = head_pose_from_markers(points, distances)
+    assert fitted[:3] == pytest.approx((x_h, y_h, theta_h), abs=1e-12)
+    assert fitted[3] < 1e-12
+    points[1] += 0.004 * np.array([-direction[1], direction[0]])   # one marker off the link
+    assert head_pose_from_markers(points, distances)[3] > 0.002
