@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from snake_vision.blob_detection import FrameImage
+from snake_vision.blob_detection import DetectionError, FrameImage
 from snake_vision.camera_model import CameraConfigError, projection_matrices_from_camera_info
 from snake_vision.image_conversion import ImageConversionError, image_to_array
 from snake_vision.marker_tracker import MarkerTracker, MeasurementError
@@ -45,6 +45,7 @@ class StereoFrameProcessor:
         self._infos = [None, None]
         self._geometry = None
         self._geometry_error = None
+        self._prepared = [None, None]     # per side: (message, FrameImage) from prepare()
         #: a one-off note about the configuration (the node logs it once), or None
         self.configuration_warning = None
 
@@ -83,6 +84,21 @@ class StereoFrameProcessor:
                 f'{math.degrees(rotation_error):.2f} deg away from the left pose shifted by the '
                 f'CameraInfo baseline {baseline:.4f} m; the left pose and the P matrices are used')
 
+    def prepare(self, side, message):
+        """Start on the image of ``side`` (0 left, 1 right) while its partner is on its way:
+        convert it and search the tracking windows (``MarkerTracker.presearch``).  A following
+        :meth:`process` of a pair holding this same message uses the work.  Never raises: an
+        image that cannot be used is left for :meth:`process` to reject."""
+        self._prepared[side] = None
+        if self._geometry is None:
+            return
+        try:
+            frame = FrameImage(*image_to_array(message))
+            self.tracker.presearch(frame, side)
+        except (ImageConversionError, DetectionError):
+            return
+        self._prepared[side] = (message, frame)
+
     def process(self, left_message, right_message):
         """Measure one synchronized pair; raises :class:`FrameRejected`."""
         if not self.has_camera_info:
@@ -90,12 +106,16 @@ class StereoFrameProcessor:
         if self._geometry is None:
             raise FrameRejected('camera_info_invalid', f'CameraInfo unusable: {self._geometry_error}')
         frames = []
-        for side, message in (('left', left_message), ('right', right_message)):
+        for side, (name, message) in enumerate((('left', left_message),
+                                                ('right', right_message))):
+            prepared, self._prepared[side] = self._prepared[side], None
+            if prepared is not None and prepared[0] is message:
+                frames.append(prepared[1])
+                continue
             try:
-                array, order = image_to_array(message)
+                frames.append(FrameImage(*image_to_array(message)))
             except ImageConversionError as error:
-                raise FrameRejected('bad_image', f'{side} image: {error}') from None
-            frames.append(FrameImage(array, order))
+                raise FrameRejected('bad_image', f'{name} image: {error}') from None
         left, right = frames
         sizes = [(f.width, f.height) for f in frames]
         info_sizes = [(w, h) for _, w, h in self._infos]

@@ -109,6 +109,32 @@ class MarkerTracker:
                 if track.misses > self.layout.track_memory_frames:
                     self._tracks[index] = None
 
+    def presearch(self, frame, side):
+        """Search ``frame`` (of ``side``: 0 left, 1 right) in the tracking windows now, before
+        its partner image arrives.  The blobs wait on the frame, keyed by marker and window:
+        :meth:`measure` of a pair holding this frame uses them where it searches the same
+        windows, and searches afresh where the tracks moved in between.  Raises
+        :class:`~snake_vision.blob_detection.DetectionError` like a search would."""
+        if not self.tracking:
+            return
+        name = ('left', 'right')[side]
+        if self.layout.detection != COLOUR:
+            self._bright_candidates(frame, name)
+            return
+        half = self.layout.search_window_px
+        for index, track in enumerate(self._tracks):
+            window = None if track is None else frame.clip_window(*getattr(track, name), half)
+            if window is not None:
+                self._search(frame, index, window)
+
+    def _search(self, frame, index, window):
+        """:func:`~snake_vision.blob_detection.search`, once per frame, marker and window."""
+        key = (index, window)
+        blobs = frame.searches.get(key)
+        if blobs is None:
+            blobs = frame.searches[key] = search(frame, self.layout, index, window)
+        return blobs
+
     # -- colour mode ---------------------------------------------------------------------------
     def _match_colour(self, geometry, left, right):
         half = self.layout.search_window_px
@@ -119,8 +145,8 @@ class MarkerTracker:
             if track is not None:
                 window_left = left.clip_window(*track.left, half)
                 window_right = right.clip_window(*track.right, half)
-                candidates_left = search(left, self.layout, index, window_left) if window_left else []
-                candidates_right = (search(right, self.layout, index, window_right)
+                candidates_left = self._search(left, index, window_left) if window_left else []
+                candidates_right = (self._search(right, index, window_right)
                                     if window_right else [])
                 best = self._best_pair(geometry, candidates_left, candidates_right, track)
             if best is None:
@@ -148,13 +174,10 @@ class MarkerTracker:
     def _pair_costs(self, geometry, candidates_left, candidates_right, track):
         """(n_l, n_r) costs; ``inf`` where a pair fails the epipolar or height gate."""
         gates = self.layout.gates
-        ul = np.array([b.u for b in candidates_left])[:, None]
-        vl = np.array([b.v for b in candidates_left])[:, None]
-        ur = np.array([b.u for b in candidates_right])[None, :]
-        vr = np.array([b.v for b in candidates_right])[None, :]
+        ul, vl = np.array([(b.u, b.v) for b in candidates_left]).T[:, :, None]
+        ur, vr = np.array([(b.u, b.v) for b in candidates_right]).T[:, None, :]
         epipolar = np.abs(vl - vr)
-        world = geometry.closed_form_world(ul, vl, ur, vr)
-        height_error = np.abs(world[..., 2] - self.layout.height)
+        height_error = np.abs(geometry.closed_form_height(ul, vl, ur, vr) - self.layout.height)
         with np.errstate(invalid='ignore'):
             valid = (epipolar <= gates.max_epipolar_error_px) & (height_error <= gates.max_height_error)
         cost = epipolar / gates.max_epipolar_error_px + height_error / gates.max_height_error
@@ -183,7 +206,7 @@ class MarkerTracker:
             return None
         blobs = []
         for window in windows:
-            for blob in search(frame, self.layout, 0, window):
+            for blob in self._search(frame, 0, window):
                 # Windows may overlap: keep one copy of a blob.
                 if all(math.hypot(blob.u - b.u, blob.v - b.v) > 1.0 for b in blobs):
                     blobs.append(blob)

@@ -155,9 +155,13 @@ class VisionNode(Node):
     def _on_image(self, side, message):
         arrival_ns = self.get_clock().now().nanoseconds
         pair = self._sync.add(side, stamp_to_ns(message.header.stamp), message)
-        if pair is not None:
-            self._pending.append((pair, arrival_ns))
-            self._drain()
+        if pair is None:
+            # Search this image's tracking windows while its partner is still in transit.
+            if not self._pending:
+                self.processor.prepare(side, message)
+            return
+        self._pending.append((pair, arrival_ns))
+        self._drain()
 
     def _drain(self):
         while self._pending:

@@ -90,6 +90,75 @@ def test_broken_camera_info_then_recovery(setup, broken):
     assert math.hypot(processor.process(*pair).x_h - Q[0], 0) < 1e-3
 
 
+def _tracked_processors(renderer, first_pair):
+    """Two processors in the same state: calibrated, with tracks from ``first_pair``."""
+    processors = []
+    for _ in range(2):
+        processor = StereoFrameProcessor(renderer.layout, load_extrinsics(EXTRINSICS))
+        _infos(renderer, processor)
+        processor.process(*first_pair)
+        processors.append(processor)
+    return processors
+
+
+def _counting_searches(monkeypatch):
+    from snake_vision import marker_tracker
+    calls = []
+
+    def counted(frame, layout, marker_index, window=None):
+        calls.append((marker_index, window))
+        return original(frame, layout, marker_index, window)
+    original = marker_tracker.search
+    monkeypatch.setattr(marker_tracker, 'search', counted)
+    return calls
+
+
+def test_prepared_image_is_searched_once_and_gives_the_same_pose(setup, monkeypatch):
+    renderer, _, left, right = setup
+    prepared, direct = _tracked_processors(
+        renderer, (array_to_image(left, 'bgr8'), array_to_image(right, 'bgr8')))
+    moved = renderer.render(configuration(0.553, 0.748, 0.61), np.random.default_rng(5))
+    pair = [array_to_image(image, 'bgr8') for image in moved]
+    calls = _counting_searches(monkeypatch)
+    prepared.prepare(0, pair[0])
+    assert len(calls) == len(renderer.layout.markers)        # the left tracking windows
+    early = prepared.process(*pair)
+    assert len(calls) == 2 * len(renderer.layout.markers)    # only the right ones were left
+    assert early.full_frame_searches == 0
+    reference = direct.process(*pair)
+    assert (early.x_h, early.y_h, early.theta_h) == (reference.x_h, reference.y_h,
+                                                     reference.theta_h)
+    np.testing.assert_array_equal(early.left_pixels, reference.left_pixels)
+
+
+def test_prepared_work_is_used_only_for_the_same_message(setup):
+    renderer, _, left, right = setup
+    processor, _ = _tracked_processors(
+        renderer, (array_to_image(left, 'bgr8'), array_to_image(right, 'bgr8')))
+    other = configuration(0.56, 0.745, 0.62)
+    stale = array_to_image(renderer.render(configuration(0.553, 0.748, 0.61),
+                                           np.random.default_rng(5))[0], 'bgr8')
+    processor.prepare(0, stale)
+    measurement = processor.process(*(array_to_image(image, 'bgr8') for image in
+                                      renderer.render(other, np.random.default_rng(6))))
+    assert math.hypot(measurement.x_h - other[0], measurement.y_h - other[1]) < 1e-3
+
+
+def test_prepare_leaves_a_bad_image_to_process(setup):
+    renderer, processor, left, right = setup
+    bad = array_to_image(right, 'bgr8')
+    bad.encoding = 'yuv422'
+    processor.prepare(1, bad)                     # before any CameraInfo: nothing to do
+    _infos(renderer, processor)
+    processor.prepare(1, bad)                     # an unreadable image: no exception either
+    assert _reason(processor, array_to_image(left, 'bgr8'), bad)[0] == 'bad_image'
+    tracked, _ = _tracked_processors(
+        renderer, (array_to_image(left, 'bgr8'), array_to_image(right, 'bgr8')))
+    mono = array_to_image(cv2.cvtColor(left, cv2.COLOR_BGR2GRAY), 'mono8')
+    tracked.prepare(0, mono)                      # colour markers on mono8: left to process
+    assert _reason(tracked, mono, array_to_image(right, 'bgr8'))[0] == 'unsupported_image'
+
+
 def test_warning_throttle_counts_suppressed_frames():
     throttle = WarningThrottle(period=2.0)
     first = throttle.report('marker_missing', 'gone', now=10.0)
