@@ -103,7 +103,7 @@ def build_node():
     from snake_driver.joint_table import load_joint_table
     from snake_sim.experiment import load_experiment
     from snake_sim.plant import KinematicPlant
-    from snake_vision.image_cdr import encode_image
+    from snake_vision.stereo_publisher import StereoPairPublisher
     from snake_vision.stereo_renderer import StereoRenderer
 
     def described(text, low=None, high=None, integer=False):
@@ -158,10 +158,7 @@ def build_node():
                     self.emulator.set_position(joint, q0[2 + joint])
             self.plant = KinematicPlant(self.robot, q0, simulation['lateral_slip'], self.rng)
             self.physics = PhysicsLoop(self.emulator, self.plant, self.robot, physics_rate)
-            self.camera_publishers = {
-                key: self.create_publisher(TOPICS[key].message_class(), TOPICS[key].name,
-                                           TOPICS[key].qos_profile())
-                for key in ('left_image', 'right_image', 'left_camera_info', 'right_camera_info')}
+            self.cameras = StereoPairPublisher(self, self.renderer)
             truth = TOPICS['sim_true_head_pose']
             self.truth_publisher = self.create_publisher(truth.message_class(), truth.name,
                                                          truth.qos_profile())
@@ -195,16 +192,7 @@ def build_node():
             q = self.plant.state.q          # the state at exposure
             left, right = self.renderer.render(q, self.rng)
             stamp = self.get_clock().now().to_msg()
-            intrinsics = self.renderer.rig.intrinsics
-            left_info, right_info = self.renderer.camera_info_messages(stamp)
-            publishers = self.camera_publishers
-            publishers['left_camera_info'].publish(left_info)
-            publishers['right_camera_info'].publish(right_info)
-            # CDR built directly (snake_vision.image_cdr): 0.1 ms instead of rclpy's 2.2 ms.
-            publishers['left_image'].publish(encode_image(
-                left, 'bgr8', stamp.sec, stamp.nanosec, intrinsics.left_frame_id))
-            publishers['right_image'].publish(encode_image(
-                right, 'bgr8', stamp.sec, stamp.nanosec, intrinsics.right_frame_id))
+            self.cameras.publish(left, right, stamp)
             self.frames += 1
 
     return SimulatedRobotNode()

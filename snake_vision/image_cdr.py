@@ -86,7 +86,8 @@ def encode_image(array, encoding, sec, nanosec, frame_id=''):
     offset += 1
     pad = b'\0' * (-offset % 4)
     parts.append(pad + struct.pack('<II', step, array.nbytes))
-    return _ENCAPSULATION_LE + b''.join(parts) + array.tobytes()
+    # One copy of the pixels (join reads the array's buffer); ``+ array.tobytes()`` made two.
+    return b''.join([_ENCAPSULATION_LE, *parts, memoryview(array).cast('B')])
 
 
 def _read_string(buffer, offset, field):

@@ -29,8 +29,8 @@ from msg_schemas.planar import fill_planar_pose
 from snake_control.paths import config_path
 from snake_control.robot import RobotDescriptionError, load_robot
 from snake_vision.camera_model import CameraConfigError, load_stereo_rig
-from snake_vision.image_cdr import encode_image
 from snake_vision.marker_config import MarkerConfigError, load_marker_layout
+from snake_vision.stereo_publisher import StereoPairPublisher
 from snake_vision.stereo_renderer import SceneConfigError, StereoRenderer, load_scene
 
 NODE_NAME = 'stereo_camera_sim_node'
@@ -128,11 +128,7 @@ class StereoCameraSimNode(Node):
         self._rng = np.random.default_rng(self.get_parameter('seed').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._camera_publishers = {key: self.create_publisher(TOPICS[key].message_class(),
-                                                       TOPICS[key].name,
-                                                       TOPICS[key].qos_profile())
-                            for key in ('left_camera_info', 'right_camera_info', 'left_image',
-                                        'right_image')}
+        self._cameras = StereoPairPublisher(self, self.renderer)
         self._truth_publisher = None
         if self.get_parameter('publish_true_pose').value:
             spec = TOPICS['sim_true_head_pose']
@@ -170,15 +166,17 @@ class StereoCameraSimNode(Node):
                 return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
+    def _receivers_matched(self, wanted):
+        if any(count < wanted for count in self._cameras.subscription_counts().values()):
+            return False
+        return self._truth_publisher is None or self._truth_publisher.get_subscription_count() > 0
+
     def _tick(self):
         frame_count = self.get_parameter('frame_count').value
         if frame_count and self.frames_published >= frame_count:
             return
         wanted = self.get_parameter('wait_for_subscribers').value
-        if wanted and (any(p.get_subscription_count() < wanted
-                           for p in self._camera_publishers.values())
-                       or (self._truth_publisher is not None
-                           and self._truth_publisher.get_subscription_count() < 1)):
+        if wanted and not self._receivers_matched(wanted):
             return
         now = self.get_clock().now()
         if self._start_ns is None:
@@ -191,17 +189,7 @@ class StereoCameraSimNode(Node):
         # Stamp when the pair is ready, as a camera driver stamps at the end of exposure; q is
         # the configuration at that instant's nominal frame time.
         stamp = self.get_clock().now().to_msg()
-        intrinsics = self.renderer.rig.intrinsics
-        # CDR built directly (snake_vision.image_cdr): 0.1 ms instead of rclpy's 2.2 ms per image.
-        left_message = encode_image(left, 'bgr8', stamp.sec, stamp.nanosec,
-                                    intrinsics.left_frame_id)
-        right_message = encode_image(right, 'bgr8', stamp.sec, stamp.nanosec,
-                                     intrinsics.right_frame_id)
-        left_info, right_info = self.renderer.camera_info_messages(stamp)
-        self._camera_publishers['left_camera_info'].publish(left_info)
-        self._camera_publishers['right_camera_info'].publish(right_info)
-        self._camera_publishers['left_image'].publish(left_message)
-        self._camera_publishers['right_image'].publish(right_message)
+        self._cameras.publish(left, right, stamp)
         if self._truth_publisher is not None:
             self._truth_publisher.publish(fill_planar_pose(
                 self._truth_publisher.msg_type(), q[0], q[1], q[2], stamp))
