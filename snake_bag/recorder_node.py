@@ -39,33 +39,6 @@ _FIXED_AFTER_START = ('output', 'compression', 'chunk_size', 'max_bag_size', 'ma
                       'queue_seconds', 'max_queue_bytes')
 
 
-#: glibc mallopt parameters (malloc.h)
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-
-
-def keep_large_buffers_in_the_heap(mmap_threshold=32 << 20, trim_threshold=256 << 20):
-    """Let glibc reuse freed image-sized buffers instead of mapping fresh pages for each.
-
-    Every recorded message is copied a few times into buffers of its size (the middleware's
-    serialized message, the Python bytes, the compressed chunk).  glibc serves blocks above its
-    mmap threshold (128 KiB at start) with fresh ``mmap`` pages and gives freed heap tops back to
-    the kernel, so each 0.9 MB image costs hundreds of page faults (each page zeroed by the
-    kernel) per copy: measured 72 000 page faults/s, most of the recorder's CPU, at the
-    benchmark load.  Serving those blocks from a heap that keeps up to ``trim_threshold`` bytes
-    of free memory removes that cost; the memory held is bounded by the writer's backlog bound
-    anyway.  Returns False where this is not glibc (nothing changes then).
-    """
-    import ctypes
-    try:
-        libc = ctypes.CDLL(None)
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):
-        return False
-    mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
-    return bool(mallopt(_M_MMAP_THRESHOLD, int(mmap_threshold))
-                and mallopt(_M_TRIM_THRESHOLD, int(trim_threshold)))
-
-
 def qos_profile_to_dict(profile):
     """An rclpy QoSProfile as rosbag2's version-9 QoS map."""
     def ns(duration):
@@ -455,7 +428,7 @@ def main(argv=None):
     from rclpy.signals import SignalHandlerOptions
     from snake_bag.writer import BagError
 
-    from snake_cli.node_runtime import parse_help
+    from snake_cli.node_runtime import keep_large_buffers_in_the_heap, parse_help
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parse_help('recorder_node', __doc__, argv)
