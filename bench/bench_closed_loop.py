@@ -69,7 +69,9 @@ def main():
     late = metrics[:, 1 + labels.index('t')] >= 5.0
     print(f'closed_loop_min_manipulability_a_after_5s: '
           f'{metrics[late, 1 + labels.index("manipulability_a")].min():.2f} -')
-    print(f'closed_loop_pose_rate: {len(poses) / seconds:.1f} Hz')
+    stamps = np.array([pose[0] for pose in poses]) - activated_at
+    in_run = np.count_nonzero((stamps >= 0.0) & (stamps < seconds))
+    print(f'closed_loop_pose_rate: {in_run / seconds:.1f} Hz')
 
 
 if __name__ == '__main__':

@@ -120,6 +120,7 @@ def ros_latency(seconds=5.0):
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
+        last = len(poses)
         diagnostics.clear()
         deadline = time.monotonic() + 5.0
         while not diagnostics and time.monotonic() < deadline:
@@ -132,8 +133,8 @@ def ros_latency(seconds=5.0):
         node.destroy_node()
         rclpy.try_shutdown()
     values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values} if diagnostics else {}
-    received = np.array(poses[first:]) * 1e-6
-    return values, received, (len(poses) - first) / seconds
+    received = np.array(poses[first:last]) * 1e-6
+    return values, received, (last - first) / seconds
 
 
 def main():
