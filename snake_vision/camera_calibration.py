@@ -1,14 +1,24 @@
 """Extrinsic calibration of the stereo rig from known floor markers: ``snake calibrate-cameras``.
 
-Given one image per camera of coloured discs lying at known positions on the floor
-(``config/vision/floor_targets.yaml``), finds the discs (same detector as the vision node),
-associates them with the known points by projecting those with a prior pose (the current
-extrinsics YAML: it must be right to within about half the spacing of the targets in the image),
-solves ``cv2.solvePnP`` per camera (planar IPPE, then Levenberg-Marquardt), and then refines the
-rig pose from both images together with the rectified-stereo constraint (the right camera is the
-left one shifted by the baseline along its x axis, same rotation, so that the result is
-consistent with the P matrices).  Writes the YAML ``vision_node`` reads
+Given one image per camera of a known target lying on the floor, finds the target's points in
+both images, solves ``cv2.solvePnP`` per camera (planar IPPE, then Levenberg-Marquardt), and then
+refines the rig pose from both images together with the rectified-stereo constraint (the right
+camera is the left one shifted by the baseline along its x axis, same rotation, so that the
+result is consistent with the P matrices).  Writes the YAML ``vision_node`` reads
 (:func:`snake_vision.camera_model.write_extrinsics`).
+
+Two kinds of target, told apart by the top-level key of the ``--targets`` YAML:
+
+- ``floor_targets``: coloured discs at known positions (``config/vision/floor_targets.yaml``),
+  found by the vision node's own detector; each detection is associated with a known point by
+  projecting the points with a prior pose (the current extrinsics YAML: it must be right to
+  within about half the spacing of the targets in the image);
+- ``floor_checkerboard``: a checkerboard lying on the floor (``config/vision/
+  floor_checkerboard.yaml``: inner corners, square size, the first inner corner's position and
+  the board's yaw in ``world``); its inner corners are found by ``cv2.findChessboardCorners``
+  and refined by ``cv2.cornerSubPix``.  OpenCV may list them from either end of the board; the
+  order that fits the prior projection is taken (the prior must be right to within a few
+  squares).
 
 Conventions: :mod:`snake_vision.camera_model`.  Intrinsics come from the cameras YAML (rectified,
 no distortion).
@@ -38,6 +48,172 @@ class FloorTargets:
         from snake_vision.stereo_renderer import FloorDisc
         return [FloorDisc(float(x), float(y), self.diameter / 2.0, self.render_bgr)
                 for x, y, _ in self.points]
+
+    def scene_items(self):
+        """Keyword arguments of ``StereoRenderer.render`` that draw these targets."""
+        return {'floor_discs': self.discs()}
+
+    def find(self, image, predicted, max_association_px, name):
+        """``(indices into points, pixels (M, 2))`` of the discs seen in ``image``; ``predicted``:
+        the points' prior projections (N, 2)."""
+        detected = detect_targets(image, self)
+        match = associate(predicted, detected, max_association_px)
+        indices = np.flatnonzero(match >= 0)
+        if len(indices) < 4:
+            raise CalibrationError(
+                f'{name} image: {len(detected)} target discs detected, only {len(indices)} of '
+                f'{len(self.points)} associated with the known points within '
+                f'{max_association_px} px of their prior projection (need >= 4; is the prior '
+                f'extrinsics YAML roughly right?)')
+        return indices, detected[match[indices]]
+
+
+@dataclass(frozen=True)
+class FloorCheckerboard:
+    """A checkerboard lying on the floor (``z = 0``).
+
+    ``inner_corners = (columns, rows)`` as OpenCV counts them; inner corner ``(c, r)`` (0-based)
+    is at ``origin + square (c e_x + r e_y)`` with ``e_x = (cos yaw, sin yaw)``, ``e_y =
+    (-sin yaw, cos yaw)``.  The square touching inner corner (0, 0) from the ``-e_x, -e_y`` side is
+    dark; around the squares lies a light border ``margin`` squares wide."""
+
+    inner_corners: tuple
+    square: float
+    origin: tuple
+    yaw: float = 0.0
+    margin: float = 1.0
+    dark_bgr: tuple = (25, 25, 25)
+    light_bgr: tuple = (235, 235, 235)
+
+    def _world(self, c, r):
+        """World (x, y) of board coordinates ``(c, r)`` [squares] (arrays broadcast)."""
+        cos, sin = math.cos(self.yaw), math.sin(self.yaw)
+        x = self.origin[0] + self.square * (c * cos - r * sin)
+        y = self.origin[1] + self.square * (c * sin + r * cos)
+        return np.stack([x, y], axis=-1)
+
+    @property
+    def points(self):
+        """World (N, 3) of the inner corners in OpenCV's row-major order (columns fastest)."""
+        columns, rows = self.inner_corners
+        r, c = np.mgrid[0:rows, 0:columns]
+        xy = self._world(c.reshape(-1).astype(float), r.reshape(-1).astype(float))
+        return np.column_stack([xy, np.zeros(len(xy))])
+
+    def regions(self):
+        """:class:`~snake_vision.stereo_renderer.FloorRegion` s: the light board with its
+        border, then all the dark squares as one pattern."""
+        from snake_vision.stereo_renderer import FloorRegion
+        columns, rows = self.inner_corners
+
+        def outline(low, high_c, high_r):
+            c = np.array([low, high_c, high_c, low], dtype=float)
+            r = np.array([low, low, high_r, high_r], dtype=float)
+            return tuple(map(tuple, self._world(c, r)))
+        cos, sin = math.cos(self.yaw), math.sin(self.yaw)
+
+        def dark(x, y):
+            # Board coordinates [squares] of the floor point; square (-1, -1) is dark.
+            dx, dy = x - self.origin[0], y - self.origin[1]
+            c = np.floor((dx * cos + dy * sin) / self.square)
+            r = np.floor((-dx * sin + dy * cos) / self.square)
+            return (c + r) % 2 == 0
+        margin = self.margin
+        return [FloorRegion(outline(-1 - margin, columns + margin, rows + margin),
+                            self.light_bgr),
+                FloorRegion(outline(-1, columns, rows), self.dark_bgr, dark)]
+
+    def scene_items(self):
+        """Keyword arguments of ``StereoRenderer.render`` that draw the board."""
+        return {'floor_regions': self.regions()}
+
+    def find(self, image, predicted, max_association_px, name):
+        """``(indices into points, pixels (N, 2))`` of the inner corners in ``image``; the order
+        (OpenCV's or reversed) is the one closer to ``predicted``, the prior projections."""
+        import cv2
+        grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        pattern = tuple(int(v) for v in self.inner_corners)
+        found, corners = cv2.findChessboardCorners(
+            grey, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+        if not found:
+            raise CalibrationError(f'{name} image: no checkerboard with {pattern[0]}x{pattern[1]} '
+                                   f'inner corners found (all of it must be in view)')
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+        corners = cv2.cornerSubPix(grey, corners, (5, 5), (-1, -1), criteria).reshape(-1, 2)
+        orders = self._orderings()
+        errors = [float(np.median(np.linalg.norm(corners[order] - predicted, axis=1)))
+                  for order in orders]
+        best = int(np.argmin(errors))
+        if errors[best] > max_association_px:
+            raise CalibrationError(
+                f'{name} image: the checkerboard corners are {errors[best]:.0f} px (median) from '
+                f'their prior projection, more than {max_association_px} px (is the prior '
+                f'extrinsics YAML roughly right?)')
+        return np.arange(len(corners)), corners[orders[best]].astype(float)
+
+    def _orderings(self):
+        """Index arrays that may map OpenCV's corner list onto :attr:`points`: OpenCV orders
+        the grid by the image, so rows and columns may each run either way (and be swapped on a
+        square grid)."""
+        columns, rows = self.inner_corners
+        grid = np.arange(columns * rows).reshape(rows, columns)
+        flips = [grid, grid[:, ::-1], grid[::-1, :], grid[::-1, ::-1]]
+        if columns == rows:
+            flips += [flip.T for flip in flips]
+        return [flip.reshape(-1) for flip in flips]
+
+
+def load_calibration_targets(path):
+    """:class:`FloorTargets` or :class:`FloorCheckerboard`, by the YAML's top-level key."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream) or {}
+    except OSError as error:
+        raise CalibrationError(f'cannot read {path!r}: {error}') from None
+    except yaml.YAMLError as error:
+        raise CalibrationError(f'targets {path!r}: {error}') from None
+    if isinstance(document, dict) and 'floor_checkerboard' in document:
+        return _checkerboard_from(document['floor_checkerboard'], path)
+    return load_floor_targets(path)
+
+
+def _checkerboard_from(data, path):
+    known = {'inner_corners', 'square', 'origin', 'yaw', 'margin', 'dark_bgr', 'light_bgr'}
+    if not isinstance(data, dict):
+        raise CalibrationError(f'floor_checkerboard must be a mapping, got {data!r} (in {path})')
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise CalibrationError(f'floor_checkerboard: unknown field(s) {unknown} (in {path})')
+    for field in ('inner_corners', 'square', 'origin'):
+        if field not in data:
+            raise CalibrationError(f'floor_checkerboard.{field} is missing (in {path})')
+    corners = data['inner_corners']
+    if (not isinstance(corners, (list, tuple)) or len(corners) != 2
+            or not all(isinstance(v, int) and v >= 2 for v in corners)):
+        raise CalibrationError(f'floor_checkerboard.inner_corners must be [columns, rows], '
+                               f'integers >= 2, got {corners!r} (in {path})')
+    origin = data['origin']
+    try:
+        square = float(data['square'])
+        origin = tuple(float(v) for v in origin)
+        yaw = float(data.get('yaw', 0.0))
+        margin = float(data.get('margin', 1.0))
+    except (TypeError, ValueError):
+        raise CalibrationError(f'floor_checkerboard: square, origin [x, y], yaw and margin must '
+                               f'be numbers (in {path})') from None
+    if not (math.isfinite(square) and square > 0):
+        raise CalibrationError(f'floor_checkerboard.square must be > 0 m, got {square!r} '
+                               f'(in {path})')
+    if len(origin) != 2 or not all(math.isfinite(v) for v in origin):
+        raise CalibrationError(f'floor_checkerboard.origin must be finite [x, y], got '
+                               f'{data["origin"]!r} (in {path})')
+    if not math.isfinite(yaw) or not (math.isfinite(margin) and margin >= 0.5):
+        raise CalibrationError(f'floor_checkerboard: yaw must be finite and margin >= 0.5 '
+                               f'squares, got yaw {yaw!r}, margin {margin!r} (in {path})')
+    colours = {key: tuple(int(v) for v in data[key]) for key in ('dark_bgr', 'light_bgr')
+               if key in data}
+    return FloorCheckerboard(tuple(corners), square, origin, yaw, margin, **colours)
 
 
 def load_floor_targets(path):
@@ -98,10 +274,11 @@ def _rig_residuals(params, intrinsics, object_points, pixels_per_side):
 
 
 def calibrate(left_image, right_image, intrinsics, targets, prior, max_association_px=40.0):
-    """``(StereoExtrinsics, report dict)`` from one image per camera of ``targets``.
+    """``(StereoExtrinsics, report dict)`` from one image per camera of ``targets`` (a
+    :class:`FloorTargets` or :class:`FloorCheckerboard`).
 
     ``prior``: :class:`~snake_vision.camera_model.StereoExtrinsics` used only to associate the
-    detected discs with the known points."""
+    detections with the known points."""
     import cv2
     from scipy.optimize import least_squares
 
@@ -109,26 +286,18 @@ def calibrate(left_image, right_image, intrinsics, targets, prior, max_associati
 
     prior_rig = StereoRig(intrinsics, prior)
     projections = prior_rig.world_projection_matrices()
-    homogeneous = np.hstack([targets.points, np.ones((len(targets.points), 1))])
+    points = targets.points
+    homogeneous = np.hstack([points, np.ones((len(points), 1))])
     k = intrinsics.camera_matrix
     per_side, single_poses, report = [], [], {}
     for side, (name, image) in enumerate((('left', left_image), ('right', right_image))):
         if image.shape[:2] != (intrinsics.height, intrinsics.width):
             raise CalibrationError(f'{name} image is {image.shape[1]}x{image.shape[0]}, the '
                                    f'cameras YAML says {intrinsics.width}x{intrinsics.height}')
-        detected = detect_targets(image, targets)
         predicted = homogeneous @ projections[side].T
         predicted = predicted[:, :2] / predicted[:, 2:3]
-        match = associate(predicted, detected, max_association_px)
-        indices = np.flatnonzero(match >= 0)
-        if len(indices) < 4:
-            raise CalibrationError(
-                f'{name} image: {len(detected)} target discs detected, only {len(indices)} of '
-                f'{len(targets.points)} associated with the known points within '
-                f'{max_association_px} px of their prior projection (need >= 4; is the prior '
-                f'extrinsics YAML roughly right?)')
-        pixels = detected[match[indices]]
-        object_points = targets.points[indices]
+        indices, pixels = targets.find(image, predicted, max_association_px, name)
+        object_points = points[indices]
         ok, rvec, tvec = cv2.solvePnP(object_points, pixels, k, None, flags=cv2.SOLVEPNP_IPPE)
         if not ok:
             raise CalibrationError(f'{name} image: solvePnP failed')
@@ -142,7 +311,7 @@ def calibrate(left_image, right_image, intrinsics, targets, prior, max_associati
     rotation_cw = left_single.rotation.T
     start = np.concatenate([cv2.Rodrigues(rotation_cw)[0].reshape(3),
                             -rotation_cw @ left_single.translation])
-    fit = least_squares(_rig_residuals, start, args=(intrinsics, targets.points, per_side),
+    fit = least_squares(_rig_residuals, start, args=(intrinsics, points, per_side),
                         method='lm')
     rotation_cw = cv2.Rodrigues(fit.x[:3])[0]
     left = CameraPose(rotation_cw.T, -rotation_cw.T @ fit.x[3:])
@@ -164,7 +333,7 @@ def run(args):
     try:
         intrinsics = load_stereo_intrinsics(args.cameras)
         prior = load_extrinsics(args.initial)
-        targets = load_floor_targets(args.targets)
+        targets = load_calibration_targets(args.targets)
         images = []
         for name in (args.left, args.right):
             image = cv2.imread(name, cv2.IMREAD_COLOR)
@@ -192,12 +361,14 @@ def add_parser(subparsers):
     """Register ``calibrate-cameras`` (heavy imports happen in :func:`run`)."""
     from snake_control.paths import config_path
     parser = subparsers.add_parser(
-        'calibrate-cameras', help='extrinsic stereo calibration from known floor markers',
+        'calibrate-cameras',
+        help='extrinsic stereo calibration from known floor markers or a floor checkerboard',
         description=__doc__.split('\n\n')[0])
     parser.add_argument('--left', required=True, help='left camera image (rectified)')
     parser.add_argument('--right', required=True, help='right camera image (rectified)')
     parser.add_argument('--targets', default=config_path('vision', 'floor_targets.yaml'),
-                        help='known floor markers YAML (default: %(default)s)')
+                        help='known floor markers (floor_targets:) or checkerboard '
+                             '(floor_checkerboard:) YAML (default: %(default)s)')
     parser.add_argument('--cameras', default=config_path('vision', 'cameras.yaml'),
                         help='stereo intrinsics YAML (default: %(default)s)')
     parser.add_argument('--initial', default=config_path('vision', 'extrinsics.yaml'),

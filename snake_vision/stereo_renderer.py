@@ -16,7 +16,8 @@ the CameraInfo published is exactly the projection used to draw.  The scene:
 - the markers: flat discs of the layout's diameter on the head link's top surface, painted
   with exact per-pixel coverage from an ``supersampling x supersampling`` grid of rays
   intersected with the marker plane (anti-aliased, sub-pixel edges; correct for tilted cameras);
-- optional extra floor discs (calibration targets);
+- optional calibration targets on the floor: discs and regions (a convex outline, optionally
+  with a pattern such as a checkerboard's squares), both with exact coverage as the markers;
 - optional Gaussian blur, a lighting gain / left-to-right gradient, and Gaussian pixel noise of
   ``noise_sigma`` grey levels (default from a pre-drawn pool at a random offset each image,
   which is iid within an image and ~10x cheaper than drawing afresh; the offsets come from
@@ -37,6 +38,7 @@ import yaml
 _SHIFT = 4                    # fixed-point bits for cv2 polygon vertices (1/16 px)
 _NOISE_MARGIN = 64            # pool is this much larger than the image in each direction
 _NOISE_POOL_SEED = 20240601
+_TILE = 64                    # largest patch [px] a floor polygon is supersampled in at once
 
 
 class SceneConfigError(ValueError):
@@ -96,6 +98,36 @@ class FloorDisc:
     bgr: tuple
 
 
+@dataclass(frozen=True)
+class FloorRegion:
+    """A flat region of the floor painted ``bgr``: the points of the convex polygon ``outline``
+    ((k, 2) [m] in ``world`` at ``z = 0``, in order around it) where ``inside(x, y)`` holds
+    (``None``: all of it).  A pattern drawn as one region (e.g. all the dark squares of a
+    checkerboard) gets exact coverage where its parts touch; painting the parts one by one would
+    blend twice at the shared corners."""
+
+    outline: tuple
+    bgr: tuple
+    inside: object = None
+
+
+def convex_polygon_test(corners):
+    """``inside(x, y)``: whether points (arrays broadcast) lie in the convex polygon ``corners``
+    ((k, 2), either orientation), edges included."""
+    corners = np.asarray(corners, dtype=float)
+    edges = np.roll(corners, -1, axis=0) - corners
+    # Signed area > 0: counter-clockwise, the inside is left of every edge.
+    orientation = np.sign(np.sum(corners[:, 0] * np.roll(corners[:, 1], -1)
+                                 - np.roll(corners[:, 0], -1) * corners[:, 1]))
+
+    def inside(x, y):
+        result = np.ones(np.broadcast(x, y).shape, dtype=bool)
+        for (px, py), (ex, ey) in zip(corners, edges):
+            result &= orientation * (ex * (y - py) - ey * (x - px)) >= 0
+        return result
+    return inside
+
+
 class StereoRenderer:
     """Renders both cameras of ``rig`` (:class:`~snake_vision.camera_model.StereoRig`) looking at
     ``robot`` with the markers of ``layout``; ``scene`` sets the appearance."""
@@ -128,14 +160,16 @@ class StereoRenderer:
         return StereoRenderer(self.rig, self.layout, self.robot, replace(self.scene, **changes))
 
     # -- public --------------------------------------------------------------------------------
-    def render(self, q, rng, floor_discs=()):
+    def render(self, q, rng, floor_discs=(), floor_regions=()):
         """``(left_bgr, right_bgr)``, each (H, W, 3) uint8, of configuration ``q`` (``None``: no
-        robot) with optional :class:`FloorDisc` targets; ``rng``: ``numpy.random.Generator``."""
+        robot) with optional calibration targets on the floor (:class:`FloorRegion` painted
+        first, in order, then :class:`FloorDisc`); ``rng``: ``numpy.random.Generator``."""
         body = None
         if q is not None:
             from snake_control.kinematics import forward_kinematics
             body = forward_kinematics(self.robot, q)
-        return tuple(self._render_camera(side, body, rng, floor_discs) for side in (0, 1))
+        return tuple(self._render_camera(side, body, rng, floor_discs, floor_regions)
+                     for side in (0, 1))
 
     def marker_points_world(self, q):
         """True world centres (k, 3) of the markers for configuration ``q``."""
@@ -184,8 +218,10 @@ class StereoRenderer:
         projected = homogeneous @ self.world_projections[side].T
         return projected[:, :2] / projected[:, 2:3], projected[:, 2]
 
-    def _render_camera(self, side, body, rng, floor_discs):
+    def _render_camera(self, side, body, rng, floor_discs, floor_regions=()):
         image = self._backgrounds[side].copy()
+        for region in floor_regions:
+            self._fill_floor_region(image, side, region)
         for disc in floor_discs:
             self._paint_disc(image, side, np.array([disc.x, disc.y]), 0.0, disc.radius, disc.bgr)
         if body is not None:
@@ -221,6 +257,39 @@ class StereoRenderer:
                                   * self.scene.noise_sigma).astype(np.int16)
         dy, dx = rng.integers(0, _NOISE_MARGIN, size=2)
         return self._noise[dy:dy + self.height, dx:dx + self.width]
+
+    def _fill_floor_region(self, image, side, region):
+        """Blend a :class:`FloorRegion` into ``image`` with exact coverage (as the discs), in
+        tiles of at most ``_TILE`` pixels a side so that a large region stays cheap in memory."""
+        corners = np.asarray(region.outline, dtype=float)
+        pixels, depth = self._project(side, np.column_stack([corners, np.zeros(len(corners))]))
+        if np.any(depth <= 0):
+            return
+        in_outline = convex_polygon_test(corners)
+        if region.inside is None:
+            inside = in_outline
+        else:
+            def inside(x, y):
+                return in_outline(x, y) & region.inside(x, y)
+        x0, y0, x1, y1 = self._pixel_box(pixels)
+        pixel_to_floor = np.linalg.inv(self.world_projections[side][:, [0, 1, 3]])
+        for ty in range(y0, y1, _TILE):
+            for tx in range(x0, x1, _TILE):
+                tile = (tx, ty, min(tx + _TILE, x1), min(ty + _TILE, y1))
+                if region.inside is None and self._tile_within(tile, pixel_to_floor, in_outline):
+                    image[tile[1]:tile[3], tile[0]:tile[2]] = region.bgr   # fully covered
+                else:
+                    self._blend(image, side, 0.0, tile, inside, region.bgr)
+
+    @staticmethod
+    def _tile_within(tile, pixel_to_floor, in_outline):
+        """Whether all of the pixels of ``tile`` see the floor inside a convex outline (true
+        when the tile's four outer corners do)."""
+        x0, y0, x1, y1 = tile
+        u = np.array([x0, x1, x1, x0], dtype=float) - 0.5
+        v = np.array([y0, y0, y1, y1], dtype=float) - 0.5
+        floor = pixel_to_floor @ np.vstack([u, v, np.ones(4)])
+        return bool(np.all(in_outline(floor[0] / floor[2], floor[1] / floor[2])))
 
     def _draw_body(self, image, side, body):
         half_width = self.scene.body_width / 2.0
@@ -268,26 +337,40 @@ class StereoRenderer:
         pixels, depth = self._project(side, rim)
         if np.any(depth <= 0):
             return
+
+        def inside(x, y):
+            return (x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius * radius
+        self._blend(image, side, z, self._pixel_box(pixels), inside, bgr)
+
+    def _pixel_box(self, pixels):
+        """``(x0, y0, x1, y1)`` (end exclusive) of the pixels around projected ``pixels``,
+        clipped to the image."""
         x0 = max(int(math.floor(pixels[:, 0].min())) - 1, 0)
         x1 = min(int(math.ceil(pixels[:, 0].max())) + 2, self.width)
         y0 = max(int(math.floor(pixels[:, 1].min())) - 1, 0)
         y1 = min(int(math.ceil(pixels[:, 1].max())) + 2, self.height)
+        return x0, y0, x1, y1
+
+    def _blend(self, image, side, z, box, inside, bgr):
+        """Blend ``bgr`` into the pixels of ``box`` in proportion to the fraction of each pixel's
+        ``supersampling x supersampling`` rays that meet the plane ``z`` where ``inside(x, y)``
+        (world coordinates on that plane) holds."""
+        x0, y0, x1, y1 = box
         if x1 <= x0 or y1 <= y0:
             return
         s = self.scene.supersampling
         p = self.world_projections[side]
         # Homography of the plane z: (X, Y, 1) -> pixel; its inverse maps sample rays to the plane.
         plane_to_pixel = np.column_stack([p[:, 0], p[:, 1], p[:, 2] * z + p[:, 3]])
-        pixel_to_plane = np.linalg.inv(plane_to_pixel)
+        h = np.linalg.inv(plane_to_pixel)
         u = (np.arange(x0, x1)[:, None] + self._subsample[None, :]).reshape(-1)
         v = (np.arange(y0, y1)[:, None] + self._subsample[None, :]).reshape(-1)
-        h = pixel_to_plane
         uu, vv = u[None, :], v[:, None]
         w = h[2, 0] * uu + h[2, 1] * vv + h[2, 2]
-        x = (h[0, 0] * uu + h[0, 1] * vv + h[0, 2]) / w - centre[0]
-        y = (h[1, 0] * uu + h[1, 1] * vv + h[1, 2]) / w - centre[1]
-        inside = (x * x + y * y <= radius * radius).astype(np.float32)
-        coverage = inside.reshape(y1 - y0, s, x1 - x0, s).mean(axis=(1, 3))[:, :, None]
+        x = (h[0, 0] * uu + h[0, 1] * vv + h[0, 2]) / w
+        y = (h[1, 0] * uu + h[1, 1] * vv + h[1, 2]) / w
+        covered = inside(x, y).astype(np.float32)
+        coverage = covered.reshape(y1 - y0, s, x1 - x0, s).mean(axis=(1, 3))[:, :, None]
         patch = image[y0:y1, x0:x1].astype(np.float32)
         patch += coverage * (np.asarray(bgr, dtype=np.float32) - patch)
         image[y0:y1, x0:x1] = np.clip(np.rint(patch), 0, 255).astype(np.uint8)
