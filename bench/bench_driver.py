@@ -105,9 +105,14 @@ def latency(table_path, directory):
     emulator = MotorBoardEmulator(table, link_path=link).start().start_physics(500.0)
     pending, delays = {}, []
 
+    warm_up_raw = -101        # outside the measured values (magnitudes 1..100)
+    warmed_up = []
+
     def on_goal(now, motor_id, value):
         # runs in the emulator's serial thread: the first Sync Write carrying a published value
         if motor_id == 1:
+            if value == warm_up_raw:
+                warmed_up.append(now)
             published_at = pending.pop(value, None)
             if published_at is not None:
                 delays.append(now - published_at)
@@ -131,7 +136,22 @@ def latency(table_path, directory):
     try:
         wait_for(lambda: publisher.get_subscription_count() >= 1
                  and emulator.torque_enabled().all(), 60, 'the driver node')
-        progress('latency: driver up, publishing commands')
+        # Our publisher sees the driver's subscription before the driver's side has matched our
+        # publisher; what is published meanwhile never arrives (measured: the first ~5
+        # commands).  Measure from the first command that reaches a goal on.
+        deadline = time.monotonic() + 30.0
+        while not warmed_up:
+            if time.monotonic() > deadline:
+                raise RuntimeError('no command reached the motors within 30 s')
+            message = joint_state()
+            message.name = names
+            message.velocity = ([units.raw_to_joint_velocity(warm_up_raw)]
+                                + [0.0] * (len(names) - 1))
+            publisher.publish(message)
+            end = time.monotonic() + 0.02
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.002)
+        progress('latency: driver up and receiving, publishing commands')
         for sample in range(LATENCY_SAMPLES):
             # successive goals of motor 1 differ; alternating signs keep the joint near zero
             raw = (1 + sample % 100) * (1 if sample % 2 else -1)
@@ -145,7 +165,7 @@ def latency(table_path, directory):
                 executor.spin_once(timeout_sec=0.002)
         delays = np.array(delays) * 1000.0
         progress(f'latency: {len(delays)} of {LATENCY_SAMPLES} commands seen by the emulator')
-        return float(np.median(delays)), float(np.percentile(delays, 99))
+        return float(np.median(delays)), float(np.percentile(delays, 99)), len(delays)
     finally:
         driver.terminate()
         driver.wait(15)
@@ -160,10 +180,11 @@ def main():
     with tempfile.TemporaryDirectory(prefix='bench_driver_') as directory:
         table_path = write_eight_motor_robot(directory)
         rate = throughput(table_path, directory)
-        median, p99 = latency(table_path, directory)
+        median, p99, seen = latency(table_path, directory)
     print(f'driver_bus_cycles_per_s_8_motors: {rate:.0f} cycles/s')
     print(f'driver_command_to_goal_latency_median: {median:.2f} ms')
     print(f'driver_command_to_goal_latency_p99: {p99:.2f} ms')
+    print(f'driver_commands_reaching_the_motors: {seen} of {LATENCY_SAMPLES} commands')
     return 0
 
 
