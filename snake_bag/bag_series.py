@@ -93,15 +93,24 @@ def read_run(path):
         log_ns = np.array([t for t, _ in rows[key]], dtype=np.int64)
         values = np.array([v[:width] for _, v in rows[key]], dtype=float)
         if unwrap_column is not None:
-            values[:, unwrap_column] = np.unwrap(values[:, unwrap_column])
+            values[:, unwrap_column] = unwrap_finite(values[:, unwrap_column])
         labels = list(names.get(key, ()))[:width]
         return Series((log_ns - start) * 1e-9, values, labels, log_ns)
 
     run = RunSeries(start, series('head_pose', unwrap_column=2), series('joint_states'),
                     series('joint_velocity_command'), series('controller_metrics'),
-                    series('controller_reference'))
+                    series('controller_reference', unwrap_column=2))
     run.missing = [wanted[key] for key in wanted if key not in present]
     return run
+
+
+def unwrap_finite(angles):
+    """``np.unwrap`` of the finite entries of ``angles`` [rad]; NaN stays NaN (and does not
+    spread to what follows, as it would through ``np.unwrap``)."""
+    angles = np.array(angles, dtype=float)
+    finite = np.isfinite(angles)
+    angles[finite] = np.unwrap(angles[finite])
+    return angles
 
 
 def resample(series, times, column=None):

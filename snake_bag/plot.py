@@ -96,8 +96,8 @@ def plot_run(path, out, robot_path=None):
         inputs, input_labels = (times, np.full((len(times), 1), np.nan)), None
     reference = None
     if run.reference is not None and run.reference.values.shape[1] >= 3:
+        # NaN before the controller's first reference (it starts at activation): not drawn.
         reference = resample(run.reference, times)[:, :3]
-        reference[:, 2] = np.unwrap(np.nan_to_num(reference[:, 2]))
     title = f'{os.path.basename(os.path.normpath(path))}'
     missing = [n for n in notes if n.startswith('missing')]
     if missing:
