@@ -92,7 +92,7 @@ def read_run(path):
         width = min(len(v) for _, v in rows[key])
         log_ns = np.array([t for t, _ in rows[key]], dtype=np.int64)
         values = np.array([v[:width] for _, v in rows[key]], dtype=float)
-        if unwrap_column is not None:
+        if unwrap_column is not None and width > unwrap_column:
             values[:, unwrap_column] = unwrap_finite(values[:, unwrap_column])
         labels = list(names.get(key, ()))[:width]
         return Series((log_ns - start) * 1e-9, values, labels, log_ns)

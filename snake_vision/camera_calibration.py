@@ -17,8 +17,8 @@ Two kinds of target, told apart by the top-level key of the ``--targets`` YAML:
   floor_checkerboard.yaml``: inner corners, square size, the first inner corner's position and
   the board's yaw in ``world``); its inner corners are found by ``cv2.findChessboardCorners``
   and refined by ``cv2.cornerSubPix``.  OpenCV may list them from either end of the board; the
-  order that fits the prior projection is taken (the prior must be right to within a few
-  squares).
+  order that fits the prior projection is taken (the median corner must lie within
+  ``--max-association-px`` of its prior projection, about one square on the default rig).
 
 Conventions: :mod:`snake_vision.camera_model`.  Intrinsics come from the cameras YAML (rectified,
 no distortion).
@@ -139,7 +139,14 @@ class FloorCheckerboard:
             raise CalibrationError(f'{name} image: no checkerboard with {pattern[0]}x{pattern[1]} '
                                    f'inner corners found (all of it must be in view)')
         criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
-        corners = cv2.cornerSubPix(grey, corners, (5, 5), (-1, -1), criteria).reshape(-1, 2)
+        # The refinement window must stay inside the corner's own squares: at most a quarter of
+        # a square (from the prior projection of neighbouring corners), 2..5 px half-size.
+        columns = pattern[0]
+        grid = predicted.reshape(-1, columns, 2)
+        square_px = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
+        half = int(np.clip(square_px / 4.0, 2, 5))
+        corners = cv2.cornerSubPix(grey, corners, (half, half), (-1, -1),
+                                   criteria).reshape(-1, 2)
         orders = self._orderings()
         errors = [float(np.median(np.linalg.norm(corners[order] - predicted, axis=1)))
                   for order in orders]
@@ -178,6 +185,10 @@ def load_calibration_targets(path):
     return load_floor_targets(path)
 
 
+def _is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _checkerboard_from(data, path):
     known = {'inner_corners', 'square', 'origin', 'yaw', 'margin', 'dark_bgr', 'light_bgr'}
     if not isinstance(data, dict):
@@ -188,32 +199,40 @@ def _checkerboard_from(data, path):
     for field in ('inner_corners', 'square', 'origin'):
         if field not in data:
             raise CalibrationError(f'floor_checkerboard.{field} is missing (in {path})')
+
+    def bad(field, wanted):
+        return CalibrationError(f'floor_checkerboard.{field} must be {wanted}, got '
+                                f'{data[field]!r} (in {path})')
     corners = data['inner_corners']
+    # OpenCV needs at least 3 inner corners each way.
     if (not isinstance(corners, (list, tuple)) or len(corners) != 2
-            or not all(isinstance(v, int) and v >= 2 for v in corners)):
-        raise CalibrationError(f'floor_checkerboard.inner_corners must be [columns, rows], '
-                               f'integers >= 2, got {corners!r} (in {path})')
+            or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 3
+                       for v in corners)):
+        raise bad('inner_corners', '[columns, rows], integers >= 3')
+    numbers = {}
+    for field, default, wanted, valid in (
+            ('square', None, 'a number > 0 [m]', lambda v: v > 0),
+            ('yaw', 0.0, 'a finite number [rad]', lambda v: True),
+            ('margin', 1.0, 'a number >= 0.5 [squares]', lambda v: v >= 0.5)):
+        value = data.get(field, default)
+        if not _is_number(value) or not math.isfinite(value) or not valid(value):
+            raise bad(field, wanted)
+        numbers[field] = float(value)
     origin = data['origin']
-    try:
-        square = float(data['square'])
-        origin = tuple(float(v) for v in origin)
-        yaw = float(data.get('yaw', 0.0))
-        margin = float(data.get('margin', 1.0))
-    except (TypeError, ValueError):
-        raise CalibrationError(f'floor_checkerboard: square, origin [x, y], yaw and margin must '
-                               f'be numbers (in {path})') from None
-    if not (math.isfinite(square) and square > 0):
-        raise CalibrationError(f'floor_checkerboard.square must be > 0 m, got {square!r} '
-                               f'(in {path})')
-    if len(origin) != 2 or not all(math.isfinite(v) for v in origin):
-        raise CalibrationError(f'floor_checkerboard.origin must be finite [x, y], got '
-                               f'{data["origin"]!r} (in {path})')
-    if not math.isfinite(yaw) or not (math.isfinite(margin) and margin >= 0.5):
-        raise CalibrationError(f'floor_checkerboard: yaw must be finite and margin >= 0.5 '
-                               f'squares, got yaw {yaw!r}, margin {margin!r} (in {path})')
-    colours = {key: tuple(int(v) for v in data[key]) for key in ('dark_bgr', 'light_bgr')
-               if key in data}
-    return FloorCheckerboard(tuple(corners), square, origin, yaw, margin, **colours)
+    if (not isinstance(origin, (list, tuple)) or len(origin) != 2
+            or not all(_is_number(v) and math.isfinite(v) for v in origin)):
+        raise bad('origin', 'finite [x, y] [m]')
+    colours = {}
+    for field in ('dark_bgr', 'light_bgr'):
+        if field in data:
+            value = data[field]
+            if (not isinstance(value, (list, tuple)) or len(value) != 3
+                    or not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 255
+                               for v in value)):
+                raise bad(field, '[b, g, r], integers 0..255')
+            colours[field] = tuple(value)
+    return FloorCheckerboard(tuple(corners), numbers['square'], tuple(float(v) for v in origin),
+                             numbers['yaw'], numbers['margin'], **colours)
 
 
 def load_floor_targets(path):

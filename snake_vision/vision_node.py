@@ -7,7 +7,8 @@ latest valid pair of CameraInfo applies).  Publishes ``head_pose`` (PoseStamped,
 ``theta_h``), ``head_markers`` (PoseArray, frame ``world``, triangulated marker centres in the
 order of the marker YAML, identity orientations) and ``diagnostics`` (detection rate,
 reprojection error, latency = time of publishing minus the image stamp on this node's clock,
-processing time = time of publishing minus the arrival of the pair's second image).
+processing time = time of publishing minus the start of the callback of the pair's second
+image: a wait behind the first image's tracking-window search is not in it, the latency is).
 
 Images are paired by stamp within ``stamp_tolerance``.  Pairs that arrive before the first
 CameraInfo wait (at most ``max_pending_pairs``).  A pair that cannot be measured (a marker
@@ -153,6 +154,8 @@ class VisionNode(Node):
         self._on_image(side, message)
 
     def _on_image(self, side, message):
+        # The middleware's reception time would be better, but rclpy's EventsExecutor raises
+        # SystemError for raw subscriptions whose callback takes the MessageInfo.
         arrival_ns = self.get_clock().now().nanoseconds
         pair = self._sync.add(side, stamp_to_ns(message.header.stamp), message)
         if pair is None:

@@ -147,8 +147,16 @@ def test_checkerboard_out_of_view_or_badly_described_fails_with_a_reason(tmp_pat
     assert code == 2 and 'no checkerboard with 9x5 inner corners' in error and 'left' in error
     code, error = run_with({'origin': [0.5, 0.9]})          # the board is not where it is said
     assert code == 2 and 'prior projection' in error
-    for changes, field in (({'square': -0.1}, 'square'), ({'inner_corners': [7]}, 'inner_corners'),
-                           ({'origin': [0.2, 'x']}, 'origin'), ({'colour': 1}, 'colour')):
+    for changes, field in (({'square': -0.1}, 'square'), ({'square': True}, 'square'),
+                           ({'inner_corners': [7]}, 'inner_corners'),
+                           ({'inner_corners': [2, 7]}, 'inner_corners'),
+                           ({'origin': [0.2, 'x']}, 'origin'), ({'origin': '12'}, 'origin'),
+                           ({'yaw': 'north'}, 'yaw'), ({'margin': 0.1}, 'margin'),
+                           ({'dark_bgr': [300, -5, 0]}, 'dark_bgr'),
+                           ({'light_bgr': 'white'}, 'light_bgr')):
         code, error = run_with(changes)
-        assert code == 2 and field in error, (changes, error)
+        value = str(next(iter(changes.values())))
+        assert code == 2 and field in error and value in error, (changes, error)
+    code, error = run_with({'colour': 1})
+    assert code == 2 and "unknown field(s) ['colour']" in error
     assert not out.exists()
