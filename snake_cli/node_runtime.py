@@ -14,9 +14,11 @@
 - the executor is rclpy's C++ ``EventsExecutor`` (measured here: a 500 Hz JointState subscriber
   costs 9 % of a core with it, 22 % with the ``SingleThreadedExecutor``, which matters with six
   nodes on two cores); ``SNAKE_ROS_EXECUTOR=single`` selects the classic one;
-- glibc's malloc keeps freed image-sized buffers (:func:`keep_large_buffers_in_the_heap`).
+- glibc's malloc keeps freed image-sized buffers (:func:`keep_large_buffers_in_the_heap`);
+- :class:`WarningThrottle` is how a node repeats a warning about a persisting problem.
 """
 import argparse
+from collections import Counter
 import os
 import signal
 import sys
@@ -50,6 +52,39 @@ def keep_large_buffers_in_the_heap(mmap_threshold=32 << 20, trim_threshold=256 <
     mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
     return bool(mallopt(_M_MMAP_THRESHOLD, int(mmap_threshold))
                 and mallopt(_M_TRIM_THRESHOLD, int(trim_threshold)))
+
+
+class WarningThrottle:
+    """At most one warning per cause per ``period`` seconds, carrying how many occurrences the
+    silent ones were.
+
+    ``cause`` is a stable key of the problem ('marker_missing', 'stale_head_pose'); the text may
+    change every time (an age, a value), which is why the key is not the text.
+
+    >>> throttle = WarningThrottle(2.0, unit='frame(s)')
+    >>> throttle.report('marker_missing', 'no head pose: marker red missing', now=10.0)
+    'no head pose: marker red missing'
+    >>> throttle.report('marker_missing', 'no head pose: marker red missing', now=11.0) is None
+    True
+    >>> throttle.report('marker_missing', 'no head pose: marker red missing', now=12.5)
+    'no head pose: marker red missing [2 frame(s) since the last warning]'
+    """
+
+    def __init__(self, period, unit='time(s)'):
+        self.period = float(period)
+        self.unit = unit
+        self._last = {}
+        self._pending = Counter()
+
+    def report(self, cause, text, now):
+        """``text`` to log at ``now`` [s], or ``None`` while throttled (it is still counted)."""
+        self._pending[cause] += 1
+        last = self._last.get(cause)
+        if last is not None and now - last < self.period:
+            return None
+        count = self._pending.pop(cause)
+        self._last[cause] = now
+        return text if last is None else f'{text} [{count} {self.unit} since the last warning]'
 
 
 def parse_help(name, description, argv):

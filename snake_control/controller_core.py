@@ -50,6 +50,9 @@ class TickResult:
     singular: bool = False
     scale: float = 1.0
     head_pose_stamp: float = math.nan
+    #: what kind of problem ``reason`` describes ('stale_head_pose', 'missing_joint', ...): a
+    #: stable key, where ``reason`` carries the values (and changes every tick)
+    cause: str = ''
 
 
 @dataclass
@@ -115,53 +118,58 @@ class ControllerCore:
         return self.activated_at is not None
 
     # -- decisions -----------------------------------------------------------------------------
-    def _zero(self, reason, t=0.0):
+    def _zero(self, cause, reason, t=0.0):
         self.counters['zero_ticks'] += 1
-        return TickResult(np.zeros(self.robot.input_dim), False, reason, t)
+        return TickResult(np.zeros(self.robot.input_dim), False, reason, t, cause=cause)
 
     def _stale(self, what, stamped, now):
+        """``(cause, reason)`` if ``stamped`` cannot be used at ``now``, else ``('', '')``."""
+        key = what.replace(' ', '_')
         if stamped is None:
-            return f'no {what} received yet'
+            return f'no_{key}', f'no {what} received yet'
         age = now - stamped.stamp
         if age > self.limits.input_timeout:
-            return f'{what} is {age:.3f} s old (input_timeout {self.limits.input_timeout} s)'
+            return (f'stale_{key}',
+                    f'{what} is {age:.3f} s old (input_timeout {self.limits.input_timeout} s)')
         if age < -self.limits.input_timeout:
-            return f'{what} is stamped {-age:.3f} s in the future (clocks disagree?)'
-        return ''
+            return (f'future_{key}',
+                    f'{what} is stamped {-age:.3f} s in the future (clocks disagree?)')
+        return '', ''
 
     def configuration(self):
-        """``(q, reason)`` from the latest inputs; ``q`` is None when they cannot be trusted."""
+        """``(q, cause, reason)`` from the latest inputs; ``q`` is None when they cannot be
+        trusted, and then ``cause`` is a stable key of the problem, ``reason`` its description."""
         x, y, yaw = self._pose.value
         positions = self._joints.value
         missing = [name for name in self.joint_names if name not in positions]
         if missing:
-            return None, f'joint state lacks joint {missing[0]!r}'
+            return None, 'missing_joint', f'joint state lacks joint {missing[0]!r}'
         phi = np.array([positions[name] for name in self.joint_names], dtype=float)
         if not np.all(np.isfinite(phi)):
             bad = self.joint_names[int(np.flatnonzero(~np.isfinite(phi))[0])]
-            return None, f'joint state has a non-finite angle for {bad!r}'
+            return None, 'non_finite_joint', f'joint state has a non-finite angle for {bad!r}'
         if not all(math.isfinite(v) for v in (x, y, yaw)):
-            return None, f'head pose is not finite: {(x, y, yaw)!r}'
+            return None, 'non_finite_head_pose', f'head pose is not finite: {(x, y, yaw)!r}'
         q = np.r_[x, y, yaw, phi]
-        return q, ''
+        return q, '', ''
 
     def tick(self, now):
         """One control step at time ``now`` [s, same clock as the stamps]."""
         self.counters['ticks'] += 1
         if not self.active:
-            return self._zero('not activated (call the activate service)')
+            return self._zero('not_activated', 'not activated (call the activate service)')
         t = now - self.activated_at
         for what, stamped in (('head pose', self._pose), ('joint state', self._joints)):
-            reason = self._stale(what, stamped, now)
-            if reason:
-                return self._zero(reason, t)
-        q, reason = self.configuration()
+            cause, reason = self._stale(what, stamped, now)
+            if cause:
+                return self._zero(cause, reason, t)
+        q, cause, reason = self.configuration()
         if q is None:
-            return self._zero(reason, t)
+            return self._zero(cause, reason, t)
         w_desired, w_rate = self.trajectory.value_and_rate(t)
         law = control_input(self.robot, q, w_desired, w_rate, self.gains)
         if not np.all(np.isfinite(law.u)):
-            return self._zero('the control law gave a non-finite command', t)
+            return self._zero('non_finite_command', 'the control law gave a non-finite command', t)
         velocities, scale = scale_to_limit(law.u, self.limits.max_joint_velocity)
         saturated = scale < 1.0
         singular = law.manipulability_a < self.limits.singular_threshold

@@ -31,6 +31,7 @@ import yaml
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
+from snake_cli.node_runtime import WarningThrottle
 from snake_control.controller_core import (ControllerCore, SafetyLimits, null_space_share,
                                            passive_reference_names)
 from snake_control.kinematics import forward_kinematics
@@ -161,8 +162,9 @@ def build_node():
                                MarkerArray=MarkerArray, Point=Point,
                                DiagnosticArray=DiagnosticArray, DiagnosticStatus=DiagnosticStatus,
                                KeyValue=KeyValue)
-            self._last_reason = None
-            self._last_reason_log = -math.inf
+            # A reason's text changes every tick (an age), so the throttle keys on its cause.
+            self._throttle = WarningThrottle(2.0, unit='tick(s)')
+            self._zeroed = False
             self._tick_count = 0
             self._markers_every = max(1, int(round(rate / TOPICS['body_markers'].rate_hz)))
             self._last_result = None
@@ -189,7 +191,8 @@ def build_node():
 
         def _on_joints(self, message):
             if len(message.position) != len(message.name):
-                self._warn(f'joint state with {len(message.name)} names but '
+                self._warn('malformed_joint_state',
+                           f'joint state with {len(message.name)} names but '
                            f'{len(message.position)} positions ignored')
                 return
             self.core.set_joint_state(message.name, message.position,
@@ -235,12 +238,10 @@ def build_node():
             return self._result_type(successful=True)
 
         # -- outputs --------------------------------------------------------------------------
-        def _warn(self, reason):
-            now = self._now()
-            if reason != self._last_reason or now - self._last_reason_log > 2.0:
-                self.get_logger().warning(f'commanding zero velocity: {reason}')
-                self._last_reason_log = now
-            self._last_reason = reason
+        def _warn(self, cause, text):
+            text = self._throttle.report(cause, text, self._now())
+            if text is not None:
+                self.get_logger().warning(text)
 
         def _array(self, values, labels):
             types = self._types
@@ -271,12 +272,13 @@ def build_node():
             self._last_result = result
             self.publish_command(result.velocities)
             if not result.ok:
-                if self.core.active or self._last_reason is None:
-                    self._warn(result.reason)
+                if self.core.active or not self._zeroed:     # 'not activated' is said once
+                    self._warn(result.cause, f'commanding zero velocity: {result.reason}')
+                self._zeroed = True
                 return
-            if self._last_reason is not None:
+            if self._zeroed:
                 self.get_logger().info('inputs good again: control resumed')
-                self._last_reason = None
+                self._zeroed = False
             if result.singular:
                 self._warn_singular(result)
             law = result.law
@@ -293,17 +295,14 @@ def build_node():
                 publishers['body_markers'].publish(self._body_markers())
 
         def _warn_singular(self, result):
-            now = self._now()
-            if now - getattr(self, '_last_singular_log', -math.inf) > 2.0:
-                self.get_logger().warning(
-                    f'near a singularity: manipulability of A '
-                    f'{result.law.manipulability_a:.3g} < {self.core.limits.singular_threshold}; '
-                    f'command scaled by {result.scale:.3g}')
-                self._last_singular_log = now
+            self._warn('singular', f'near a singularity: manipulability of A '
+                                   f'{result.law.manipulability_a:.3g} < '
+                                   f'{self.core.limits.singular_threshold}; '
+                                   f'command scaled by {result.scale:.3g}')
 
         def _body_markers(self):
             types = self._types
-            q, _ = self.core.configuration()
+            q = self.core.configuration()[0]
             body = forward_kinematics(self.robot, q)
             stamp = self.get_clock().now().to_msg()
             links = types['Marker'](type=types['Marker'].LINE_STRIP, id=0, ns='links')

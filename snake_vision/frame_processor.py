@@ -3,7 +3,7 @@
 :class:`StereoFrameProcessor` takes CameraInfo and Image messages (any objects with their
 fields), checks them, and turns a synchronized pair into a
 :class:`~snake_vision.marker_tracker.HeadMeasurement` or a :class:`FrameRejected` with a reason
-key.  :class:`VisionStatistics` and :class:`WarningThrottle` hold what the node reports.
+key.  :class:`VisionStatistics` holds what the node reports.
 
 Reason keys (counted separately): ``no_camera_info``, ``camera_info_invalid``, ``bad_image``,
 ``size_mismatch`` and the tracker's (``marker_missing``, ``no_stereo_match``, ``bad_geometry``,
@@ -129,26 +129,6 @@ class StereoFrameProcessor:
             return self.tracker.measure(self._geometry, left, right)
         except MeasurementError as error:
             raise FrameRejected(error.reason, str(error)) from None
-
-
-class WarningThrottle:
-    """At most one warning per reason per ``period`` seconds, carrying the count since the last one."""
-
-    def __init__(self, period):
-        self.period = float(period)
-        self._last = {}
-        self._pending = Counter()
-
-    def report(self, reason, message, now):
-        """Text to log now, or ``None`` while throttled (the frame is still counted)."""
-        self._pending[reason] += 1
-        last = self._last.get(reason)
-        if last is not None and now - last < self.period:
-            return None
-        count = self._pending.pop(reason)
-        self._last[reason] = now
-        suffix = '' if last is None else f' [{count} frame(s) since the last warning]'
-        return f'no head pose ({reason}): {message}{suffix}'
 
 
 @dataclass

@@ -33,8 +33,9 @@ from msg_schemas.planar import yaw_quaternion
 from snake_vision.image_cdr import ImageCdrError, decode_image
 from snake_control.paths import config_path
 from snake_vision.camera_model import CameraConfigError, load_extrinsics
+from snake_cli.node_runtime import WarningThrottle
 from snake_vision.frame_processor import (FrameRejected, StereoFrameProcessor, VisionStatistics,
-                                          WarningThrottle, stamp_to_ns)
+                                          stamp_to_ns)
 from snake_vision.marker_config import MarkerConfigError, load_marker_layout
 from snake_vision.stamp_sync import LEFT, RIGHT, StampSynchronizer
 
@@ -76,7 +77,8 @@ class VisionNode(Node):
         self.processor = StereoFrameProcessor(
             layout, extrinsics, tracking=self.get_parameter('tracking').value)
         self.statistics = VisionStatistics()
-        self.throttle = WarningThrottle(self.get_parameter('warning_period').value)
+        self.throttle = WarningThrottle(self.get_parameter('warning_period').value,
+                                        unit='frame(s)')
         #: the most recent warnings logged (for tests and post-mortem)
         self.recent_warnings = deque(maxlen=50)
         self._sync = StampSynchronizer(
@@ -84,6 +86,9 @@ class VisionNode(Node):
         self._pending = deque()
         self._max_pending = self.get_parameter('max_pending_pairs').value
         self._configuration_warned = False
+        #: images received per side, and when the last one of either arrived [ns]
+        self._images_received = {LEFT: 0, RIGHT: 0}
+        self._last_image_ns = self.get_clock().now().nanoseconds
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         def qos(key):
@@ -157,6 +162,8 @@ class VisionNode(Node):
         # The middleware's reception time would be better, but rclpy's EventsExecutor raises
         # SystemError for raw subscriptions whose callback takes the MessageInfo.
         arrival_ns = self.get_clock().now().nanoseconds
+        self._images_received[side] += 1
+        self._last_image_ns = arrival_ns
         pair = self._sync.add(side, stamp_to_ns(message.header.stamp), message)
         if pair is None:
             # Search this image's tracking windows while its partner is still in transit.
@@ -207,7 +214,8 @@ class VisionNode(Node):
 
     def _reject(self, reason, message):
         self.statistics.record_rejection(reason)
-        text = self.throttle.report(reason, message, self.get_clock().now().nanoseconds * 1e-9)
+        text = self.throttle.report(reason, f'no head pose ({reason}): {message}',
+                                    self.get_clock().now().nanoseconds * 1e-9)
         if text is not None:
             self.recent_warnings.append((reason, text))
             self.get_logger().warning(text)
@@ -218,7 +226,17 @@ class VisionNode(Node):
         status.name = f'{NODE_NAME}: head pose'
         status.hardware_id = 'stereo_cameras'
         rate = self.statistics.detection_rate
-        if self.statistics.pairs == 0:
+        silence = (self.get_clock().now().nanoseconds - self._last_image_ns) * 1e-9
+        if silence > max(1.0, self.throttle.period):
+            # Without images the node publishes nothing, so this is the only sign of it.
+            status.level = DiagnosticStatus.WARN
+            status.message = (f'no image for {silence:.1f} s on {TOPICS["left_image"].name} or '
+                              f'{TOPICS["right_image"].name} (received since start: '
+                              f'{self._images_received[LEFT]} left, '
+                              f'{self._images_received[RIGHT]} right)')
+            self.get_logger().warning(status.message,
+                                      throttle_duration_sec=max(1.0, self.throttle.period))
+        elif self.statistics.pairs == 0:
             status.level, status.message = DiagnosticStatus.WARN, 'no stereo pair received yet'
         elif self.processor.has_camera_info and self.processor.geometry is None:
             status.level, status.message = DiagnosticStatus.ERROR, 'CameraInfo unusable'

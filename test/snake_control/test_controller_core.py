@@ -41,17 +41,20 @@ def test_commands_zero_until_activated_and_t_counts_from_activation():
     assert np.allclose(result.velocities, expected)
 
 
-@pytest.mark.parametrize('spoil, reason', [
-    (lambda core: core.set_head_pose(0, 0, np.pi, 99.5), 'head pose is 0.500 s old'),
-    (lambda core: core.set_joint_state(core.joint_names, Q0[3:], 99.8), 'joint state is 0.200'),
-    (lambda core: core.set_head_pose(0, 0, np.pi, 101.0), 'in the future'),
-    (lambda core: core.set_joint_state(core.joint_names[:-1], Q0[3:-1], 100.0),
+@pytest.mark.parametrize('spoil, cause, reason', [
+    (lambda core: core.set_head_pose(0, 0, np.pi, 99.5), 'stale_head_pose',
+     'head pose is 0.500 s old'),
+    (lambda core: core.set_joint_state(core.joint_names, Q0[3:], 99.8), 'stale_joint_state',
+     'joint state is 0.200'),
+    (lambda core: core.set_head_pose(0, 0, np.pi, 101.0), 'future_head_pose', 'in the future'),
+    (lambda core: core.set_joint_state(core.joint_names[:-1], Q0[3:-1], 100.0), 'missing_joint',
      "lacks joint 'joint_6'"),
     (lambda core: core.set_joint_state(core.joint_names, np.r_[Q0[3:-1], np.nan], 100.0),
-     "non-finite angle for 'joint_6'"),
-    (lambda core: core.set_head_pose(np.inf, 0, np.pi, 100.0), 'head pose is not finite'),
+     'non_finite_joint', "non-finite angle for 'joint_6'"),
+    (lambda core: core.set_head_pose(np.inf, 0, np.pi, 100.0), 'non_finite_head_pose',
+     'head pose is not finite'),
 ])
-def test_untrusted_inputs_give_zero_with_a_reason_and_control_resumes(spoil, reason):
+def test_untrusted_inputs_give_zero_with_a_reason_and_control_resumes(spoil, cause, reason):
     core = make_core()
     core.activate(99.0)
     feed(core, Q0, 100.0)
@@ -60,6 +63,8 @@ def test_untrusted_inputs_give_zero_with_a_reason_and_control_resumes(spoil, rea
     result = core.tick(100.0)
     assert not result.ok and reason in result.reason
     assert np.array_equal(result.velocities, np.zeros(6))
+    # The cause is the same however old the input gets: the node throttles its warning by it.
+    assert result.cause == cause == core.tick(100.05).cause
     feed(core, Q0, 100.01)
     assert core.tick(100.01).ok
 

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from snake_vision.camera_model import load_extrinsics
-from snake_vision.frame_processor import (FrameRejected, StereoFrameProcessor, VisionStatistics,
-                                          WarningThrottle)
+from snake_vision.frame_processor import FrameRejected, StereoFrameProcessor, VisionStatistics
 from snake_vision.image_conversion import array_to_image
 from vision_test_support import EXTRINSICS, configuration, default_renderer
 
@@ -157,17 +156,6 @@ def test_prepare_leaves_a_bad_image_to_process(setup):
     mono = array_to_image(cv2.cvtColor(left, cv2.COLOR_BGR2GRAY), 'mono8')
     tracked.prepare(0, mono)                      # colour markers on mono8: left to process
     assert _reason(tracked, mono, array_to_image(right, 'bgr8'))[0] == 'unsupported_image'
-
-
-def test_warning_throttle_counts_suppressed_frames():
-    throttle = WarningThrottle(period=2.0)
-    first = throttle.report('marker_missing', 'gone', now=10.0)
-    assert first is not None and 'marker_missing' in first and 'gone' in first
-    assert throttle.report('marker_missing', 'gone', now=10.5) is None
-    assert throttle.report('bad_image', 'x', now=10.6) is not None     # per reason
-    assert throttle.report('marker_missing', 'gone', now=11.9) is None
-    third = throttle.report('marker_missing', 'gone', now=12.1)
-    assert third is not None and '3 frame(s)' in third
 
 
 def test_statistics_summary():

@@ -207,3 +207,33 @@ def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
     warned = {reason for reason, _ in vision.recent_warnings}
     assert warned == {'bad_image', 'size_mismatch', 'marker_missing', 'camera_info_invalid'}
     assert vision.statistics.pairs == 5 and vision.statistics.poses == 1
+
+
+def test_no_images_at_all_is_reported_not_silent(ros_context):
+    """A node whose cameras send nothing publishes no pose; its diagnostics say so, by topic."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from snake_vision.vision_node import VisionNode
+    vision = VisionNode(context=ros_context,
+                        parameter_overrides=[Parameter('diagnostics_period', value=0.1)])
+    tester = Node('vision_silence_tester', context=ros_context)
+    diagnostics = []
+    _subscribe(tester, 'diagnostics', diagnostics)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(vision)
+    executor.add_node(tester)
+    stop = threading.Event()
+    thread = threading.Thread(target=_spin_until, args=(executor, stop), daemon=True)
+    thread.start()
+    try:
+        wait_for(lambda: any('no image for' in d.status[0].message for d in diagnostics),
+                 timeout=10, what='diagnostics saying that no image arrives')
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        executor.shutdown()
+        vision.destroy_node()
+        tester.destroy_node()
+    status = next(d.status[0] for d in diagnostics if 'no image for' in d.status[0].message)
+    assert status.level == DiagnosticStatus.WARN
+    assert TOPICS['left_image'].name in status.message and '0 left, 0 right' in status.message
