@@ -148,6 +148,15 @@ class GraphObserver:
         with self.lock:
             return self.counts[key]
 
+    def describe(self):
+        """One line for an error: messages received per topic, and every status not OK."""
+        with self.lock:
+            counts = ', '.join(f'{key} {self.counts[key]}' for key in sorted(self.counts))
+            troubles = '; '.join(f'{name}: {status["message"]}'
+                                 for name, status in sorted(self.diagnostics.items())
+                                 if status['level'] != 0)
+        return f'messages received: {counts or "none"}; diagnostics not OK: {troubles or "none"}'
+
     def latest(self, key):
         with self.lock:
             values = self.series[key]
@@ -254,7 +263,9 @@ class ExperimentGraph:
                     raise GraphError(f'{name} exited with code {process.returncode} while '
                                      f'waiting for {what}; see {self.run_dir}/logs/{name}.log')
             if time.monotonic() > deadline:
-                raise GraphError(f'timed out after {timeout} s waiting for {what}')
+                seen = f'; {self.observer.describe()}' if self.observer is not None else ''
+                raise GraphError(f'timed out after {timeout} s waiting for {what}{seen}; logs '
+                                 f'in {self.run_dir}/logs')
             time.sleep(0.02)
 
     def start(self, timeout=60.0):
