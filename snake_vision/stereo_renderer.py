@@ -233,7 +233,12 @@ class StereoRenderer:
         if scene.lighting_gain != 1.0 or scene.lighting_gradient != 0.0:
             image = cv2.multiply(image, self._gain_field(), dtype=cv2.CV_8U)
         if scene.noise_sigma > 0:
-            image = cv2.add(image, self._noise_for(rng), dtype=cv2.CV_8U)
+            # Signed noise as two saturating uint8 operations: a pixel's noise is in one of the
+            # two parts only, so this is exactly clip(image + noise, 0, 255), and 6x faster than
+            # OpenCV's mixed-type add of an int16 array (0.09 vs 0.56 ms at 640x480).
+            positive, negative = self._noise_for(rng)
+            image = cv2.add(image, positive)
+            cv2.subtract(image, negative, dst=image)
         return image
 
     def _gain_field(self):
@@ -244,19 +249,23 @@ class StereoRenderer:
                 np.broadcast_to(gain, (self.height, self.width, 3)), dtype=np.float32)
         return self._gain
 
+    def _draw_noise(self, rng, shape):
+        """Rounded Gaussian noise [grey levels] as ``(positive part, negative part)``, uint8."""
+        noise = np.rint(rng.standard_normal(shape, dtype=np.float32) * self.scene.noise_sigma)
+        return (np.clip(noise, 0, 255).astype(np.uint8),
+                np.clip(-noise, 0, 255).astype(np.uint8))
+
     def _noise_for(self, rng):
-        shape = (self.height, self.width, 3)
+        """This image's noise as :meth:`_draw_noise` gives it."""
         if not self.scene.noise_pool:
-            return np.rint(rng.standard_normal(shape, dtype=np.float32)
-                           * self.scene.noise_sigma).astype(np.int16)
+            return self._draw_noise(rng, (self.height, self.width, 3))
         if self._noise is None:
             # A fixed pool, so that an image depends on (q, rng) only, not on the renderer's past.
-            pool_shape = (self.height + _NOISE_MARGIN, self.width + _NOISE_MARGIN, 3)
-            pool_rng = np.random.default_rng(_NOISE_POOL_SEED)
-            self._noise = np.rint(pool_rng.standard_normal(pool_shape, dtype=np.float32)
-                                  * self.scene.noise_sigma).astype(np.int16)
+            self._noise = self._draw_noise(
+                np.random.default_rng(_NOISE_POOL_SEED),
+                (self.height + _NOISE_MARGIN, self.width + _NOISE_MARGIN, 3))
         dy, dx = rng.integers(0, _NOISE_MARGIN, size=2)
-        return self._noise[dy:dy + self.height, dx:dx + self.width]
+        return tuple(part[dy:dy + self.height, dx:dx + self.width] for part in self._noise)
 
     def _fill_floor_region(self, image, side, region):
         """Blend a :class:`FloorRegion` into ``image`` with exact coverage (as the discs), in
@@ -295,27 +304,37 @@ class StereoRenderer:
         half_width = self.scene.body_width / 2.0
         top = self.layout.height
         grey = (self.scene.body_grey,) * 3
-        points = body.joint_points
-        for index, angle in enumerate(body.link_angles):
-            start, end = points[index], points[index + 1]
-            normal = np.array([-math.sin(angle), math.cos(angle)]) * half_width
-            corners = np.array([start + normal, start - normal, end - normal, end + normal])
-            box = np.vstack([np.column_stack([corners, np.zeros(4)]),
-                             np.column_stack([corners, np.full(4, top)])])
-            pixels, depth = self._project(side, box)
-            if np.any(depth <= 0):
+        points = np.asarray(body.joint_points, dtype=float)
+        angles = np.asarray(body.link_angles, dtype=float)
+        links = len(angles)
+        # Every link's box (4 floor and 4 top corners) and every inner joint's floor and top
+        # centre, projected in one product: per-point projections were most of this function.
+        normals = np.column_stack([-np.sin(angles), np.cos(angles)]) * half_width
+        starts, ends = points[:-1], points[1:]
+        corners = np.stack([starts + normals, starts - normals, ends - normals, ends + normals],
+                           axis=1)                                       # (links, 4, 2)
+        boxes = np.concatenate([np.dstack([corners, np.zeros((links, 4, 1))]),
+                                np.dstack([corners, np.full((links, 4, 1), top)])], axis=1)
+        joints = points[1:-1]
+        joint_centres = np.concatenate([np.column_stack([joints, np.zeros(len(joints))]),
+                                        np.column_stack([joints, np.full(len(joints), top)])])
+        pixels, depth = self._project(side, np.concatenate([boxes.reshape(-1, 3),
+                                                            joint_centres]))
+        scale = 1 << _SHIFT
+        fixed = np.rint(pixels * scale).astype(np.int32)
+        box_pixels, box_depth = fixed[:8 * links].reshape(links, 8, 2), depth[:8 * links]
+        for index in range(links):
+            if np.any(box_depth[8 * index:8 * index + 8] <= 0):
                 continue
-            hull = cv2.convexHull(np.rint(pixels * (1 << _SHIFT)).astype(np.int32))
-            cv2.fillConvexPoly(image, hull, grey, cv2.LINE_AA, _SHIFT)
+            cv2.fillConvexPoly(image, cv2.convexHull(box_pixels[index]), grey, cv2.LINE_AA,
+                               _SHIFT)
         fx = self.rig.intrinsics.fx
-        for joint in points[1:-1]:
-            for z in (0.0, top):
-                pixel, depth = self._project(side, np.array([[joint[0], joint[1], z]]))
-                if depth[0] <= 0:
-                    continue
-                centre = tuple(int(c) for c in np.rint(pixel[0] * (1 << _SHIFT)))
-                radius = int(round(fx * half_width / depth[0] * (1 << _SHIFT)))
-                cv2.circle(image, centre, radius, grey, -1, cv2.LINE_AA, _SHIFT)
+        for centre, centre_depth in zip(fixed[8 * links:], depth[8 * links:]):
+            if centre_depth <= 0:
+                continue
+            radius = int(round(fx * half_width / centre_depth * scale))
+            cv2.circle(image, (int(centre[0]), int(centre[1])), radius, grey, -1, cv2.LINE_AA,
+                       _SHIFT)
 
     def _draw_markers(self, image, side, body):
         origin = body.joint_points[0]
