@@ -191,6 +191,9 @@ def build_node():
         def _publish_cameras(self):
             q = self.plant.state.q          # the state at exposure
             left, right = self.renderer.render(q, self.rng)
+            # Stamped once the pair exists, as a camera that stamps at the end of readout: the
+            # render time (2.6 ms a pair here) is the simulator's cost, not a camera's, so it
+            # stays out of the latency figures; the head moves 0.03 mm in it at 10 mm/s.
             stamp = self.get_clock().now().to_msg()
             self.cameras.publish(left, right, stamp)
             self.frames += 1
