@@ -86,9 +86,10 @@ class VisionNode(Node):
         self._pending = deque()
         self._max_pending = self.get_parameter('max_pending_pairs').value
         self._configuration_warned = False
-        #: images received per side, and when the last one of either arrived [ns]
+        #: images received per side, and when the last one of each side arrived [ns]
         self._images_received = {LEFT: 0, RIGHT: 0}
-        self._last_image_ns = self.get_clock().now().nanoseconds
+        started_ns = self.get_clock().now().nanoseconds
+        self._last_image_ns = {LEFT: started_ns, RIGHT: started_ns}
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         def qos(key):
@@ -163,7 +164,7 @@ class VisionNode(Node):
         # SystemError for raw subscriptions whose callback takes the MessageInfo.
         arrival_ns = self.get_clock().now().nanoseconds
         self._images_received[side] += 1
-        self._last_image_ns = arrival_ns
+        self._last_image_ns[side] = arrival_ns
         pair = self._sync.add(side, stamp_to_ns(message.header.stamp), message)
         if pair is None:
             # Search this image's tracking windows while its partner is still in transit.
@@ -226,16 +227,18 @@ class VisionNode(Node):
         status.name = f'{NODE_NAME}: head pose'
         status.hardware_id = 'stereo_cameras'
         rate = self.statistics.detection_rate
-        silence = (self.get_clock().now().nanoseconds - self._last_image_ns) * 1e-9
-        if silence > max(1.0, self.throttle.period):
-            # Without images the node publishes nothing, so this is the only sign of it.
+        now_ns = self.get_clock().now().nanoseconds
+        limit = max(1.0, self.throttle.period)
+        silent = [f'{(now_ns - self._last_image_ns[side]) * 1e-9:.1f} s on {TOPICS[key].name}'
+                  for side, key in ((LEFT, 'left_image'), (RIGHT, 'right_image'))
+                  if (now_ns - self._last_image_ns[side]) * 1e-9 > limit]
+        if silent:
+            # Without both images no pair forms and the node publishes nothing: the only sign.
             status.level = DiagnosticStatus.WARN
-            status.message = (f'no image for {silence:.1f} s on {TOPICS["left_image"].name} or '
-                              f'{TOPICS["right_image"].name} (received since start: '
+            status.message = (f'no image for {" and ".join(silent)} (received since start: '
                               f'{self._images_received[LEFT]} left, '
                               f'{self._images_received[RIGHT]} right)')
-            self.get_logger().warning(status.message,
-                                      throttle_duration_sec=max(1.0, self.throttle.period))
+            self.get_logger().warning(status.message, throttle_duration_sec=limit)
         elif self.statistics.pairs == 0:
             status.level, status.message = DiagnosticStatus.WARN, 'no stereo pair received yet'
         elif self.processor.has_camera_info and self.processor.geometry is None:

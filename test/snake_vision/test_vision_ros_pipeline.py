@@ -209,14 +209,18 @@ def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
     assert vision.statistics.pairs == 5 and vision.statistics.poses == 1
 
 
-def test_no_images_at_all_is_reported_not_silent(ros_context):
-    """A node whose cameras send nothing publishes no pose; its diagnostics say so, by topic."""
+def test_missing_images_are_reported_by_topic_not_silent(ros_context):
+    """A node whose cameras send nothing, or only one of them, forms no pair and publishes no
+    pose; its diagnostics say which topic is silent."""
     from diagnostic_msgs.msg import DiagnosticStatus
 
     from snake_vision.vision_node import VisionNode
+    left_topic, right_topic = TOPICS['left_image'].name, TOPICS['right_image'].name
     vision = VisionNode(context=ros_context,
                         parameter_overrides=[Parameter('diagnostics_period', value=0.1)])
     tester = Node('vision_silence_tester', context=ros_context)
+    left_publisher = tester.create_publisher(TOPICS['left_image'].message_class(), left_topic,
+                                             TOPICS['left_image'].qos_profile())
     diagnostics = []
     _subscribe(tester, 'diagnostics', diagnostics)
     executor = SingleThreadedExecutor(context=ros_context)
@@ -225,15 +229,30 @@ def test_no_images_at_all_is_reported_not_silent(ros_context):
     stop = threading.Event()
     thread = threading.Thread(target=_spin_until, args=(executor, stop), daemon=True)
     thread.start()
+
+    def statuses(predicate):
+        return [d.status[0] for d in list(diagnostics) if predicate(d.status[0].message)]
+
     try:
-        wait_for(lambda: any('no image for' in d.status[0].message for d in diagnostics),
-                 timeout=10, what='diagnostics saying that no image arrives')
+        wait_for(lambda: statuses(lambda m: left_topic in m and right_topic in m), timeout=10,
+                 what='diagnostics naming both silent image topics')
+        image = array_to_image(np.zeros((48, 64, 3), np.uint8), 'bgr8', Time(sec=1))
+        wait_for(lambda: left_publisher.get_subscription_count() >= 1, timeout=10,
+                 what='DDS matching')
+        seen = len(diagnostics)
+
+        def only_right_silent():
+            left_publisher.publish(image)            # the left camera alone keeps sending
+            return [d for d in list(diagnostics)[seen:]
+                    if right_topic in d.status[0].message and left_topic not in
+                    d.status[0].message and 'left, 0 right' in d.status[0].message]
+        wait_for(only_right_silent, timeout=10, what='diagnostics naming the right topic only')
     finally:
         stop.set()
         thread.join(timeout=5)
         executor.shutdown()
         vision.destroy_node()
         tester.destroy_node()
-    status = next(d.status[0] for d in diagnostics if 'no image for' in d.status[0].message)
-    assert status.level == DiagnosticStatus.WARN
-    assert TOPICS['left_image'].name in status.message and '0 left, 0 right' in status.message
+    both = statuses(lambda m: left_topic in m and right_topic in m)[0]
+    assert both.level == DiagnosticStatus.WARN and '0 left, 0 right' in both.message
+    assert vision.statistics.pairs == 0
