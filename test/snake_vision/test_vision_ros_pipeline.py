@@ -1,5 +1,6 @@
 """Through ROS topics: the simulated cameras and the vision node in separate processes; and the
 vision node's handling of bad input arriving over DDS."""
+import contextlib
 import math
 import signal
 import subprocess
@@ -54,6 +55,25 @@ def _spin_until(executor, stop):
         executor.spin_once(timeout_sec=0.02)
 
 
+@contextlib.contextmanager
+def _spinning(context, *nodes):
+    """Spin ``nodes`` in a background thread for the ``with`` block, then destroy them."""
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    stop = threading.Event()
+    thread = threading.Thread(target=_spin_until, args=(executor, stop), daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+
+
 def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env):
     """Once the graph is connected (the first pose arrived: every link from the cameras to the
     vision node and on to this test carried data), each of the next pairs gets its pose, stamped
@@ -63,51 +83,45 @@ def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env):
     received = {key: [] for key in CAMERA_KEYS + ('head_pose', 'sim_true_head_pose')}
     for key, sink in received.items():
         _subscribe(node, key, sink)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(node)
-    stop = threading.Event()
     # Spin continuously (not between polls of wait_for): 6 topics at 30 Hz must not back up.
-    thread = threading.Thread(target=_spin_until, args=(executor, stop), daemon=True)
-    thread.start()
-    vision = subprocess.Popen([sys.executable, '-m', 'snake_vision.vision_node'], env=ros_env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    camera = subprocess.Popen(
-        [sys.executable, '-m', 'snake_vision.stereo_camera_sim_node', '--ros-args',
-         '-p', 'rate:=30.0', '-p', 'wait_for_subscribers:=2', '-p', 'motion:=circle',
-         '-p', 'circle_radius:=0.3', '-p', 'circle_period:=3.0', '-p', 'publish_true_pose:=true'],
-        env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    with _spinning(ros_context, node):
+        vision = subprocess.Popen([sys.executable, '-m', 'snake_vision.vision_node'],
+                                  env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                  text=True)
+        camera = subprocess.Popen(
+            [sys.executable, '-m', 'snake_vision.stereo_camera_sim_node', '--ros-args',
+             '-p', 'rate:=30.0', '-p', 'wait_for_subscribers:=2', '-p', 'motion:=circle',
+             '-p', 'circle_radius:=0.3', '-p', 'circle_period:=3.0',
+             '-p', 'publish_true_pose:=true'],
+            env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
-    def stamps(key):
-        return [stamp_to_ns(m.header.stamp) for m in list(received[key])]
+        def stamps(key):
+            return [stamp_to_ns(m.header.stamp) for m in list(received[key])]
 
-    def rendered_after_first_pose():
-        """Stamps of the pairs rendered after the first pose: seen on any camera topic or the
-        true pose (a lossy Python subscriber may miss single messages on one topic)."""
-        poses = stamps('head_pose')
-        if not poses:
-            return []
-        seen = set()
-        for key in CAMERA_KEYS + ('sim_true_head_pose',):
-            seen.update(s for s in stamps(key) if s > min(poses))
-        return sorted(seen)[:frames]
+        def rendered_after_first_pose():
+            """Stamps of the pairs rendered after the first pose: seen on any camera topic or the
+            true pose (a lossy Python subscriber may miss single messages on one topic)."""
+            poses = stamps('head_pose')
+            if not poses:
+                return []
+            seen = set()
+            for key in CAMERA_KEYS + ('sim_true_head_pose',):
+                seen.update(s for s in stamps(key) if s > min(poses))
+            return sorted(seen)[:frames]
 
-    def settled():
-        assert vision.poll() is None and camera.poll() is None, 'a node process died'
-        window = rendered_after_first_pose()
-        if len(window) < frames:
-            return False
-        poses = set(stamps('head_pose'))
-        # Done when every pair has its pose, or the poses have moved well past the window.
-        return all(s in poses for s in window) or sum(s > window[-1] for s in poses) > 15
-    try:
-        wait_for(settled, timeout=60, what=f'poses for {frames} pairs')
-    finally:
-        vision_rc, vision_err = _stop(vision)
-        camera_rc, camera_err = _stop(camera)
-        stop.set()
-        thread.join(timeout=5)
-        executor.shutdown()
-        node.destroy_node()
+        def settled():
+            assert vision.poll() is None and camera.poll() is None, 'a node process died'
+            window = rendered_after_first_pose()
+            if len(window) < frames:
+                return False
+            poses = set(stamps('head_pose'))
+            # Done when every pair has its pose, or the poses have moved well past the window.
+            return all(s in poses for s in window) or sum(s > window[-1] for s in poses) > 15
+        try:
+            wait_for(settled, timeout=60, what=f'poses for {frames} pairs')
+        finally:
+            vision_rc, vision_err = _stop(vision)
+            camera_rc, camera_err = _stop(camera)
     assert (vision_rc, camera_rc) == (0, 0), vision_err + camera_err
     assert 'Traceback' not in vision_err + camera_err
     window = rendered_after_first_pose()
@@ -142,13 +156,7 @@ def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
     poses, diagnostics = [], []
     _subscribe(tester, 'head_pose', poses)
     _subscribe(tester, 'diagnostics', diagnostics)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(vision)
-    executor.add_node(tester)
-    stop = threading.Event()
-    thread = threading.Thread(target=_spin_until, args=(executor, stop), daemon=True)
-    thread.start()
-    try:
+    with _spinning(ros_context, vision, tester):
         wait_for(lambda: all(p.get_subscription_count() >= 1 for p in publishers.values())
                  and tester.count_publishers(TOPICS['head_pose'].name) >= 1, timeout=10,
                  what='DDS matching')
@@ -196,12 +204,6 @@ def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
         wait_for(lambda: any(dict((kv.key, kv.value) for kv in d.status[0].values)
                              .get('rejected_camera_info_invalid') == '1' for d in diagnostics),
                  timeout=10, what='diagnostics counting the rejections')
-    finally:
-        stop.set()
-        thread.join(timeout=5)
-        executor.shutdown()
-        vision.destroy_node()
-        tester.destroy_node()
     assert [stamp_to_ns(p.header.stamp) for p in poses] == [5_000_000_000]
     assert abs(poses[0].pose.position.x - q[0]) < 1e-3
     warned = {reason for reason, _ in vision.recent_warnings}
@@ -223,17 +225,10 @@ def test_missing_images_are_reported_by_topic_not_silent(ros_context):
                                              TOPICS['left_image'].qos_profile())
     diagnostics = []
     _subscribe(tester, 'diagnostics', diagnostics)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(vision)
-    executor.add_node(tester)
-    stop = threading.Event()
-    thread = threading.Thread(target=_spin_until, args=(executor, stop), daemon=True)
-    thread.start()
-
     def statuses(predicate):
         return [d.status[0] for d in list(diagnostics) if predicate(d.status[0].message)]
 
-    try:
+    with _spinning(ros_context, vision, tester):
         wait_for(lambda: statuses(lambda m: left_topic in m and right_topic in m), timeout=10,
                  what='diagnostics naming both silent image topics')
         image = array_to_image(np.zeros((48, 64, 3), np.uint8), 'bgr8', Time(sec=1))
@@ -247,12 +242,6 @@ def test_missing_images_are_reported_by_topic_not_silent(ros_context):
                     if right_topic in d.status[0].message and left_topic not in
                     d.status[0].message and 'left, 0 right' in d.status[0].message]
         wait_for(only_right_silent, timeout=10, what='diagnostics naming the right topic only')
-    finally:
-        stop.set()
-        thread.join(timeout=5)
-        executor.shutdown()
-        vision.destroy_node()
-        tester.destroy_node()
     both = statuses(lambda m: left_topic in m and right_topic in m)[0]
     assert both.level == DiagnosticStatus.WARN and '0 left, 0 right' in both.message
     assert vision.statistics.pairs == 0
