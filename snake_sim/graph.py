@@ -28,6 +28,7 @@ import yaml
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
 from snake_control.paths import config_path
+from snake_sim.dds_profile import RESTART_PARTICIPANT_IDS, write_profile_with_participant_id
 
 #: process name -> python module with main()
 NODE_MODULES = {
@@ -185,6 +186,7 @@ class ExperimentGraph:
             os.environ[key] = self.env[key]
         self.controller_overrides = dict(controller_overrides or {})
         self.processes = {}
+        self.restarts = 0             # processes started again (each gets its own DDS profile)
         self.stopped = set()          # processes stopped on purpose (not a failure)
         self.log_files = {}
         self.observer = None
@@ -229,16 +231,30 @@ class ExperimentGraph:
 
     # -- processes -----------------------------------------------------------------------------
     def start_process(self, name):
-        """(Re)start one node process with its parameter file; output goes to logs/<name>.log."""
+        """(Re)start one node process with its parameter file; output goes to logs/<name>.log.
+
+        A restart gets a participant ID of its own (:mod:`snake_sim.dds_profile` says why)."""
         values = self.parameters()[name]
         arguments = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--params-file',
                      self._write_parameters(name, values)]
+        env = self.env
+        if name in self.processes:
+            env = dict(self.env, FASTRTPS_DEFAULT_PROFILES_FILE=self._restart_profile(name))
         log_file = open(os.path.join(self.run_dir, 'logs', f'{name}.log'), 'a', encoding='utf-8')
         self.log_files[name] = log_file
         self.stopped.discard(name)
-        self.processes[name] = subprocess.Popen(arguments, env=self.env, stdout=log_file,
+        self.processes[name] = subprocess.Popen(arguments, env=env, stdout=log_file,
                                                 stderr=subprocess.STDOUT, text=True)
         return self.processes[name]
+
+    def _restart_profile(self, name):
+        """A Fast DDS profile for restarting ``name``: the graph's, with the next unused
+        participant ID."""
+        participant_id = RESTART_PARTICIPANT_IDS[self.restarts % len(RESTART_PARTICIPANT_IDS)]
+        self.restarts += 1
+        return write_profile_with_participant_id(
+            self.env['FASTRTPS_DEFAULT_PROFILES_FILE'], participant_id,
+            os.path.join(self.run_dir, 'params', f'{name}-fastdds-{participant_id}.xml'))
 
     def stop_process(self, name, timeout=10.0, kill=False):
         process = self.processes.get(name)

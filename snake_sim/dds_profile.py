@@ -1,0 +1,91 @@
+"""A Fast DDS profile with a fixed participant ID, for a node process that is restarted.
+
+Why: Fast DDS 2.14 (the Jazzy wheels) gives a new participant the lowest free participant ID,
+so a process restarted after SIGKILL gets the dead one's ID and with it the same shared-memory
+port (``/dev/shm/fastrtps_port<N>``).  Opening that port, it finds the dead owner's segment
+(its lock file is free), deletes it and creates a new one.  The other processes still have the
+deleted segment mapped and nothing tells them it is gone (the dead port is not marked as failed
+first; eProsima/Fast-DDS PR #4728 would do that).  They keep writing the restarted node's data
+into the deleted segment, and the node never receives any, with no error on either side.
+Observed here: the restarted vision node received 0 images while all writers mapped
+``fastrtps_port<N> (deleted)``, in about 1 of 18 kill/restart cycles.
+
+A restarted process that uses an ID nobody has used before gets a fresh port, which the writers
+open when they discover it.  :func:`with_participant_id` writes such a profile.  It keeps the
+project's transports (:file:`config/fastdds_profile.xml`) and sets ``<participantID>`` in the
+default participant profile.  The IDs are picked far above the automatic ones (0, 1, 2, ... in
+start order), so they never collide.
+"""
+import xml.etree.ElementTree as ElementTree
+
+#: the namespace of Fast DDS XML profiles
+PROFILES_NAMESPACE = 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'
+#: participant IDs given to restarted processes: above the automatic IDs of the graph's
+#: processes, observer and test nodes, and below 120.  Fast DDS derives the ports of participant
+#: ID ``p`` in domain ``d`` as ``7400 + 250 d + 10 + 2 p`` (+1 for user data), so ``p`` must stay
+#: under 120 to stay inside its domain's block of 250 ports.
+RESTART_PARTICIPANT_IDS = range(40, 120)
+
+
+class ProfileError(ValueError):
+    """The base profile cannot be read or extended."""
+
+
+def _tag(name):
+    return f'{{{PROFILES_NAMESPACE}}}{name}'
+
+
+def with_participant_id(profile_text, participant_id):
+    """The Fast DDS XML ``profile_text`` with ``<participantID>participant_id</participantID>``
+    in its default participant profile (one is added if there is none); other content is kept.
+
+    >>> text = ('<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">'
+    ...         '<participant profile_name="p" is_default_profile="true"><rtps>'
+    ...         '<useBuiltinTransports>false</useBuiltinTransports></rtps></participant>'
+    ...         '</profiles>')
+    >>> '<participantID>41</participantID>' in with_participant_id(text, 41)
+    True
+    """
+    if not isinstance(participant_id, int) or not 0 <= participant_id < 120:
+        raise ProfileError(f'participant_id: {participant_id!r} is not an integer in [0, 120)')
+    try:
+        root = ElementTree.fromstring(profile_text)
+    except ElementTree.ParseError as error:
+        raise ProfileError(f'Fast DDS profile: not XML ({error})') from None
+    if root.tag == _tag('dds'):                    # <dds><profiles>...</profiles></dds>
+        profiles = root.find(_tag('profiles'))
+    else:
+        profiles = root
+    if profiles is None or profiles.tag != _tag('profiles'):
+        raise ProfileError(f'Fast DDS profile: root element {root.tag!r} holds no <profiles> '
+                           f'in namespace {PROFILES_NAMESPACE}')
+    participant = next((element for element in profiles.findall(_tag('participant'))
+                        if element.get('is_default_profile') == 'true'), None)
+    if participant is None:
+        participant = ElementTree.SubElement(profiles, _tag('participant'),
+                                             profile_name='restarted_participant',
+                                             is_default_profile='true')
+    rtps = participant.find(_tag('rtps'))
+    if rtps is None:
+        rtps = ElementTree.SubElement(participant, _tag('rtps'))
+    for old in rtps.findall(_tag('participantID')):
+        rtps.remove(old)
+    element = ElementTree.Element(_tag('participantID'))
+    element.text = str(participant_id)
+    rtps.insert(0, element)
+    ElementTree.register_namespace('', PROFILES_NAMESPACE)
+    return ElementTree.tostring(root, encoding='unicode', xml_declaration=True)
+
+
+def write_profile_with_participant_id(base_path, participant_id, output_path):
+    """Write :func:`with_participant_id` of the profile file ``base_path`` to ``output_path``
+    and return ``output_path``."""
+    try:
+        with open(base_path, encoding='utf-8') as stream:
+            text = stream.read()
+    except OSError as error:
+        raise ProfileError(f'FASTRTPS_DEFAULT_PROFILES_FILE: cannot read {base_path!r} '
+                           f'({error.strerror})') from None
+    with open(output_path, 'w', encoding='utf-8') as stream:
+        stream.write(with_participant_id(text, participant_id))
+    return output_path
