@@ -13,8 +13,8 @@ Observed here: the restarted vision node received 0 images while all writers map
 A restarted process that uses an ID nobody has used before gets a fresh port, which the writers
 open when they discover it.  :func:`with_participant_id` writes such a profile.  It keeps the
 project's transports (:file:`config/fastdds_profile.xml`) and sets ``<participantID>`` in the
-default participant profile.  The IDs are picked far above the automatic ones (0, 1, 2, ... in
-start order), so they never collide.
+default participant profile.  The IDs start at 40, far above the automatic ones (0, 1, 2, ... in
+start order; a graph with its observer and test nodes has fewer than ten).
 """
 import xml.etree.ElementTree as ElementTree
 
