@@ -5,7 +5,7 @@ Not part of `make bench`: a run of 200 restarts takes about 15 minutes.
     .venv/bin/python bench/stress_vision_restart.py [--restarts 200] [--per-graph 8]
 
 Each graph gets a new random ROS_DOMAIN_ID and runs `--per-graph` cycles, so that the head stays
-in the cameras' view.  A cycle:
+in the cameras' view.  A cycle (the waits are the random kill and restart times, not synchronization):
 1. wait 0-2 s;
 2. SIGKILL the vision node;
 3. wait 0-2 s;
@@ -46,12 +46,15 @@ def mapped_ports(pid):
         return []
 
 
-def classify(observer):
-    """Which failure: watch the simulator's true pose and the vision node's diagnostics for 3 s."""
+def classify(observer, window=3.0):
+    """Which failure: the simulator is stalled when no true pose (60 Hz) arrives within
+    ``window`` seconds; otherwise the vision node's diagnostics tell."""
     true_poses = observer.count('sim_true_head_pose')
-    time.sleep(3.0)
-    if observer.count('sim_true_head_pose') == true_poses:
-        return 'simulator_stalled'
+    deadline = time.monotonic() + window
+    while observer.count('sim_true_head_pose') == true_poses:
+        if time.monotonic() > deadline:
+            return 'simulator_stalled'
+        time.sleep(0.02)
     if 'no image for' in observer.describe():
         return 'no_image'
     return 'other'

@@ -20,11 +20,15 @@ import xml.etree.ElementTree as ElementTree
 
 #: the namespace of Fast DDS XML profiles
 PROFILES_NAMESPACE = 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'
+# Written back with it as the default namespace (no ns0: prefixes).
+ElementTree.register_namespace('', PROFILES_NAMESPACE)
+#: Fast DDS derives the ports of participant ID ``p`` in domain ``d`` as
+#: ``7400 + 250 d + 10 + 2 p`` (+1 for user data): ``p`` under this stays inside its domain's
+#: block of 250 ports.
+PARTICIPANT_ID_LIMIT = 120
 #: participant IDs given to restarted processes: above the automatic IDs of the graph's
-#: processes, observer and test nodes, and below 120.  Fast DDS derives the ports of participant
-#: ID ``p`` in domain ``d`` as ``7400 + 250 d + 10 + 2 p`` (+1 for user data), so ``p`` must stay
-#: under 120 to stay inside its domain's block of 250 ports.
-RESTART_PARTICIPANT_IDS = range(40, 120)
+#: processes, observer and test nodes.
+RESTART_PARTICIPANT_IDS = range(40, PARTICIPANT_ID_LIMIT)
 
 
 class ProfileError(ValueError):
@@ -46,8 +50,9 @@ def with_participant_id(profile_text, participant_id):
     >>> '<participantID>41</participantID>' in with_participant_id(text, 41)
     True
     """
-    if not isinstance(participant_id, int) or not 0 <= participant_id < 120:
-        raise ProfileError(f'participant_id: {participant_id!r} is not an integer in [0, 120)')
+    if not isinstance(participant_id, int) or not 0 <= participant_id < PARTICIPANT_ID_LIMIT:
+        raise ProfileError(f'participant_id: {participant_id!r} is not an integer in '
+                           f'[0, {PARTICIPANT_ID_LIMIT})')
     try:
         root = ElementTree.fromstring(profile_text)
     except ElementTree.ParseError as error:
@@ -73,7 +78,6 @@ def with_participant_id(profile_text, participant_id):
     element = ElementTree.Element(_tag('participantID'))
     element.text = str(participant_id)
     rtps.insert(0, element)
-    ElementTree.register_namespace('', PROFILES_NAMESPACE)
     return ElementTree.tostring(root, encoding='unicode', xml_declaration=True)
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from msg_schemas.contract import TOPICS
+from snake_sim.dds_profile import RESTART_PARTICIPANT_IDS
 from snake_sim.experiment import load_experiment
 from snake_sim.graph import ExperimentGraph
 from snake_sim.report import build_series, summarize
@@ -81,10 +82,10 @@ def test_vision_loss_stops_the_robot_and_restart_resumes_and_gains_change_live(t
         graph.wait_for(lambda: len(moving_commands()) > 200, 30.0, 'the robot to move')
 
         def pose_publisher_participants():
-            """Fast DDS participant IDs (bytes 8-11 of the GUID) publishing the head pose."""
+            """Bytes 8-11 of the GUIDs publishing the head pose: the participant ID when the
+            profile sets one (Fast DDS puts a per-process counter there otherwise)."""
             return {int.from_bytes(bytes(info.endpoint_gid[8:12]), 'little') for info in
                     observer.node.get_publishers_info_by_topic(TOPICS['head_pose'].name)}
-        killed_participants = pose_publisher_participants()
         assert graph.stop_process('vision', kill=True) == -signal.SIGKILL
         poses_at_kill = observer.count('head_pose')
         last_pose_stamp = observer.latest('measured_pose')[0]
@@ -115,9 +116,11 @@ def test_vision_loss_stops_the_robot_and_restart_resumes_and_gains_change_live(t
         graph.wait_for(lambda: any(row[0] > resumed_after and np.any(row[2])
                                    for row in observer.snapshot('commands')), 60.0,
                        'control to resume after the vision restart')
-        # The restarted node has a participant ID of its own, hence its own shared-memory port
-        # (snake_sim/dds_profile.py: with the dead one's, it may never receive an image).
-        assert pose_publisher_participants() - killed_participants
+        # The restarted node has the first restart participant ID, hence its own shared-memory
+        # port (snake_sim/dds_profile.py: with the dead one's, it may never receive an image).
+        # The observer's graph cache can lag behind the data: wait for it.
+        graph.wait_for(lambda: RESTART_PARTICIPANT_IDS[0] in pose_publisher_participants(), 20.0,
+                       f'a head-pose publisher with participant ID {RESTART_PARTICIPANT_IDS[0]}')
 
         client = observer.node.create_client(SetParameters, '/controller_node/set_parameters')
 

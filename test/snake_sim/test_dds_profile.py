@@ -21,20 +21,21 @@ def _default_participant(text):
     return profiles, matches[0]
 
 
-def test_project_profile_keeps_its_transports_and_gets_the_id(tmp_path):
+def test_project_profile_keeps_everything_else_and_gets_the_id(tmp_path):
     base = config_path('fastdds_profile.xml')
     path = write_profile_with_participant_id(base, 57, tmp_path / 'restart.xml')
     text = open(path, encoding='utf-8').read()
-    profiles, participant = _default_participant(text)
-    assert participant.findtext('p:rtps/p:participantID', namespaces=NS) == '57'
-    transports = [t.findtext('p:transport_id', namespaces=NS) + ':' +
-                  t.findtext('p:type', namespaces=NS)
-                  for t in profiles.findall('p:transport_descriptors/p:transport_descriptor', NS)]
-    assert transports == ['snake_shm:SHM', 'snake_udp_loopback:UDPv4']
-    assert profiles.findtext('p:transport_descriptors/p:transport_descriptor/p:segment_size',
-                             namespaces=NS) == '16777216'
-    assert participant.findtext('p:rtps/p:useBuiltinTransports', namespaces=NS) == 'false'
-    assert profiles.find('p:data_writer/p:times/p:heartbeatPeriod', NS) is not None
+    profiles, participant = _default_participant(text)     # <profiles> is the root here
+    rtps = participant.find('p:rtps', NS)
+    assert [e.text for e in rtps.findall('p:participantID', NS)] == ['57']
+    # Without the ID it is the project's profile, element for element (transports, segment
+    # size, heartbeat period...).
+    rtps.remove(rtps.find('p:participantID', NS))
+
+    def canonical(xml):
+        return ElementTree.canonicalize(xml, strip_text=True)
+    assert canonical(ElementTree.tostring(profiles, encoding='unicode')) == \
+        canonical(open(base, encoding='utf-8').read())
     # Written with the profiles namespace as the default one (no ns0: prefixes for Fast DDS).
     assert 'ns0:' not in text and f'xmlns="{PROFILES_NAMESPACE}"' in text
 
