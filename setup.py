@@ -10,8 +10,8 @@ import os
 from setuptools import find_packages, setup
 
 PACKAGE = 'redundant_snake'
-PYTHON_PACKAGES = ['snake_control', 'snake_vision', 'snake_driver', 'msg_schemas', 'snake_cli',
-                   'snake_sim', 'snake_bag']
+PYTHON_PACKAGES = ['snake_common', 'msg_schemas', 'snake_control', 'snake_driver', 'snake_vision',
+                   'snake_bag', 'snake_sim', 'snake_graph', 'snake_cli']
 
 
 def share_tree(folder):
@@ -45,11 +45,11 @@ setup(
             'snake = snake_cli.main:main',
             'controller_node = snake_control.controller_node:main',
             'driver_node = snake_driver.driver_node:main',
-            'snake-motor-emulator = snake_driver.emulator_cli:main',
+            'snake-motor-emulator = snake_sim.boards.cli:main',
             'recorder_node = snake_bag.recorder_node:main',
             'snake_sim_node = snake_sim.sim_node:main',
             'vision_node = snake_vision.vision_node:main',
-            'stereo_camera_sim_node = snake_vision.stereo_camera_sim_node:main',
+            'stereo_camera_sim_node = snake_sim.cameras.stereo_camera_sim_node:main',
         ],
     },
 )

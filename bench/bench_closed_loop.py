@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 
 from snake_control.controller_node import METRIC_LABELS  # noqa: E402
 from snake_sim.experiment import load_experiment  # noqa: E402
-from snake_sim.graph import ExperimentGraph  # noqa: E402
+from snake_graph.graph import ExperimentGraph  # noqa: E402
 from snake_control.trajectory import trajectory_from_config  # noqa: E402
 
 

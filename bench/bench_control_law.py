@@ -18,7 +18,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from snake_control.cost import cost_gradient, cost_gradient_finite_difference  # noqa: E402
 from snake_control.law import ControlGains, control_input  # noqa: E402
-from snake_control.paths import config_path  # noqa: E402
+from snake_common.config import config_path  # noqa: E402
 from snake_control.robot import RobotDescription, load_robot  # noqa: E402
 
 

@@ -62,7 +62,7 @@ def throughput(table_path, directory):
     from snake_driver.bus import DynamixelBus
     from snake_driver.joint_table import load_joint_table
     link = os.path.join(directory, 'bench_bus')
-    emulator = subprocess.Popen([sys.executable, '-m', 'snake_driver.emulator_cli',
+    emulator = subprocess.Popen([sys.executable, '-m', 'snake_sim.boards.cli',
                                  '--joint-table', table_path, '--link', link],
                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
@@ -97,7 +97,7 @@ def latency(table_path, directory):
 
     from msg_schemas.contract import TOPICS
     from snake_driver import units
-    from snake_driver.emulator import MotorBoardEmulator
+    from snake_sim.boards.emulator import MotorBoardEmulator
     from snake_driver.joint_table import load_joint_table
 
     table = load_joint_table(table_path)

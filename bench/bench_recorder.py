@@ -214,7 +214,7 @@ def player_timing(bag, env, seconds):
                                                for _ in iter(stop.is_set, True)], daemon=True)
     spinner.start()
     log(f'playing {seconds:g} s of {name}')
-    subprocess.run([sys.executable, '-m', 'snake_bag.cli', 'play', bag, '--topics', name,
+    subprocess.run([sys.executable, '-m', 'snake_cli.main', 'bag', 'play', bag, '--topics', name,
                     '--duration', str(seconds), '--wait-for-subscribers', '20'], env=env,
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 10

@@ -24,7 +24,7 @@ from snake_vision.camera_model import StereoIntrinsics, StereoRig, load_stereo_r
 from snake_vision.frame_processor import StereoFrameProcessor  # noqa: E402
 from snake_vision.image_conversion import array_to_image  # noqa: E402
 from snake_vision.marker_config import load_marker_layout  # noqa: E402
-from snake_vision.stereo_renderer import StereoRenderer, load_scene  # noqa: E402
+from snake_sim.cameras.renderer import StereoRenderer, load_scene  # noqa: E402
 
 CONFIG = os.path.join(REPO, 'config')
 
@@ -99,7 +99,7 @@ def ros_latency(seconds=5.0):
     processes = [subprocess.Popen([sys.executable, '-m', module, *args], env=env,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                  for module, args in (('snake_vision.vision_node', []),
-                                      ('snake_vision.stereo_camera_sim_node',
+                                      ('snake_sim.cameras.stereo_camera_sim_node',
                                        ['--ros-args', '-p', 'motion:=circle']))]
     rclpy.init()
     node = Node('bench_vision_latency')

@@ -14,7 +14,7 @@ in the cameras' view.  A cycle (the waits are the random kill and restart times,
 
 When a restart gets no pose, the script stops and says which kind of failure it was:
 - `no_image`: the simulator still runs (its true pose keeps coming), but the vision node gets no
-  image. This is the stale shared-memory port, see snake_sim/dds_profile.py.
+  image. This is the stale shared-memory port, see snake_graph/dds_profile.py.
 - `simulator_stalled`: the simulator itself stopped.
 - `other`.
 
@@ -32,7 +32,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from snake_sim.experiment import load_experiment  # noqa: E402
-from snake_sim.graph import ExperimentGraph, GraphError  # noqa: E402
+from snake_graph.graph import ExperimentGraph, GraphError  # noqa: E402
 
 
 def mapped_ports(pid):

@@ -203,7 +203,8 @@ def _default_cache():
 def message_definition(type_name, prefixes=None):
     """rosbag2's schema for ``type_name``: a :class:`MessageDefinition` (name, encoding, text).
 
-    >>> message_definition('std_msgs/msg/Header').text.split('\\n')[-3]   # doctest: +SKIP
+    >>> lines = message_definition('std_msgs/msg/Header').text.split('\\n')
+    >>> lines[lines.index('=' * 80) + 1]
     'MSG: builtin_interfaces/Time'
     """
     cache = _default_cache() if prefixes is None else DefinitionCache(prefixes)

@@ -1,12 +1,15 @@
 """Planar poses in standard messages: the head pose ``(x_h, y_h, theta_h)`` as a PoseStamped.
 
-Convention (DESIGN.md section 4): frame ``world`` = the floor, z up; the position is
+Convention (docs/conventions.md, section 4): frame ``world`` = the floor, z up; the position is
 ``(x_h, y_h, 0)`` and the orientation a rotation by ``theta_h`` about z.  Pure functions on message
 objects (no rclpy import), shared by every node that writes or reads a head pose.
 
     >>> import math
-    >>> yaw_quaternion(math.pi / 2)[2:]
-    (0.7071067811865476, 0.7071067811865476)
+    >>> [round(value, 12) for value in yaw_quaternion(math.pi / 2)]   # (x, y, z, w)
+    [0.0, 0.0, 0.707106781187, 0.707106781187]
+    >>> from types import SimpleNamespace
+    >>> round(quaternion_yaw(SimpleNamespace(**dict(zip('xyzw', yaw_quaternion(-3.0))))), 12)
+    -3.0
 """
 import math
 

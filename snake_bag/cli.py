@@ -1,8 +1,7 @@
 """``snake bag info|play|plot|rerun|recover|reindex``: the bag tools.
 
-Registered in ``snake_cli/main.py`` as ``'bag': 'snake_bag.cli'``; also runnable as
-``python -m snake_bag.cli <tool> ...``.  Heavy imports (rclpy, matplotlib) happen inside the
-tools.  A bad input (missing, corrupt or truncated bag, bad option) prints one line
+Registered in ``snake_cli/main.py`` as ``'bag': 'snake_bag.cli'``.  Heavy imports (rclpy,
+matplotlib) happen inside the tools.  A bad input (missing, corrupt or truncated bag, bad option) prints one line
 ``snake bag <tool>: error: ...`` to stderr and exits with code 2 (1 for a failure during
 playback or plotting); never a traceback.
 """
@@ -119,13 +118,3 @@ def add_parser(subparsers):
                        help='output bag folder (default <bag>_rerun); a PNG is written beside')
     rerun.set_defaults(func=run_rerun)
     return parser
-
-
-def main(argv=None):
-    """``python -m snake_bag.cli <tool> ...`` = ``snake bag <tool> ...``."""
-    from snake_cli.main import main as snake_main
-    return snake_main(['bag'] + list(sys.argv[1:] if argv is None else argv))
-
-
-if __name__ == '__main__':
-    sys.exit(main())

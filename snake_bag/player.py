@@ -28,6 +28,7 @@ import sys
 import threading
 import time
 
+from msg_schemas.contract import message_class
 from snake_bag import rosbag2_format as fmt
 
 SPIN_WINDOW = 0.0003
@@ -138,24 +139,11 @@ def progress_line(bag_ns, plan, rate, paused, width=30):
 
 
 def _qos_for(info):
-    from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
-    offer = fmt.adapt_offer_to_recorded_offers(info.offered_qos_profiles)
-    depth = max(10, fmt.depth_for_rate(info.rate_hz, 1.0))
-    profile = QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=(ReliabilityPolicy.BEST_EFFORT if offer['reliability'] == 'best_effort'
-                     else ReliabilityPolicy.RELIABLE),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL
-                    if offer['durability'] == 'transient_local' else DurabilityPolicy.VOLATILE))
-    for field in ('deadline', 'lifespan', 'liveliness_lease_duration'):
-        ns = fmt.duration_from_yaml(offer[field], field)
-        if ns is not None and ns > 0:
-            setattr(profile, field, Duration(nanoseconds=ns))
-    if offer['liveliness'] == 'manual_by_topic':
-        profile.liveliness = LivelinessPolicy.MANUAL_BY_TOPIC
-    return profile
+    """What the player offers on a topic: rosbag2's adapted offer, a second of history."""
+    from msg_schemas.qos import depth_for_rate, profile_from_dict
+    offer = dict(fmt.adapt_offer_to_recorded_offers(info.offered_qos_profiles))
+    offer['depth'] = depth_for_rate(info.rate_hz, 1.0)
+    return profile_from_dict(offer)
 
 
 def _reader_thread(reader, plan, out, stop, loop):
@@ -206,12 +194,6 @@ def run_player(args):
         return _play(reader, plan, args)
 
 
-def _message_class(type_name):
-    import importlib
-    package, kind, short = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), short)
-
-
 def _play(reader, plan, args):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -232,8 +214,8 @@ def _play(reader, plan, args):
         publishers = {}
         for name, info in plan.topics.items():
             try:
-                cls = _message_class(info.type_name)
-            except (ValueError, ImportError, AttributeError):
+                cls = message_class(info.type_name)
+            except LookupError:
                 print(f'snake bag play: warning: type {info.type_name} of {name} is not '
                       'installed here; not playing it', file=sys.stderr)
                 continue

@@ -14,7 +14,7 @@ import numpy as np
 
 
 def _robot_for(joint_count, robot_path):
-    from snake_control.paths import config_path
+    from snake_common.config import config_path
     from snake_control.robot import load_robot
     if robot_path:
         return load_robot(robot_path)

@@ -307,11 +307,10 @@ def decode_cdr(type_name, data):
 
     Raises :class:`BagReadError` if the type is unknown here or the bytes do not decode.
     """
-    import importlib
+    from msg_schemas.contract import message_class
     try:
-        package, kind, short = type_name.split('/')
-        cls = getattr(importlib.import_module(f'{package}.{kind}'), short)
-    except (ValueError, ImportError, AttributeError):
+        cls = message_class(type_name)
+    except LookupError:
         raise BagReadError(f'message type {type_name!r} is not installed here') from None
     from rclpy.serialization import deserialize_message
     try:

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import datetime
 import re
 
-from snake_bag import rosbag2_format as fmt
+from msg_schemas.qos import depth_for_rate
 from snake_bag.writer import DEFAULT_CHUNK_SIZE, WriterOptions
 
 
@@ -148,7 +148,7 @@ def queue_depth_for(topic_name, config, contract_topics, type_name=None):
     for spec in contract_topics.values():
         if spec.name == topic_name and spec.rate_hz > 0:
             depth = max(int(config.min_queue_depth), spec.depth,
-                        fmt.depth_for_rate(spec.rate_hz, config.queue_seconds,
+                        depth_for_rate(spec.rate_hz, config.queue_seconds,
                                            int(config.min_queue_depth)))
             if not (large or spec.type_name in LARGE_MESSAGE_TYPES):
                 depth = max(depth, int(config.queue_depth))

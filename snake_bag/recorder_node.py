@@ -29,6 +29,8 @@ import sys
 import threading
 import time
 
+from msg_schemas.contract import message_class
+from msg_schemas.qos import profile_from_dict, profile_to_dict, qos_profile_dict
 from snake_bag import rosbag2_format as fmt
 from snake_bag.recorder import (RecorderConfig, RecorderConfigError, TopicSelector,
                                 TopicStatistics, queue_depth_for, statistics_table)
@@ -37,19 +39,6 @@ from snake_bag.recorder import (RecorderConfig, RecorderConfigError, TopicSelect
 _FIXED_AFTER_START = ('output', 'compression', 'chunk_size', 'max_bag_size', 'max_bag_duration',
                       'max_chunk_duration', 'fsync_period', 'queue_depth', 'min_queue_depth',
                       'queue_seconds', 'max_queue_bytes')
-
-
-def qos_profile_to_dict(profile):
-    """An rclpy QoSProfile as rosbag2's version-9 QoS map."""
-    def ns(duration):
-        return getattr(duration, 'nanoseconds', None)
-    return fmt.qos_profile_dict(
-        history=profile.history.name.lower(), depth=profile.depth,
-        reliability=profile.reliability.name.lower(), durability=profile.durability.name.lower(),
-        deadline_ns=ns(profile.deadline), lifespan_ns=ns(profile.lifespan),
-        liveliness=profile.liveliness.name.lower(),
-        liveliness_lease_duration_ns=ns(profile.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
 
 
 def _descriptor(description, kind, **ranges):
@@ -264,14 +253,10 @@ def _make_node_class():
         def _subscribe(self, name, type_name, infos):
             from rclpy.event_handler import (SubscriptionEventCallbacks,
                                              UnsupportedEventTypeError)
-            from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile,
-                                   ReliabilityPolicy)
             from msg_schemas.definitions import DefinitionError
             try:
-                package, kind, short = type_name.split('/')
-                import importlib
-                message_class = getattr(importlib.import_module(f'{package}.{kind}'), short)
-            except (ValueError, ImportError, AttributeError):
+                message_type = message_class(type_name)
+            except LookupError:
                 self._warn_once(('class', name), f'not recording {name}: type {type_name} is '
                                                  'not installed here')
                 return
@@ -281,15 +266,11 @@ def _make_node_class():
                 self.get_logger().warning(f'{name}: no message definition ({error}); '
                                           'recording it with an empty schema')
                 definition = None
-            offered = [qos_profile_to_dict(info.qos_profile) for info in infos]
+            offered = [profile_to_dict(info.qos_profile) for info in infos]
             reliability, durability = fmt.adapt_request_to_offers(offered)
             depth = queue_depth_for(name, self.config, self._contract, type_name)
-            qos = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST, depth=depth,
-                reliability=(ReliabilityPolicy.RELIABLE if reliability == 'reliable'
-                             else ReliabilityPolicy.BEST_EFFORT),
-                durability=(DurabilityPolicy.TRANSIENT_LOCAL if durability == 'transient_local'
-                            else DurabilityPolicy.VOLATILE))
+            qos = profile_from_dict(qos_profile_dict(depth=depth, reliability=reliability,
+                                                     durability=durability))
             type_hash = self._type_hash(type_name, infos)
             self.bag.add_topic(name, type_name, definition, offered, type_hash)
             stats = TopicStatistics(name, type_name)
@@ -310,14 +291,14 @@ def _make_node_class():
             group = self._taken_group
             try:
                 events = SubscriptionEventCallbacks(message_lost=on_lost)
-                subscription = self.create_subscription(message_class, name, on_message, qos,
+                subscription = self.create_subscription(message_type, name, on_message, qos,
                                                         raw=True, event_callbacks=events,
                                                         callback_group=group)
             except UnsupportedEventTypeError:  # message-lost events depend on the rmw
-                subscription = self.create_subscription(message_class, name, on_message, qos,
+                subscription = self.create_subscription(message_type, name, on_message, qos,
                                                         raw=True, callback_group=group)
             self._recorded[name] = subscription
-            self._takers.append((subscription, message_class, on_message))
+            self._takers.append((subscription, message_type, on_message))
             self.get_logger().info(f'subscribed to {name} [{type_name}] {reliability}/'
                                    f'{durability} depth {depth}')
 
@@ -327,13 +308,13 @@ def _make_node_class():
             ``limit`` per topic) and queue them for the writer; returns how many were taken."""
             from rclpy.exceptions import InvalidHandle
             taken = 0
-            for subscription, message_class, on_message in self._takers:
+            for subscription, message_type, on_message in self._takers:
                 try:
                     handle = subscription.handle
                     with handle:
                         take = handle.take_message
                         for _ in range(limit):
-                            message = take(message_class, True)
+                            message = take(message_type, True)
                             if message is None:
                                 break
                             on_message(*message)
@@ -428,7 +409,7 @@ def main(argv=None):
     from rclpy.signals import SignalHandlerOptions
     from snake_bag.writer import BagError
 
-    from snake_cli.node_runtime import keep_large_buffers_in_the_heap, parse_help
+    from snake_common.node_runtime import keep_large_buffers_in_the_heap, parse_help
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parse_help('recorder_node', __doc__, argv)

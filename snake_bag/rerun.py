@@ -20,7 +20,7 @@ import os
 import sys
 
 import numpy as np
-from snake_control.yaml_values import read_yaml
+from snake_common.yaml_values import read_yaml
 
 RERUN_PREFIX = '/rerun'
 
@@ -44,10 +44,10 @@ def build_controller(params, base_dir):
     from snake_control.controller_node import parse_trajectory
     from snake_control.law import ControlGains
     from snake_control.robot import load_robot
-    from snake_control.scenario import resolve_robot_path
+    from snake_common.config import resolve_config
     try:
-        robot = load_robot(resolve_robot_path(params.get('robot_description', 'seven_link'),
-                                              base_dir))
+        robot = load_robot(resolve_config(params.get('robot_description', 'seven_link'),
+                                          'robots', base_dir, field='robot_description'))
         gains = ControlGains(K=tuple(params.get('K', [2.0, 2.0, 2.0])),
                              alpha=params.get('alpha', 0.0), a=params.get('a', 5.0),
                              b=params.get('b', 1.0))

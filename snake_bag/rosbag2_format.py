@@ -20,9 +20,12 @@ What is reproduced here, from ``rosbag2_storage`` (``yaml.hpp``, ``qos.cpp``,
 - The MCAP metadata record ``rosbag2`` with key ``serialized_metadata`` = the BagMetadata map
   (without the ``rosbag2_bagfile_information`` root) dumped the same way.
 """
-import math
 import os
 import re
+
+from msg_schemas.qos import (DURABILITY_NAMES, HISTORY_NAMES, INFINITE_NSEC, INFINITE_SEC,
+                             LIVELINESS_NAMES, RELIABILITY_NAMES, QosError, duration_from_yaml,
+                             qos_profile_dict)
 
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = 'mcap'
@@ -35,18 +38,6 @@ METADATA_RECORD_KEY = 'serialized_metadata'
 CHANNEL_QOS_KEY = 'offered_qos_profiles'
 CHANNEL_TYPE_HASH_KEY = 'topic_type_hash'
 ROS_DISTRO = os.environ.get('ROS_DISTRO', 'jazzy') or 'jazzy'
-
-#: RMW_DURATION_INFINITE as rosbag2 writes it.
-INFINITE_SEC = 9223372036
-INFINITE_NSEC = 854775807
-INFINITE_NS = INFINITE_SEC * 1_000_000_000 + INFINITE_NSEC
-
-HISTORY_NAMES = ('system_default', 'keep_last', 'keep_all', 'unknown')
-RELIABILITY_NAMES = ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available')
-DURABILITY_NAMES = ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available')
-LIVELINESS_NAMES = ('system_default', 'automatic', 'manual_by_topic', 'unknown',
-                    'best_available')
-
 
 class MetadataError(ValueError):
     """metadata.yaml (or a QoS entry) is malformed; the message names the field."""
@@ -130,44 +121,6 @@ def dump_yaml(value):
 # ---------------------------------------------------------------------------------------------
 # QoS
 
-def duration_to_yaml(nanoseconds):
-    """``{sec, nsec}`` of a duration in ns (``None`` or >= the infinite value = infinite)."""
-    if nanoseconds is None or nanoseconds >= INFINITE_NS:
-        return {'sec': INFINITE_SEC, 'nsec': INFINITE_NSEC}
-    return {'sec': int(nanoseconds) // 1_000_000_000, 'nsec': int(nanoseconds) % 1_000_000_000}
-
-
-def duration_from_yaml(node, field):
-    """Duration in ns from ``{sec, nsec}``; ``None`` for infinite (incl. the Foxy values)."""
-    try:
-        sec, nsec = int(node['sec']), int(node['nsec'])
-    except (KeyError, TypeError, ValueError):
-        raise MetadataError(f'QoS field {field!r} must be a map with integer sec and nsec, '
-                            f'got {node!r}') from None
-    if (sec, nsec) in ((INFINITE_SEC, INFINITE_NSEC), (0x7FFFFFFF, 0xFFFFFFFF),
-                       (0x7FFFFFFF, 0x7FFFFFFF)) or sec * 1_000_000_000 + nsec >= INFINITE_NS:
-        return None
-    return sec * 1_000_000_000 + nsec
-
-
-def qos_profile_dict(history='keep_last', depth=10, reliability='reliable',
-                     durability='volatile', deadline_ns=None, lifespan_ns=None,
-                     liveliness='automatic', liveliness_lease_duration_ns=None,
-                     avoid_ros_namespace_conventions=False):
-    """One offered QoS profile in rosbag2's version-9 form (ordered like qos.cpp)."""
-    return {
-        'history': history,
-        'depth': int(depth),
-        'reliability': reliability,
-        'durability': durability,
-        'deadline': duration_to_yaml(deadline_ns),
-        'lifespan': duration_to_yaml(lifespan_ns),
-        'liveliness': liveliness,
-        'liveliness_lease_duration': duration_to_yaml(liveliness_lease_duration_ns),
-        'avoid_ros_namespace_conventions': bool(avoid_ros_namespace_conventions),
-    }
-
-
 _LIVELINESS_BY_INT = {0: 'system_default', 1: 'automatic', 2: 'manual_by_node',
                       3: 'manual_by_topic', 4: 'unknown', 5: 'best_available'}
 
@@ -230,7 +183,7 @@ def parse_qos_profiles(value):
                     entry.get('avoid_ros_namespace_conventions', False)),
             ))
         except (TypeError, ValueError) as error:
-            if isinstance(error, MetadataError):
+            if isinstance(error, (MetadataError, QosError)):
                 raise MetadataError(f'offered_qos_profiles[{index}]: {error}') from None
             raise MetadataError(f'offered_qos_profiles[{index}] is malformed: {error}') from None
     return profiles
@@ -353,10 +306,3 @@ def read_metadata_yaml(folder):
         raise MetadataError(f'{path}: relative_file_paths must be a list, got '
                             f'{info["relative_file_paths"]!r}')
     return info
-
-
-def depth_for_rate(rate_hz, seconds=1.0, minimum=10, maximum=5000):
-    """History depth holding ``seconds`` of messages at ``rate_hz`` (DESIGN.md section 5)."""
-    if not rate_hz or not math.isfinite(rate_hz) or rate_hz <= 0:
-        return minimum
-    return int(max(minimum, min(maximum, math.ceil(rate_hz * seconds))))

@@ -1,1 +1,1 @@
-"""The user-facing ``snake`` command (offline tools); ROS nodes are separate executables."""
+"""The user-facing ``snake`` command: it only dispatches to the subcommands of the packages."""

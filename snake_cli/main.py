@@ -11,9 +11,9 @@ import sys
 #: subcommand name -> module providing ``add_parser``.  One line per tool.
 SUBCOMMANDS = {
     'paper': 'snake_control.paper',
-    'emulator': 'snake_driver.emulator_cli',
+    'emulator': 'snake_sim.boards.cli',
     'bag': 'snake_bag.cli',
-    'experiment': 'snake_sim.experiment_cli',
+    'experiment': 'snake_graph.experiment_cli',
     'calibrate-cameras': 'snake_vision.camera_calibration',
 }
 

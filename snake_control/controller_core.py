@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from .law import ControlGains, control_input
+from snake_control.law import ControlGains, control_input
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,6 @@ read-only.
     controller_node --ros-args --params-file config/controller.yaml
 """
 import math
-import os
 import sys
 
 import numpy as np
@@ -31,13 +30,13 @@ import yaml
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
-from snake_cli.node_runtime import WarningThrottle
+from snake_common.config import ConfigError, resolve_config
+from snake_common.warning_throttle import WarningThrottle
 from snake_control.controller_core import (ControllerCore, SafetyLimits, null_space_share,
                                            passive_reference_names)
 from snake_control.kinematics import forward_kinematics
 from snake_control.law import ControlGains, GainError
 from snake_control.robot import RobotDescriptionError, load_robot
-from snake_control.scenario import resolve_robot_path
 from snake_control.trajectory import TrajectoryError, trajectory_from_config
 
 #: experiment case 2 of the paper (section VII.A): w_d = [0.5, 1.0 - 0.01 t, pi/2]
@@ -56,9 +55,10 @@ def parse_trajectory(text, dimension):
     text = text.strip()
     if text.endswith(('.yaml', '.yml')) and '\n' not in text:
         try:
-            with open(text, encoding='utf-8') as stream:
+            with open(resolve_config(text, 'scenarios', field='trajectory'),
+                      encoding='utf-8') as stream:
                 document = yaml.safe_load(stream)
-        except OSError as error:
+        except (ConfigError, OSError) as error:
             raise TrajectoryError(f'trajectory: cannot read {text!r}: {error}') from None
         if isinstance(document, dict):
             document = (document.get('scenario', document) or {}).get('trajectory')
@@ -97,7 +97,7 @@ def build_node():
                 'robot_description', 'seven_link',
                 described('robot: a name in config/robots (seven_link, eight_link) or a YAML '
                           'path; empty = seven_link', read_only=True)).value or 'seven_link'
-            self.robot = load_robot(resolve_robot_path(reference, os.getcwd()))
+            self.robot = load_robot(resolve_config(reference, 'robots', field='robot_description'))
             joint_names = list(self.declare_parameter(
                 'joint_names', list(self.robot.joint_names),
                 described('JointState name of joint j (index j-1)', read_only=True,
@@ -351,7 +351,7 @@ def build_node():
 
 
 def main(argv=None):
-    from snake_cli.node_runtime import run_node
+    from snake_common.node_runtime import run_node
     return run_node(build_node, 'controller_node', __doc__, argv,
                     startup_errors=(RobotDescriptionError, GainError, TrajectoryError, ValueError))
 

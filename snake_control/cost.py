@@ -2,7 +2,7 @@
 
     V(q) = a' det(A^T A) + b' det(B B^T),   a' = a / l^(2 (q - 2)),   b' = b / l^(2 m)
 
-with ``q = dim w = 3 + s`` and ``m`` wheeled links (DESIGN.md section 2; for the paper's 7-link
+with ``q = dim w = 3 + s`` and ``m`` wheeled links (docs/conventions.md, section 2; for the paper's 7-link
 robot ``a' = a / l^2``, ``b' = b / l^10``).  The normalized manipulabilities are
 
     manipulability_a = sqrt(det(A^T A)) / l^(q - 2),   manipulability_b = sqrt(det(B B^T)) / l^m.
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import (constraint_jacobian_derivatives, constraint_matrices,
+from snake_control.kinematics import (constraint_jacobian_derivatives, constraint_matrices,
                          evaluate_constraints, index_structure, state_indices)
 
 

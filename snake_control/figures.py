@@ -15,7 +15,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .kinematics import forward_kinematics  # noqa: E402
+from snake_control.kinematics import forward_kinematics  # noqa: E402
 
 
 def plot_time_responses(path, title, times, head_pose, joint_angles, manipulability_a,

@@ -1,6 +1,6 @@
 """Kinematics of the wheeled snake: body points, the no-side-slip constraint J(q) q' = 0, A and B.
 
-Conventions (DESIGN.md section 1):
+Conventions (docs/conventions.md, section 1):
 
 - ``q = [x_h, y_h, theta_h, phi_1, ..., phi_{n-1}]`` (length ``n + 2``), metres and radians;
   q index ``2 + j`` holds ``phi_j`` (joint ``j`` 1-based).

@@ -10,7 +10,7 @@
 
 The first (main) term makes ``B u = A (w_d' - K e)``; with ``A`` of full column rank the plant
 ``A w' = B u`` then gives ``e' = -K e`` (the paper's eq. (11) prints the sign of ``K`` wrongly,
-DESIGN.md section 2).  The second term lies in the null space of ``B`` and so does not disturb
+docs/conventions.md, section 2).  The second term lies in the null space of ``B`` and so does not disturb
 ``w``; it climbs ``V`` (``V' = ... + alpha eta^T (I - B+ B) eta >= 0``).
 
 Example (the paper's case 2 at its initial state)::
@@ -33,8 +33,8 @@ import math
 
 import numpy as np
 
-from .cost import gradient_terms, manipulabilities_from_determinants
-from .kinematics import constraint_matrices, evaluate_constraints, state_indices
+from snake_control.cost import gradient_terms, manipulabilities_from_determinants
+from snake_control.kinematics import constraint_matrices, evaluate_constraints, state_indices
 
 
 class GainError(ValueError):

@@ -63,15 +63,15 @@ def summarize(name, result):
 
 def run_case(name, out_dir, figures=True):
     """Simulate scenario ``name``, write its CSV (and figures); return its summary row."""
-    from .scenario import load_scenario
-    from .simulation import simulate_scenario
+    from snake_control.scenario import load_scenario
+    from snake_control.simulation import simulate_scenario
 
     scenario = load_scenario(name)
     result = simulate_scenario(scenario)
     os.makedirs(out_dir, exist_ok=True)
     write_csv(os.path.join(out_dir, f'{scenario.name}.csv'), result)
     if figures:
-        from .figures import plot_body_snapshots, plot_time_responses
+        from snake_control.figures import plot_body_snapshots, plot_time_responses
         robot = scenario.robot
         title = f'{scenario.name} - {scenario.description}'
         plot_time_responses(
@@ -102,7 +102,7 @@ def write_summary(out_dir, rows):
 
 
 def run(args):
-    from .scenario import ScenarioError
+    from snake_control.scenario import ScenarioError
     names = list(PAPER_CASES) if args.case == 'all' else [args.case]
     rows = []
     for name in names:

@@ -1,6 +1,6 @@
 """Description of a wheeled snake robot, and the paper's conditions for redundancy controllability.
 
-Conventions (DESIGN.md section 1), all indices 1-based as in the paper:
+Conventions (docs/conventions.md, section 1), all indices 1-based as in the paper:
 
 - links ``1..n`` from the head; every link is ``2 l`` long; a wheel, where a link has one, sits at
   the link's midpoint;
@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import math
 import os
 
-from .yaml_values import read_yaml_section
+from snake_common.yaml_values import read_yaml_section
 
 
 class RobotDescriptionError(ValueError):

@@ -20,12 +20,12 @@ import os
 
 import numpy as np
 
-from .kinematics import compose_state
-from .law import ControlGains, GainError
-from .paths import config_path
-from .robot import load_robot
-from .trajectory import TrajectoryError, trajectory_from_config
-from .yaml_values import number, numbers, read_yaml_section
+from snake_control.kinematics import compose_state
+from snake_control.law import ControlGains, GainError
+from snake_common.config import ConfigError, resolve_config
+from snake_control.robot import load_robot
+from snake_control.trajectory import TrajectoryError, trajectory_from_config
+from snake_common.yaml_values import number, numbers, read_yaml_section
 
 
 class ScenarioError(ValueError):
@@ -44,27 +44,6 @@ class Scenario:
     sample_period: float
     integrator_step: float
     source: str
-
-
-def resolve_robot_path(reference, relative_to):
-    """A robot named ``seven_link`` -> ``config/robots/seven_link.yaml``; a path is taken relative
-    to the referring file's folder."""
-    if reference.endswith(('.yaml', '.yml')):
-        return reference if os.path.isabs(reference) else os.path.join(relative_to, reference)
-    return config_path('robots', f'{reference}.yaml')
-
-
-def scenario_path(name):
-    """``case2`` -> ``config/scenarios/case2.yaml``; a path to a YAML file is returned unchanged."""
-    if name.endswith(('.yaml', '.yml')) or os.sep in name:
-        return name
-    return config_path('scenarios', f'{name}.yaml')
-
-
-def available_scenarios():
-    """Names of the scenarios shipped in ``config/scenarios``."""
-    folder = config_path('scenarios')
-    return sorted(name[:-5] for name in os.listdir(folder) if name.endswith('.yaml'))
 
 
 def parse_initial_state(robot, initial):
@@ -90,7 +69,10 @@ def parse_gains(robot, config, where='gains'):
 
 
 def load_scenario(name_or_path):
-    path = scenario_path(name_or_path)
+    try:
+        path = resolve_config(name_or_path, 'scenarios', field='scenario')
+    except ConfigError as error:
+        raise ScenarioError(str(error)) from None
     data = read_yaml_section(path, 'scenario', ScenarioError, 'scenario')
 
     def field(key):
@@ -99,7 +81,8 @@ def load_scenario(name_or_path):
         return data[key]
 
     try:
-        robot = load_robot(resolve_robot_path(str(field('robot')), os.path.dirname(path)))
+        robot = load_robot(resolve_config(str(field('robot')), 'robots', os.path.dirname(path),
+                                          field='robot'))
         q0 = parse_initial_state(robot, field('initial'))
         trajectory = trajectory_from_config(field('trajectory'), robot.controlled_dim)
         gains = parse_gains(robot, field('gains'))

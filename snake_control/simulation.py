@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import plant_rate, state_indices
-from .law import control_input
+from snake_control.kinematics import plant_rate, state_indices
+from snake_control.law import control_input
 
 
 @dataclass(frozen=True)

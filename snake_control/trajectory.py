@@ -12,7 +12,7 @@ A trajectory is a list with one *component* per entry of ``w = [x_h, y_h, theta_
   the last segment with ``start <= t``, evaluated at the local time ``t - start``
   (the first segment starts at 0 and holds for ``t < 0`` too).
 
-Numbers may be expressions with ``pi`` (:mod:`snake_control.yaml_values`).
+Numbers may be expressions with ``pi`` (:mod:`snake_common.yaml_values`).
 
 Example (the paper's case 4: ``w_d = [0.02 t, 0, pi, 0.5 sin(pi t / 2)]``)::
 
@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from .yaml_values import number
+from snake_common.yaml_values import number
 
 
 class TrajectoryError(ValueError):

@@ -1,4 +1,6 @@
-"""Driver of the snake's motor boards (ROBOTIS Dynamixel Protocol 2.0, X-series) and their emulator.
+"""Driver of the snake's motor boards (ROBOTIS Dynamixel Protocol 2.0, X-series).
+
+What runs on the real robot; the emulated boards are in :mod:`snake_sim.boards`.
 
 Modules (the pure ones import no rclpy):
 
@@ -7,8 +9,8 @@ Modules (the pure ones import no rclpy):
 - :mod:`snake_driver.joint_table`   the driver's joint table (YAML), checked against a robot description;
 - :mod:`snake_driver.command`       command validation, whole-vector scaling, position-limit stopping;
 - :mod:`snake_driver.protocol`      the device side of Protocol 2.0 (CRC, byte stuffing, packets),
-  written independently of ``dynamixel_sdk`` so that the two sides check each other;
-- :mod:`snake_driver.emulator`      emulated motor boards on a pseudo-terminal;
+  written independently of ``dynamixel_sdk`` (the emulated boards speak it), so that the two
+  sides check each other;
 - :mod:`snake_driver.bus`           the host side over ``dynamixel_sdk`` (PortHandler, PacketHandler 2.0);
 - :mod:`snake_driver.driver_core`   one bus cycle, watchdogs, e-stop, reconnect (no rclpy);
 - :mod:`snake_driver.driver_node`   the ROS 2 node wiring parameters, topics, services to the core.

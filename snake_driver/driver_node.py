@@ -18,7 +18,6 @@ Run::
 The bus runs in its own thread (blocking serial I/O at ``cycle_rate``); the executor thread only
 handles commands, services and diagnostics.  SIGINT/SIGTERM: zero velocity, torque off, exit 0.
 """
-import os
 import sys
 import threading
 
@@ -27,7 +26,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from msg_schemas.contract import TOPICS
-from snake_control.paths import config_path
+from snake_common.config import resolve_config
 from snake_driver import control_table as ct
 from snake_driver.bus import SUPPORTED_BAUD_RATES
 from snake_driver.driver_core import DriverCore, DriverSettings
@@ -36,11 +35,6 @@ from snake_driver.joint_table import JointTableError, load_joint_table
 NODE_NAME = 'driver_node'
 _FIXED = ('port', 'baud_rate', 'cycle_rate', 'joint_table', 'bus_watchdog_timeout',
           'latency_timer_ms', 'diagnostics_period')
-
-
-def resolve_joint_table(value):
-    """A relative ``joint_table`` parameter names a file in ``config/driver``."""
-    return value if os.path.isabs(value) else config_path('driver', value)
 
 
 def _float_range(low, high):
@@ -84,7 +78,7 @@ class DriverNode(Node):
             floating_point_range=_float_range(0.05, 60.0)))
 
         get = self.get_parameter
-        table_path = resolve_joint_table(get('joint_table').value)
+        table_path = resolve_config(get('joint_table').value, 'driver', field='joint_table')
         self.joint_table = load_joint_table(table_path)   # JointTableError names field and value
         settings = DriverSettings(
             port=get('port').value, baud_rate=get('baud_rate').value,
@@ -255,7 +249,7 @@ class DriverNode(Node):
 
 
 def main(argv=None):
-    from snake_cli.node_runtime import run_node
+    from snake_common.node_runtime import run_node
     return run_node(DriverNode, NODE_NAME, __doc__, argv,
                     startup_errors=(JointTableError, ValueError))
 

@@ -25,7 +25,8 @@ import os
 
 from snake_control.robot import RobotDescriptionError, load_robot
 from snake_driver.control_table import X_SERIES_MODELS
-from snake_control.yaml_values import read_yaml_section
+from snake_common.config import ConfigError, resolve_config
+from snake_common.yaml_values import read_yaml_section
 
 ACTIVE = 'active'
 PASSIVE = 'passive'
@@ -195,10 +196,9 @@ def load_joint_table(path):
     if not isinstance(robot_ref, str) or not robot_ref:
         raise JointTableError(f'driver_joints.robot must be the path of a robot description, '
                               f'got {robot_ref!r} ({path})')
-    robot_path = robot_ref if os.path.isabs(robot_ref) else os.path.join(os.path.dirname(path),
-                                                                         robot_ref)
     try:
-        robot = load_robot(os.path.normpath(robot_path))
-    except RobotDescriptionError as error:
+        robot = load_robot(resolve_config(robot_ref, 'robots', os.path.dirname(path),
+                                          field='driver_joints.robot'))
+    except (ConfigError, RobotDescriptionError) as error:
         raise JointTableError(f'driver_joints.robot {robot_ref!r} ({path}): {error}') from None
     return joint_table_from_dict(data, robot, source=path)

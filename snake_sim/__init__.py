@@ -1,1 +1,7 @@
-"""The simulated robot: kinematic plant at 1 kHz, emulated motor boards on a pty, stereo cameras."""
+"""Stand-ins for the hardware.  Nothing in this package runs on a real robot.
+
+- :mod:`snake_sim.plant` - the floor contact: the kinematic plant driven by the motors
+- :mod:`snake_sim.boards` - the emulated motor boards (X-series servos on a pseudo-terminal)
+- :mod:`snake_sim.cameras` - the rendered stereo cameras
+- :mod:`snake_sim.sim_node` - all three as one node, ``snake_sim_node``
+"""

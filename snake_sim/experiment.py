@@ -15,12 +15,11 @@ Numbers may be expressions with ``pi``.  Errors name the file and the field.
 from dataclasses import dataclass
 import os
 
-from snake_control.paths import config_path
+from snake_common.config import ConfigError, resolve_config
 from snake_control.robot import RobotDescriptionError, load_robot
-from snake_control.scenario import (ScenarioError, parse_gains, parse_initial_state,
-                                    resolve_robot_path)
+from snake_control.scenario import ScenarioError, parse_gains, parse_initial_state
 from snake_control.trajectory import TrajectoryError, trajectory_from_config
-from snake_control.yaml_values import number, read_yaml_section
+from snake_common.yaml_values import number, read_yaml_section
 
 SIMULATION_DEFAULTS = {'lateral_slip': 0.0, 'potentiometer_noise_ticks': 0.0,
                        'camera_noise_sigma': 2.0}
@@ -41,32 +40,21 @@ class Experiment:
     source: str
 
 
-def experiment_path(name):
-    if name.endswith(('.yaml', '.yml')) or os.sep in name:
-        return name
-    return config_path('experiments', f'{name}.yaml')
-
-
-def available_experiments():
-    return sorted(name[:-5] for name in os.listdir(config_path('experiments'))
-                  if name.endswith('.yaml'))
-
-
 def load_experiment(name_or_path):
-    path = os.path.abspath(experiment_path(name_or_path))
-    if not os.path.isfile(path):
-        raise ScenarioError(f'no experiment {path!r} (known: {", ".join(available_experiments())})')
+    try:
+        path = resolve_config(name_or_path, 'experiments', field='experiment')
+    except ConfigError as error:
+        raise ScenarioError(str(error)) from None
     data = read_yaml_section(path, 'experiment', ScenarioError, 'experiment')
     folder = os.path.dirname(path)
     try:
         for key in ('robot', 'joint_table', 'initial', 'controller'):
             if key not in data:
                 raise ScenarioError(f'field {key!r} is missing')
-        robot_path = resolve_robot_path(str(data['robot']), folder)
+        robot_path = resolve_config(str(data['robot']), 'robots', folder, field='robot')
         robot = load_robot(robot_path)
-        table = str(data['joint_table'])
-        table_path = table if os.path.isabs(table) else (
-            os.path.join(folder, table) if os.sep in table else config_path('driver', table))
+        table_path = resolve_config(str(data['joint_table']), 'driver', folder,
+                                    field='joint_table')
         controller = dict(data['controller'])
         trajectory_config = controller.pop('trajectory', None)
         trajectory_from_config(trajectory_config, robot.controlled_dim, 'controller.trajectory')

@@ -2,13 +2,13 @@
 
 One process with three parts:
 
-- the motor boards: :class:`snake_driver.emulator.MotorBoardEmulator` serving Dynamixel Protocol 2.0
+- the motor boards: :class:`snake_sim.boards.emulator.MotorBoardEmulator` serving Dynamixel Protocol 2.0
   on a pseudo-terminal (``port_link`` is a stable symlink to it), so the real ``driver_node``
   talks to it;
 - the floor: :class:`snake_sim.plant.KinematicPlant` integrated at ``physics_rate`` (1 kHz) in
   real time from the servos' actual joint velocities; the passive joints move as the constraints
   dictate and are fed back to their (torque-off) servos' potentiometers;
-- the stereo cameras: :class:`snake_vision.stereo_renderer.StereoRenderer` publishing left/right
+- the stereo cameras: :class:`snake_sim.cameras.renderer.StereoRenderer` publishing left/right
   ``Image`` + ``CameraInfo`` at ``camera_rate`` (60 Hz) with identical stamps, so the real
   ``vision_node`` sees the robot.
 
@@ -31,7 +31,7 @@ import numpy as np
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose
-from snake_control.paths import config_path
+from snake_common.config import config_path
 from snake_control.robot import RobotDescriptionError
 from snake_control.scenario import ScenarioError
 
@@ -99,12 +99,12 @@ def build_node():
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     from rclpy.node import Node
 
-    from snake_driver.emulator import MotorBoardEmulator
+    from snake_sim.boards.emulator import MotorBoardEmulator
     from snake_driver.joint_table import load_joint_table
     from snake_sim.experiment import load_experiment
     from snake_sim.plant import KinematicPlant
-    from snake_vision.stereo_publisher import StereoPairPublisher
-    from snake_vision.stereo_renderer import StereoRenderer
+    from snake_sim.cameras.stereo_publisher import StereoPairPublisher
+    from snake_sim.cameras.renderer import StereoRenderer
 
     def described(text, low=None, high=None, integer=False):
         descriptor = ParameterDescriptor(description=text, read_only=True)
@@ -202,7 +202,7 @@ def build_node():
 
 
 def main(argv=None):
-    from snake_cli.node_runtime import run_node
+    from snake_common.node_runtime import run_node
     from snake_driver.joint_table import JointTableError
     return run_node(build_node, NODE_NAME, __doc__, argv,
                     startup_errors=(ScenarioError, RobotDescriptionError, JointTableError,

@@ -1,6 +1,6 @@
 """Pose accuracy over a grid of true poses: shared by the tests and ``bench/bench_vision.py``.
 
-Images are rendered by :class:`~snake_vision.stereo_renderer.StereoRenderer` for head poses on
+Images are rendered by :class:`~snake_sim.cameras.renderer.StereoRenderer` for head poses on
 a grid over the part of the marker plane both cameras see (shrunk by a margin so that every
 marker is inside both images), with random joint angles; each pair is measured from scratch
 (full-frame search).  Errors: position = distance between measured and true ``(x_h, y_h)``,

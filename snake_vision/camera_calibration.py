@@ -45,7 +45,7 @@ class FloorTargets:
     render_bgr: tuple
 
     def discs(self):
-        from snake_vision.stereo_renderer import FloorDisc
+        from snake_vision.floor_shapes import FloorDisc
         return [FloorDisc(float(x), float(y), self.diameter / 2.0, self.render_bgr)
                 for x, y, _ in self.points]
 
@@ -101,9 +101,9 @@ class FloorCheckerboard:
         return np.column_stack([xy, np.zeros(len(xy))])
 
     def regions(self):
-        """:class:`~snake_vision.stereo_renderer.FloorRegion` s: the light board with its
+        """:class:`~snake_vision.floor_shapes.FloorRegion` s: the light board with its
         border, then all the dark squares as one pattern."""
-        from snake_vision.stereo_renderer import FloorRegion
+        from snake_vision.floor_shapes import FloorRegion
         columns, rows = self.inner_corners
 
         def outline(low, high_c, high_r):
@@ -378,7 +378,7 @@ def run(args):
 
 def add_parser(subparsers):
     """Register ``calibrate-cameras`` (heavy imports happen in :func:`run`)."""
-    from snake_control.paths import config_path
+    from snake_common.config import config_path
     parser = subparsers.add_parser(
         'calibrate-cameras',
         help='extrinsic stereo calibration from known floor markers or a floor checkerboard',

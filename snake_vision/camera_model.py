@@ -12,7 +12,7 @@ Conventions:
 - A camera pose in ``world`` is ``(R_wc, t_wc)``: the columns of ``R_wc`` are the camera's x, y, z
   axes expressed in ``world``, ``t_wc`` is its optical centre in ``world`` [m].  A world point maps
   to the camera frame as ``X_c = R_wc^T (X_w - t_wc)``.
-- ``world`` is the floor, z up (DESIGN.md section 4).
+- ``world`` is the floor, z up (docs/conventions.md, section 4).
 
 The YAML files (``config/vision/cameras.yaml``, ``config/vision/extrinsics.yaml``) are read by
 :func:`load_stereo_intrinsics` and :func:`load_extrinsics`; :func:`write_extrinsics` writes the
@@ -24,7 +24,7 @@ import os
 
 import numpy as np
 import yaml
-from snake_control.yaml_values import read_yaml_section
+from snake_common.yaml_values import read_yaml_section
 
 
 class CameraConfigError(ValueError):

@@ -1,6 +1,6 @@
 """The head-link markers and the detector's parameters (``config/vision/markers.yaml``).
 
-Conventions (DESIGN.md section 1): the head link runs from the head point ``P_0 = (x_h, y_h)``
+Conventions (docs/conventions.md, section 1): the head link runs from the head point ``P_0 = (x_h, y_h)``
 to ``P_1 = P_0 + 2 l (cos theta_h, sin theta_h)``.  Marker ``k`` is a flat disc centred on the
 link's axis at ``distance_along_link`` = ``s_k`` metres from ``P_0`` toward ``P_1``, at ``height``
 metres above the floor (the link's top surface):
@@ -17,7 +17,7 @@ import math
 import os
 
 import numpy as np
-from snake_control.yaml_values import read_yaml_section
+from snake_common.yaml_values import read_yaml_section
 
 COLOUR = 'colour'
 BRIGHTNESS = 'brightness'

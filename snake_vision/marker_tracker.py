@@ -43,7 +43,7 @@ class MeasurementError(Exception):
 
 @dataclass(frozen=True)
 class HeadMeasurement:
-    """A measured head pose (DESIGN.md section 1) with what it was computed from.
+    """A measured head pose (docs/conventions.md, section 1) with what it was computed from.
 
     Marker arrays follow the order of the layout's markers."""
 

@@ -1,7 +1,7 @@
 """Triangulation of marker centroids and the head pose fit (pure numpy / OpenCV).
 
 Frames and pixel conventions: :mod:`snake_vision.camera_model`.  The head pose follows
-DESIGN.md section 1: ``P_0 = (x_h, y_h)``, ``theta_h`` = direction from ``P_0`` toward ``P_1``;
+docs/conventions.md, section 1: ``P_0 = (x_h, y_h)``, ``theta_h`` = direction from ``P_0`` toward ``P_1``;
 marker ``k`` sits at ``P_0 + s_k (cos theta_h, sin theta_h)`` (:mod:`snake_vision.marker_config`).
 
 Two estimates of each marker are made:

@@ -31,9 +31,9 @@ from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import yaw_quaternion
 from snake_vision.image_cdr import ImageCdrError, decode_image
-from snake_control.paths import config_path
+from snake_common.config import config_path
 from snake_vision.camera_model import CameraConfigError, load_extrinsics
-from snake_cli.node_runtime import WarningThrottle
+from snake_common.warning_throttle import WarningThrottle
 from snake_vision.frame_processor import (FrameRejected, StereoFrameProcessor, VisionStatistics,
                                           stamp_to_ns)
 from snake_vision.marker_config import MarkerConfigError, load_marker_layout
@@ -259,7 +259,7 @@ class VisionNode(Node):
 def main(argv=None):
     from rclpy.exceptions import ParameterException  # a bad -p override, e.g. rate:=20 (an int)
 
-    from snake_cli.node_runtime import run_node
+    from snake_common.node_runtime import run_node
     return run_node(VisionNode, NODE_NAME, __doc__, argv,
                     startup_errors=(MarkerConfigError, CameraConfigError, ParameterException))
 

@@ -86,7 +86,7 @@ def test_installed_package_finds_its_config_through_the_ament_index(workspace, t
     assert (share / 'redundant_snake' / 'config' / 'robots' / 'seven_link.yaml').is_file()
     environment = installed_env(workspace)
     completed = subprocess.run(
-        [sys.executable, '-c', 'import snake_control.paths as p; print(p.config_dir())'],
+        [sys.executable, '-c', 'import snake_common.config as p; print(p.config_dir())'],
         capture_output=True, text=True, env=environment, timeout=60, cwd=tmp_path)
     assert completed.returncode == 0, completed.stderr
     assert completed.stdout.strip() == str(share / 'redundant_snake' / 'config')

@@ -1,4 +1,4 @@
-# Appearance of the simulated stereo scene (stereo_camera_sim_node, snake_vision.stereo_renderer).
+# Appearance of the simulated stereo scene (stereo_camera_sim_node, snake_sim.cameras.renderer).
 scene:
   floor_grey: 150.0
   floor_shading: 0.08          # fractional brightness change across the floor

@@ -16,7 +16,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 
-from support import spinning_node, wait_for
+from test.support import spinning_node, wait_for
 from snake_bag.reader import BagReader
 
 
@@ -207,7 +207,7 @@ def test_sigkill_then_recover_keeps_every_completed_chunk(tmp_path, ros_env, ros
     with pytest.raises(Exception):
         BagReader(str(bag))  # truncated: no summary yet
 
-    result = subprocess.run([sys.executable, '-m', 'snake_bag.cli', 'recover', str(bag)],
+    result = subprocess.run([sys.executable, '-m', 'snake_cli.main', 'bag', 'recover', str(bag)],
                             env=ros_env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert 'recovered' in result.stdout

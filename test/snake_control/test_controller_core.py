@@ -9,7 +9,7 @@ from snake_control.controller_core import ControllerCore, SafetyLimits, scale_to
 from snake_control.kinematics import constraint_matrices
 from snake_control.law import ControlGains, control_input
 from snake_control.trajectory import trajectory_from_config
-from robots_for_tests import paper_robots
+from test.snake_control.support import paper_robots
 
 TRAJECTORY = [{'type': 'linear', 'initial': 0.0, 'rate': 0.02},
               {'type': 'constant', 'value': 0.0}, {'type': 'constant', 'value': 'pi'}]

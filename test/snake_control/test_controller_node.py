@@ -8,8 +8,8 @@ import pytest
 from msg_schemas.contract import TOPICS
 from snake_control.law import ControlGains, control_input
 from snake_control.robot import load_robot
-from snake_control.paths import config_path
-from support import RosTestNode, start_process, stop_process
+from snake_common.config import config_path
+from test.support import RosTestNode, start_process, stop_process
 
 Q = np.r_[0.02, -0.01, np.pi - 0.05, np.pi / np.array([90, 120, 110, 100, 80, 70])]
 TRAJECTORY = '[{type: constant, value: 0.0}, {type: constant, value: 0.0}, {type: constant, value: pi}]'

@@ -6,7 +6,7 @@ from snake_control.cost import (cost_gradient, cost_gradient_finite_difference,
                                 cost_gradient_from_derivatives, cost_value, cost_weights,
                                 manipulabilities)
 from snake_control.kinematics import constraint_matrices
-from robots_for_tests import all_test_robots, paper_robots
+from test.snake_control.support import all_test_robots, paper_robots
 
 ROBOTS = all_test_robots()
 

@@ -6,7 +6,7 @@ from scipy.linalg import null_space
 from snake_control.kinematics import (compose_state, constraint_jacobian,
                                       constraint_jacobian_derivatives, constraint_matrices,
                                       forward_kinematics, plant_rate, split_state)
-from robots_for_tests import all_test_robots, paper_robots
+from test.snake_control.support import all_test_robots, paper_robots
 
 ROBOTS = all_test_robots()
 
@@ -68,7 +68,7 @@ def test_analytic_jacobian_derivatives_match_central_differences(robot):
 
 
 def paper_singular_configurations(robot, rng):
-    """Random configurations on the paper's singular set (DESIGN.md section 3)."""
+    """Random configurations on the paper's singular set (docs/conventions.md, section 3)."""
     q = rng.uniform(-1, 1, robot.links + 2)
     phi = q[3:]   # phi[j - 1] = phi_j
     if robot.links == 7:      # phi2 + phi3 = phi4 = phi5 = phi6 = 0

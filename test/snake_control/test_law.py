@@ -6,7 +6,7 @@ from snake_control.kinematics import constraint_matrices, plant_rate, split_stat
 from snake_control.law import ControlGains, GainError, control_input, wrap_angle
 from snake_control.simulation import simulate
 from snake_control.trajectory import trajectory_from_config
-from robots_for_tests import all_test_robots, paper_robots
+from test.snake_control.support import all_test_robots, paper_robots
 
 
 @pytest.mark.parametrize('robot', all_test_robots(), ids=lambda robot: robot.name)

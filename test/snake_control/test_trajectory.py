@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from snake_control.trajectory import TrajectoryError, trajectory_from_config
-from snake_control.yaml_values import number
+from snake_common.yaml_values import number
 
 COMPONENTS = [
     {'type': 'constant', 'value': 'pi/2'},

@@ -3,13 +3,13 @@ command timeout, rejection, scaling, limits, e-stop, missing motor, faults, reco
 import numpy as np
 import pytest
 
-from snake_control.paths import config_path
+from snake_common.config import config_path
 from snake_driver import control_table as ct
 from snake_driver import units
 from snake_driver.driver_core import DriverCore, DriverSettings
-from snake_driver.emulator import MotorBoardEmulator
+from snake_sim.boards.emulator import MotorBoardEmulator
 from snake_driver.joint_table import load_joint_table
-from support import FakeClock, wait_for
+from test.support import FakeClock, wait_for
 
 PERIOD = 0.005
 

@@ -10,7 +10,7 @@ from snake_vision.camera_model import (CameraConfigError, CameraPose, StereoExtr
                                        look_down_rotation, projection_matrices_from_camera_info,
                                        write_extrinsics)
 from snake_vision.marker_config import MarkerConfigError, layout_from_dict, load_marker_layout
-from vision_test_support import CAMERAS, EXTRINSICS, MARKERS
+from test.snake_vision.support import CAMERAS, EXTRINSICS, MARKERS
 
 
 def test_default_rig_is_the_issue_rig():

@@ -1,0 +1,83 @@
+"""Where the package's configuration files are, and the one rule that turns a reference into a file.
+
+From a source checkout (or an editable install) the repository's ``config/`` is used, so that an
+edited YAML takes effect at once; from an installed package (colcon / ``ros2 run``) it is
+``<share>/redundant_snake/config`` found through the ament index.
+
+Every "name or path" value of the project (a robot, a joint table, a scenario, an experiment, a
+trajectory file, a node's config file) is resolved by :func:`resolve_config`:
+
+- an absolute path is taken as it is;
+- a reference with a directory part (``../robots/seven_link.yaml``, ``./my_robot.yaml``) is a
+  path relative to the file that holds the reference (for a command-line option or a ROS
+  parameter: the current directory);
+- a bare reference (``seven_link``, ``seven_link_joints.yaml``, ``case2``) names a file in
+  ``config/<folder>/``, with ``.yaml`` added when it has no YAML suffix; where no such file is
+  shipped but one of that name stands beside the referring file, that one is taken.
+"""
+import os
+
+PACKAGE = 'redundant_snake'
+_SOURCE_CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                              'config')
+_YAML_SUFFIXES = ('.yaml', '.yml')
+
+
+class ConfigError(ValueError):
+    """A configuration file that cannot be found or read; the message names it."""
+
+
+def config_dir():
+    """The directory holding ``robots/``, ``scenarios/`` and the nodes' parameter files."""
+    if os.path.isdir(_SOURCE_CONFIG):
+        return _SOURCE_CONFIG
+    from ament_index_python.packages import get_package_share_directory
+    return os.path.join(get_package_share_directory(PACKAGE), 'config')
+
+
+def config_path(*parts):
+    """``config_path('robots', 'seven_link.yaml')`` -> absolute path inside :func:`config_dir`."""
+    return os.path.join(config_dir(), *parts)
+
+
+def shipped_names(folder):
+    """Names (without ``.yaml``) of the files shipped in ``config/<folder>``, sorted."""
+    try:
+        entries = os.listdir(config_path(folder))
+    except OSError:
+        return []
+    return sorted(os.path.splitext(name)[0] for name in entries if name.endswith(_YAML_SUFFIXES))
+
+
+def resolve_config(reference, folder, relative_to=None, field='reference'):
+    """The absolute path of the file that ``reference`` names (module docstring: the rule).
+
+    ``folder`` is the sub-folder of ``config/`` for bare names; ``relative_to`` the folder of
+    the referring file (``None``: the current directory).  The file must exist; otherwise
+    :class:`ConfigError` names ``field``, the reference, where it was looked for and the names
+    shipped in ``config/<folder>``.
+
+    >>> os.path.basename(resolve_config('seven_link', 'robots'))
+    'seven_link.yaml'
+    >>> resolve_config('no_such_robot', 'robots', field='robot')  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    snake_common.config.ConfigError: robot: 'no_such_robot' is not a file (looked for .../robots/no_such_robot.yaml); shipped: eight_link, seven_link
+    """
+    if not isinstance(reference, str) or not reference.strip():
+        raise ConfigError(f'{field}: expected a name or a path, got {reference!r}')
+    reference = os.path.expanduser(reference.strip())
+    base = os.path.abspath(relative_to if relative_to is not None else os.getcwd())
+    if os.path.isabs(reference):
+        candidates = [reference]
+    elif os.path.dirname(reference):
+        candidates = [os.path.join(base, reference)]
+    else:
+        name = reference if reference.endswith(_YAML_SUFFIXES) else reference + '.yaml'
+        candidates = [config_path(folder, name), os.path.join(base, reference)]
+    for candidate in candidates:
+        if os.path.isfile(candidate):
+            return os.path.abspath(candidate)
+    shipped = ', '.join(shipped_names(folder)) or 'none'
+    raise ConfigError(f'{field}: {reference!r} is not a file (looked for {candidates[0]}); '
+                      f'shipped: {shipped}')

@@ -1,0 +1,129 @@
+"""``snake experiment``: the paper's experiment as a real node graph on the simulated robot.
+
+    snake experiment                          # experiment case 2, 30 s, recorded
+    snake experiment --scenario case1 --duration 20 --no-record
+
+Starts the simulated robot, driver, vision, controller (and the recorder) as separate processes
+with their parameter YAML, activates the controller, runs for ``--duration`` seconds showing
+progress, stops everything cleanly, and writes a run folder: ``time_responses.png`` (as the
+paper's Fig. 11), ``movement.png`` (Fig. 12), ``head_pose_true_vs_measured.png``, ``summary.md`` /
+``summary.json``, the nodes' ``params/`` and ``logs/``, and ``bag/`` (MCAP, without the raw
+images unless ``--record-images``).
+"""
+import os
+import sys
+import time
+
+
+def run(args):
+    from snake_control.scenario import ScenarioError
+    from snake_sim.experiment import load_experiment
+    from snake_graph.graph import ExperimentGraph, GraphError
+    from snake_graph.report import build_series, summarize, write_figures, write_summary
+
+    try:
+        experiment = load_experiment(args.scenario)
+    except ScenarioError as error:
+        print(f'snake experiment: {error}', file=sys.stderr)
+        return 2
+    duration = experiment.duration if args.duration is None else args.duration
+    run_dir = os.path.abspath(args.out or os.path.join(
+        'runs', time.strftime('%Y%m%d-%H%M%S') + f'_{experiment.name}'))
+    print(f'experiment {experiment.name}: {experiment.description}')
+    print(f'run folder {run_dir}; starting the node graph ...', flush=True)
+    graph = ExperimentGraph(experiment, run_dir, record=not args.no_record,
+                            record_images=args.record_images, domain_id=args.domain_id)
+    try:
+        graph.start()
+        print('loop closed (joint states, head poses and commands flowing); activating',
+              flush=True)
+        graph.activate(True)
+        start = time.monotonic()
+        next_report = 0.0
+        while (elapsed := time.monotonic() - start) < duration:
+            if elapsed >= next_report:
+                report_progress(graph, experiment, elapsed, duration)
+                next_report += 2.0
+            graph.wait_for(lambda: time.monotonic() - start >= min(next_report, duration),
+                           duration + 10.0, 'the run to progress')
+        graph.activate(False)
+    except GraphError as error:
+        print(f'snake experiment: {error}', file=sys.stderr)
+        graph.stop()
+        return 1
+    except KeyboardInterrupt:
+        print('interrupted: stopping the graph', flush=True)
+    observer = graph.observer
+    series_data = {key: observer.snapshot(key) for key in (
+        'true_pose', 'measured_pose', 'joint_states', 'commands')}
+    counts = {key: observer.count(key) for key in (
+        'sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
+        'controller_metrics')}
+    diagnostics = dict(observer.diagnostics)
+    started = dict(observer.first_received)
+    wall = time.time()            # rates over the run, not over the shutdown
+    codes = graph.stop()
+    series = build_series(experiment, series_data, graph.activated_at)
+    summary = summarize(series)
+    summary['message_rates_hz'] = {key: round(count / max(wall - started.get(key, wall), 1e-9), 1)
+                                   for key, count in counts.items()}
+    summary['exit_codes'] = codes
+    summary.update(command_statistics(diagnostics))
+    write_figures(experiment, series, run_dir)
+    print(write_summary(run_dir, summary))
+    print(f'results in {run_dir}')
+    return 0 if all(code == 0 for code in codes.values()) else 1
+
+
+def command_statistics(diagnostics):
+    """Saturated / rejected command counts from the nodes' last diagnostics."""
+    found = {}
+    for name, values in diagnostics.items():
+        if name.startswith('controller_node'):
+            found['controller_saturated_ticks'] = values.get('saturated')
+            found['controller_singular_ticks'] = values.get('singular')
+            found['controller_zero_ticks'] = values.get('zero_ticks')
+        elif name.startswith('driver_node') and 'commands_rejected' in values:
+            found['driver_commands_accepted'] = values.get('commands_accepted')
+            found['driver_commands_rejected'] = values.get('commands_rejected')
+            found['driver_velocity_scale_factor'] = values.get('velocity_scale_factor')
+        elif name.startswith('vision_node'):
+            for key in ('detection_rate', 'frames', 'poses_published'):
+                if key in values:
+                    found[f'vision_{key}'] = values[key]
+    return found
+
+
+def report_progress(graph, experiment, elapsed, duration):
+    from snake_control.trajectory import trajectory_from_config
+    observer = graph.observer
+    truth = observer.latest('true_pose')
+    metrics = observer.latest('metrics')
+    line = f'  t = {elapsed:5.1f} / {duration:.0f} s'
+    if truth is not None and graph.activated_at is not None:
+        desired = trajectory_from_config(experiment.trajectory_config).value(
+            truth[0] - graph.activated_at)
+        error = ((truth[1] - desired[0]) ** 2 + (truth[2] - desired[1]) ** 2) ** 0.5
+        line += f'   head error {1e3 * error:6.2f} mm'
+    if metrics is not None:
+        line += f'   manipulability A {metrics[1]:6.2f}'
+    line += f'   poses {observer.count("head_pose")}  commands ' \
+            f'{observer.count("joint_velocity_command")}'
+    print(line, flush=True)
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser(
+        'experiment', help='run the closed-loop experiment on the simulated robot (main job)',
+        description=__doc__.split('\n\n')[0])
+    parser.add_argument('--scenario', default='case2',
+                        help='config/experiments/<name>.yaml (case1, case2, case4) or a path')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='seconds after activation (default: the experiment\'s, 30)')
+    parser.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    parser.add_argument('--record-images', action='store_true',
+                        help='record the raw stereo images too (110 MB/s)')
+    parser.add_argument('--out', default=None, help='run folder (default runs/<time>_<name>)')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS_DOMAIN_ID for the graph (default: random)')
+    parser.set_defaults(func=run)

@@ -1,0 +1,209 @@
+"""``stereo_camera_sim_node``: simulated stereo cameras publishing rendered pairs.
+
+Publishes ``left_image``/``right_image`` (bgr8) and ``left_camera_info``/``right_camera_info``
+(``msg_schemas.contract``) at ``rate`` Hz, all four with the same header stamp (this node's clock
+at render time), of a configuration that is fixed (``motion: fixed``, ``configuration`` =
+``q = [x_h, y_h, theta_h, phi_1 .. phi_{n-1}]``) or scripted (``motion: circle``: the head point
+runs head-first round a circle of ``circle_radius`` about the configured ``(x_h, y_h)`` in
+``circle_period`` seconds, the joint angles stay as configured).  With ``publish_true_pose`` it
+also publishes the true head pose on ``sim_true_head_pose`` with the same stamp (evaluation).
+
+``frame_count`` > 0 stops after that many pairs; ``wait_for_subscribers`` > 0 holds publishing
+until each of the four camera topics has that many subscribers (and the true pose, if
+published, one) (tests use it so that no pair is
+published before the receivers are matched).
+
+Rendering: :class:`snake_sim.cameras.renderer.StereoRenderer` (the library the simulated robot
+embeds).
+"""
+import math
+import sys
+
+import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    SetParametersResult
+from rclpy.node import Node
+
+from msg_schemas.contract import TOPICS
+from msg_schemas.planar import fill_planar_pose
+from snake_common.config import config_path
+from snake_control.robot import RobotDescriptionError, load_robot
+from snake_vision.camera_model import CameraConfigError, load_stereo_rig
+from snake_vision.marker_config import MarkerConfigError, load_marker_layout
+from snake_sim.cameras.stereo_publisher import StereoPairPublisher
+from snake_sim.cameras.renderer import SceneConfigError, StereoRenderer, load_scene
+
+NODE_NAME = 'stereo_camera_sim_node'
+MOTIONS = ('fixed', 'circle')
+
+
+class ConfigurationError(ValueError):
+    """A bad ``configuration`` / ``motion`` parameter."""
+
+
+def scripted_configuration(base_q, motion, t, radius, period):
+    """``q`` at time ``t`` [s] for ``motion`` (module docstring)."""
+    q = np.array(base_q, dtype=float)
+    if motion == 'fixed':
+        return q
+    angle = 2.0 * math.pi * t / period
+    q[0] = base_q[0] + radius * math.cos(angle)
+    q[1] = base_q[1] + radius * math.sin(angle)
+    # Head-first motion is along -(cos theta_h, sin theta_h) (docs/conventions.md, section 1); the circle's
+    # counter-clockwise tangent is angle + pi/2, so theta_h = angle - pi/2.
+    q[2] = angle - math.pi / 2.0
+    return q
+
+
+class StereoCameraSimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        read_only = dict(read_only=True)
+
+        def path_parameter(name, default, what):
+            self.declare_parameter(name, default, ParameterDescriptor(description=what, **read_only))
+            return self.get_parameter(name).value
+        cameras = path_parameter('cameras_config', config_path('vision', 'cameras.yaml'),
+                                 'Stereo intrinsics YAML.')
+        extrinsics = path_parameter('extrinsics_config', config_path('vision', 'extrinsics.yaml'),
+                                    'Camera poses in world YAML.')
+        markers = path_parameter('markers_config', config_path('vision', 'markers.yaml'),
+                                 'Marker layout YAML.')
+        scene_path = path_parameter('scene_config', config_path('vision', 'scene.yaml'),
+                                    'Scene appearance YAML.')
+        robot_path = path_parameter('robot_config', config_path('robots', 'seven_link.yaml'),
+                                    'Robot description YAML.')
+        robot = load_robot(robot_path).validate()
+        scene = load_scene(scene_path)
+        rig = load_stereo_rig(cameras, extrinsics)
+        layout = load_marker_layout(markers)
+
+        straight = [0.5, 0.6, math.pi / 2.0] + [0.0] * (robot.links - 1)
+        self.declare_parameter('configuration', straight, ParameterDescriptor(
+            description='q = [x_h, y_h, theta_h, phi_1 .. phi_{n-1}] [m, rad] (centre of the '
+                        'circle for motion=circle).'))
+        self.declare_parameter('motion', 'fixed', ParameterDescriptor(
+            description=f'Scripted motion: one of {MOTIONS}.'))
+        self.declare_parameter('circle_radius', 0.2, ParameterDescriptor(
+            description='Radius of the circle motion [m].',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
+        self.declare_parameter('circle_period', 10.0, ParameterDescriptor(
+            description='Period of the circle motion [s].',
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)]))
+        self.declare_parameter('rate', TOPICS['left_image'].rate_hz, ParameterDescriptor(
+            description='Pairs per second [Hz].',
+            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=500.0)],
+            **read_only))
+        self.declare_parameter('noise_sigma', scene.noise_sigma, ParameterDescriptor(
+            description='Gaussian pixel noise [grey levels].',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=50.0)],
+            **read_only))
+        self.declare_parameter('blur_sigma', scene.blur_sigma, ParameterDescriptor(
+            description='Gaussian blur [px], 0 = none.',
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
+            **read_only))
+        self.declare_parameter('lighting_gain', scene.lighting_gain, ParameterDescriptor(
+            description='Global lighting gain.',
+            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=4.0)],
+            **read_only))
+        self.declare_parameter('seed', 0, ParameterDescriptor(
+            description='Noise generator seed.', **read_only))
+        self.declare_parameter('frame_count', 0, ParameterDescriptor(
+            description='Stop after this many pairs (0 = never).',
+            integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]))
+        self.declare_parameter('wait_for_subscribers', 0, ParameterDescriptor(
+            description='Publish only once every topic has at least this many subscribers.',
+            integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
+        self.declare_parameter('publish_true_pose', False, ParameterDescriptor(
+            description='Also publish the true head pose on sim_true_head_pose.', **read_only))
+
+        self._robot = robot
+        self._configuration = self._checked_configuration(
+            self.get_parameter('configuration').value)
+        self._motion = self._checked_motion(self.get_parameter('motion').value)
+        self.renderer = StereoRenderer(rig, layout, robot, scene).with_scene(
+            noise_sigma=self.get_parameter('noise_sigma').value,
+            blur_sigma=self.get_parameter('blur_sigma').value,
+            lighting_gain=self.get_parameter('lighting_gain').value)
+        self._rng = np.random.default_rng(self.get_parameter('seed').value)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._cameras = StereoPairPublisher(self, self.renderer)
+        self._truth_publisher = None
+        if self.get_parameter('publish_true_pose').value:
+            spec = TOPICS['sim_true_head_pose']
+            self._truth_publisher = self.create_publisher(spec.message_class(), spec.name,
+                                                          spec.qos_profile())
+        self.frames_published = 0
+        self._start_ns = None
+        period = 1.0 / self.get_parameter('rate').value
+        self._timer = self.create_timer(period, self._tick)
+        self.get_logger().info(f'rendering {rig.intrinsics.width}x{rig.intrinsics.height} stereo '
+                               f'pairs at {1.0 / period:.1f} Hz, motion {self._motion}')
+
+    def _checked_configuration(self, values):
+        q = np.asarray(values, dtype=float)
+        if q.shape != (self._robot.links + 2,) or not np.all(np.isfinite(q)):
+            raise ConfigurationError(
+                f'configuration must be {self._robot.links + 2} finite numbers [x_h, y_h, '
+                f'theta_h, phi_1..phi_{self._robot.links - 1}], got {list(values)}')
+        return q
+
+    @staticmethod
+    def _checked_motion(value):
+        if value not in MOTIONS:
+            raise ConfigurationError(f'motion must be one of {MOTIONS}, got {value!r}')
+        return value
+
+    def _on_set_parameters(self, parameters):
+        for parameter in parameters:
+            try:
+                if parameter.name == 'configuration':
+                    self._configuration = self._checked_configuration(parameter.value)
+                elif parameter.name == 'motion':
+                    self._motion = self._checked_motion(parameter.value)
+            except ConfigurationError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _receivers_matched(self, wanted):
+        if any(count < wanted for count in self._cameras.subscription_counts().values()):
+            return False
+        return self._truth_publisher is None or self._truth_publisher.get_subscription_count() > 0
+
+    def _tick(self):
+        frame_count = self.get_parameter('frame_count').value
+        if frame_count and self.frames_published >= frame_count:
+            return
+        wanted = self.get_parameter('wait_for_subscribers').value
+        if wanted and not self._receivers_matched(wanted):
+            return
+        now = self.get_clock().now()
+        if self._start_ns is None:
+            self._start_ns = now.nanoseconds
+        t = (now.nanoseconds - self._start_ns) * 1e-9
+        q = scripted_configuration(self._configuration, self._motion, t,
+                                   self.get_parameter('circle_radius').value,
+                                   self.get_parameter('circle_period').value)
+        left, right = self.renderer.render(q, self._rng)
+        # Stamp when the pair is ready, as a camera driver stamps at the end of exposure; q is
+        # the configuration at that instant's nominal frame time.
+        stamp = self.get_clock().now().to_msg()
+        self._cameras.publish(left, right, stamp)
+        if self._truth_publisher is not None:
+            self._truth_publisher.publish(fill_planar_pose(
+                self._truth_publisher.msg_type(), q[0], q[1], q[2], stamp))
+        self.frames_published += 1
+
+
+def main(argv=None):
+    from rclpy.exceptions import ParameterException  # a bad -p override, e.g. rate:=20 (an int)
+
+    from snake_common.node_runtime import run_node
+    return run_node(StereoCameraSimNode, NODE_NAME, __doc__, argv,
+                    startup_errors=(MarkerConfigError, CameraConfigError, SceneConfigError,
+                                    RobotDescriptionError, ConfigurationError, ParameterException))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,133 @@
+"""The player: same messages and order, recorded timing (scaled by --rate), topic filters and
+remapping, /clock for use_sim_time nodes; and clear errors of every tool on bad files."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+
+from test.snake_bag.support import write_sample_bag
+from test.support import spinning_node, wait_for
+
+
+@pytest.fixture(scope='module')
+def sample_bag(tmp_path_factory):
+    folder = tmp_path_factory.mktemp('player') / 'sample'
+    written = write_sample_bag(str(folder), count=200, period_ns=5_000_000)
+    return folder, written
+
+
+@pytest.fixture
+def subscriber_node():
+    with spinning_node('player_test_subscriber',
+                       parameter_overrides=[Parameter('use_sim_time', value=True)]) as node:
+        yield node
+
+
+def collect(node, topic, message_class):
+    received = []
+    node.create_subscription(message_class, topic,
+                             lambda data, info: received.append((bytes(data),
+                                                                 info['source_timestamp'])),
+                             QoSProfile(depth=1000), raw=True)
+    return received
+
+
+def play(folder, ros_env, *options, timeout=60):
+    command = [sys.executable, '-m', 'snake_cli.main', 'bag', 'play', str(folder),
+               '--wait-for-subscribers', '20', *options]
+    return subprocess.run(command, env=ros_env, capture_output=True, text=True, timeout=timeout)
+
+
+def interval_errors(received, recorded_times, rate):
+    sent = np.diff([t for _, t in received]) * 1e-9
+    planned = np.diff(recorded_times) * 1e-9 / rate
+    return np.abs(sent - planned)
+
+
+@pytest.mark.parametrize('rate', [1.0, 2.0])
+def test_same_messages_same_order_recorded_timing(sample_bag, ros_env, subscriber_node, rate):
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+    folder, written = sample_bag
+    joints = collect(subscriber_node, '/js', JointState)
+    poses = collect(subscriber_node, '/pose', PoseStamped)
+    result = play(folder, ros_env, '--rate', str(rate))
+    assert result.returncode == 0, result.stderr
+    wait_for(lambda: len(joints) + len(poses) == len(written), 20, what='all messages')
+    # Order across topics: by the time the player sent them (DDS source timestamp).
+    merged = sorted([(t, d) for d, t in joints] + [(t, d) for d, t in poses])
+    # Fast DDS pads payloads to 4 bytes on the wire; rosbags-made CDR is unpadded.
+    assert [d for _, d in merged] == [w[2] + b'\0' * (-len(w[2]) % 4) for w in written]
+    errors = interval_errors(sorted(joints, key=lambda r: r[1]),
+                             [w[1] for w in written if w[0] == '/js'], rate)
+    # Within 2 ms, allowing a few outliers when the machine is loaded by other test runs.
+    assert np.percentile(errors, 90) < 0.002, np.percentile(errors, [50, 90, 100])
+    span = (max(t for _, t in joints) - min(t for _, t in joints)) * 1e-9
+    recorded_span = (written[-2][1] - written[0][1]) * 1e-9
+    assert span == pytest.approx(recorded_span / rate, rel=0.05)
+
+
+def test_topic_filter_and_remap(sample_bag, ros_env, subscriber_node):
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+    folder, written = sample_bag
+    remapped = collect(subscriber_node, '/snake/replayed_joints', JointState)
+    original = collect(subscriber_node, '/js', JointState)
+    poses = collect(subscriber_node, '/pose', PoseStamped)
+    result = play(folder, ros_env, '--topics', '/js', '--remap', '/js:=/snake/replayed_joints',
+                  '--rate', '4')
+    assert result.returncode == 0, result.stderr
+    expected = sum(1 for w in written if w[0] == '/js')
+    wait_for(lambda: len(remapped) == expected, 20, what='remapped messages')
+    assert original == [] and poses == []  # the player has exited: nothing else will come
+
+
+def test_clock_drives_a_use_sim_time_node(sample_bag, ros_env, subscriber_node):
+    from sensor_msgs.msg import JointState
+    folder, written = sample_bag
+    collect(subscriber_node, '/js', JointState)
+    seen = []
+    process = subprocess.Popen([sys.executable, '-m', 'snake_cli.main', 'bag', 'play', str(folder),
+                                '--clock', '100', '--wait-for-subscribers', '20'],
+                               env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+
+    def bag_time_seen():
+        now = subscriber_node.get_clock().now().nanoseconds
+        seen.append(now)
+        return now >= written[len(written) // 2][1]
+    try:
+        wait_for(bag_time_seen, 30, what='sim time inside the bag')
+    finally:
+        _, err = process.communicate(timeout=60)
+    assert process.returncode == 0, err
+    inside = [t for t in seen if t > 0]
+    assert inside and all(written[0][1] - 1e9 <= t <= written[-1][1] for t in inside)
+    assert inside == sorted(inside)
+
+
+@pytest.mark.parametrize('tool', [
+    ['info'], ['play'], ['plot'], ['rerun', '--params', 'config/controller.yaml'], ['recover'],
+    ['reindex']])
+def test_bad_files_give_one_line_errors(tmp_path, ros_env, repo_root, sample_bag, tool):
+    folder, _ = sample_bag
+    garbage = tmp_path / 'garbage.mcap'
+    garbage.write_bytes(b'\x89MCAP0\r\n' + bytes(range(256)) * 4)
+    truncated = tmp_path / 'truncated.mcap'
+    truncated.write_bytes((folder / 'sample_0.mcap').read_bytes()[:3000])
+    cases = [tmp_path / 'missing', garbage, truncated]
+    if tool[0] == 'reindex':
+        cases = [tmp_path / 'missing', tmp_path]
+    for case in cases:
+        command = [sys.executable, '-m', 'snake_cli.main', 'bag', tool[0], str(case), *tool[1:]]
+        result = subprocess.run(command, env=ros_env, capture_output=True, text=True,
+                                timeout=60, cwd=repo_root)
+        if tool[0] == 'recover' and case == truncated:
+            assert result.returncode == 0, result.stderr  # a truncated file is recoverable
+            continue
+        assert result.returncode != 0, (tool, case, result.stdout)
+        assert 'Traceback' not in result.stderr, result.stderr
+        assert f'snake bag {tool[0]}: error:' in result.stderr

@@ -1,0 +1,113 @@
+"""Bags we write are read back identically by rosbags (AnyReader), mcap_ros2 and our reader."""
+import os
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from test.snake_bag.support import STORE, write_sample_bag
+from snake_bag import rosbag2_format as fmt
+from snake_bag.reader import BagReader, BagReadError
+from snake_bag.writer import BagExistsError, BagWriteError, BagWriter, WriterOptions
+
+_ = STORE
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4', 'none'])
+def test_rosbags_mcap_ros2_and_our_reader_agree_byte_for_byte(tmp_path, compression):
+    folder = tmp_path / 'bag'
+    written = write_sample_bag(str(folder), WriterOptions(compression=compression,
+                                                          chunk_size=8192))
+    with AnyReader([Path(folder)]) as reader:  # checks type hashes against the schemas
+        from_rosbags = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+        decoded = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages()]
+    assert from_rosbags == written
+    with open(folder / 'bag_0.mcap', 'rb') as handle:
+        from_mcap = [(c.topic, m.log_time, decoded_message) for _, c, m, decoded_message in
+                     make_reader(handle, decoder_factories=[DecoderFactory()])
+                     .iter_decoded_messages()]
+    assert [(topic, t) for topic, t, _ in from_mcap] == [(w[0], w[1]) for w in written]
+    for (topic, _, ours), theirs in zip(from_mcap, decoded):
+        if topic == '/js':
+            assert list(ours.position) == list(theirs.position)
+            assert ours.header.stamp.nanosec == theirs.header.stamp.nanosec
+        else:
+            assert ours.pose.position.x == theirs.pose.position.x
+    with BagReader(str(folder)) as bag:
+        assert [(m.topic, m.log_time_ns, m.data) for m in bag.messages()] == written
+        assert bag.topics['/js'].message_count == sum(1 for w in written if w[0] == '/js')
+        assert bag.compressions == [compression]
+        assert bag.files[0].profile == 'ros2'
+
+
+def test_split_by_size_lists_every_file_in_metadata(tmp_path):
+    folder = tmp_path / 'split'
+    written = write_sample_bag(str(folder), WriterOptions(chunk_size=2048, max_bag_size=6000,
+                                                          compression='lz4'))
+    metadata = fmt.read_metadata_yaml(str(folder))
+    files = metadata['relative_file_paths']
+    assert len(files) >= 3 and files[:2] == ['split_0.mcap', 'split_1.mcap']
+    assert sum(f['message_count'] for f in metadata['files']) == len(written)
+    with AnyReader([Path(folder)]) as reader:
+        assert [bytes(raw) for _, _, raw in reader.messages()] == [w[2] for w in written]
+
+
+def test_mcap_has_rosbag2_channel_and_metadata_records(tmp_path):
+    from mcap.reader import make_reader
+    folder = tmp_path / 'records'
+    write_sample_bag(str(folder), count=8)
+    with open(folder / 'records_0.mcap', 'rb') as handle:
+        reader = make_reader(handle)
+        summary = reader.get_summary()
+        records = list(reader.iter_metadata())
+    channel = next(c for c in summary.channels.values() if c.topic == '/js')
+    assert channel.message_encoding == 'cdr'
+    assert summary.schemas[channel.schema_id].encoding == 'ros2msg'
+    assert channel.metadata['topic_type_hash'].startswith('RIHS01_')
+    assert fmt.parse_qos_profiles(channel.metadata['offered_qos_profiles'])[0]['depth'] == 0
+    (record,) = [r for r in records if r.name == 'rosbag2']
+    import yaml
+    embedded = yaml.safe_load(record.metadata['serialized_metadata'])
+    assert embedded['version'] == 9 and embedded['message_count'] == 10
+
+
+def test_disk_full_is_a_clear_error(tmp_path):
+    def full_disk(path):
+        handle = open('/dev/full', 'wb', buffering=0)
+        handle.path = path
+        return handle
+    writer = BagWriter(str(tmp_path / 'full'), WriterOptions(chunk_size=1024),
+                       opener=full_disk)
+    with pytest.raises(BagWriteError, match='disk is full'):
+        write_sample_bag_into(writer)
+
+
+def write_sample_bag_into(writer):
+    from test.snake_bag.support import add_topic, joint_state_cdr
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    for index in range(100):
+        writer.write('/js', joint_state_cdr(index, index), index, index)
+
+
+def test_existing_bag_and_unwritable_path_are_refused(tmp_path):
+    write_sample_bag(str(tmp_path / 'taken'), count=4)
+    with pytest.raises(BagExistsError, match='already exists'):
+        BagWriter(str(tmp_path / 'taken'))
+    (tmp_path / 'a_file').write_text('x')
+    with pytest.raises(BagWriteError, match='cannot create bag'):
+        BagWriter(str(tmp_path / 'a_file' / 'bag'))
+
+
+def test_reader_errors_name_the_problem(tmp_path):
+    with pytest.raises(BagReadError, match='does not exist'):
+        BagReader(str(tmp_path / 'missing'))
+    (tmp_path / 'text.mcap').write_text('hello')
+    with pytest.raises(BagReadError, match='not an MCAP file'):
+        BagReader(str(tmp_path / 'text.mcap'))
+    folder = tmp_path / 'bag'
+    write_sample_bag(str(folder), count=20)
+    (folder / 'metadata.yaml').write_text('rosbag2_bagfile_information: [1, 2')
+    with pytest.raises(BagReadError, match='metadata.yaml'):
+        BagReader(str(folder))

@@ -1,0 +1,147 @@
+"""The whole graph as separate processes over DDS on the simulated robot (experiment case 2).
+
+Each test brings up simulator, driver, vision and controller processes with a random
+ROS_DOMAIN_ID (test/conftest.py) and watches them from an in-process observer.
+"""
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from msg_schemas.contract import TOPICS
+from snake_graph.dds_profile import RESTART_PARTICIPANT_IDS
+from snake_sim.experiment import load_experiment
+from snake_graph.graph import ExperimentGraph
+from snake_graph.report import build_series, summarize
+
+RUN_SECONDS = 16.0        # wall time after activation (the issue asks for at least 15 s)
+
+
+def run_graph(tmp_path, alpha, record=False):
+    experiment = load_experiment('case2')
+    graph = ExperimentGraph(experiment, tmp_path / f'alpha_{alpha}', record=record,
+                            domain_id=int(os.environ['ROS_DOMAIN_ID']),
+                            controller_overrides={'alpha': alpha})
+    with graph:
+        graph.start()
+        assert graph.activate(True).success
+        start = time.monotonic()
+        graph.wait_for(lambda: time.monotonic() - start >= RUN_SECONDS, RUN_SECONDS + 30,
+                       'the run')
+        graph.activate(False)
+        data = {key: graph.observer.snapshot(key) for key in (
+            'true_pose', 'measured_pose', 'joint_states', 'commands')}
+        codes = graph.stop()
+    assert all(code == 0 for code in codes.values()), codes
+    return experiment, graph, build_series(experiment, data, graph.activated_at)
+
+
+@pytest.mark.parametrize('alpha', [0.005, 0.0])
+def test_experiment_case2_tracks_and_alpha_decides_the_manipulability(tmp_path, alpha):
+    experiment, graph, series = run_graph(tmp_path, alpha, record=alpha > 0)
+    summary = summarize(series, transient=5.0)
+    assert series.t[-1] >= RUN_SECONDS - 2.0      # the true pose covers the run
+    # The head, as the simulator truly moved it, tracks w_d.
+    assert summary['tracking_rms_position_mm'] < 10.0, summary
+    settled = series.t >= 5.0
+    if alpha > 0:
+        assert series.manipulability_a[settled].min() > 3.0, summary
+    else:
+        assert series.manipulability_a[settled].max() < 2.0, summary
+    # It moved: the head went down y with the trajectory.
+    assert series.true_head[-1, 1] < series.true_head[0, 1] - 0.1
+    if alpha > 0:
+        from rosbags.highlevel import AnyReader
+        from pathlib import Path
+        with AnyReader([Path(graph.run_dir) / 'bag']) as reader:
+            counts = {connection.topic: connection.msgcount for connection in reader.connections}
+        assert counts.get('/snake/joint_states', 0) > 100 * RUN_SECONDS
+        assert counts.get('/snake/head_pose', 0) > 20 * RUN_SECONDS
+        assert counts.get('/snake/joint_velocity_command', 0) > 50 * RUN_SECONDS
+        assert '/stereo/left/image_raw' not in counts          # images excluded by default
+
+
+def test_vision_loss_stops_the_robot_and_restart_resumes_and_gains_change_live(tmp_path):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    experiment = load_experiment('case2')
+    graph = ExperimentGraph(experiment, tmp_path / 'vision_loss', record=False,
+                            domain_id=int(os.environ['ROS_DOMAIN_ID']))
+    timeout, tick = 0.1, 0.01            # controller input_timeout and control period
+    with graph:
+        graph.start()
+        graph.activate(True)
+        observer = graph.observer
+
+        def moving_commands():
+            return [row for row in observer.snapshot('commands') if np.any(row[2])]
+
+        graph.wait_for(lambda: len(moving_commands()) > 200, 30.0, 'the robot to move')
+
+        def pose_publisher_participants():
+            """Bytes 8-11 of the GUIDs publishing the head pose: the participant ID when the
+            profile sets one (Fast DDS puts a per-process counter there otherwise)."""
+            return {int.from_bytes(bytes(info.endpoint_gid[8:12]), 'little') for info in
+                    observer.node.get_publishers_info_by_topic(TOPICS['head_pose'].name)}
+        assert graph.stop_process('vision', kill=True) == -signal.SIGKILL
+        poses_at_kill = observer.count('head_pose')
+        last_pose_stamp = observer.latest('measured_pose')[0]
+
+        def commands_after_last_pose():
+            return [row for row in observer.snapshot('commands') if row[0] > last_pose_stamp]
+
+        graph.wait_for(lambda: any(not np.any(row[2]) for row in commands_after_last_pose()),
+                       10.0, 'a zero command after the vision process died')
+        after = commands_after_last_pose()
+        first_zero = next(row[0] for row in after if not np.any(row[2]))
+        # Never a moving command on a head pose older than the timeout (+ one tick of scheduling):
+        # every command the controller stamped later than that is zero.  (Tick timing itself
+        # is checked with a fake clock in test_controller_core.py.)
+        assert all(row[0] - last_pose_stamp <= timeout + tick for row in after if np.any(row[2]))
+        assert first_zero > last_pose_stamp
+        assert observer.count('head_pose') == poses_at_kill
+
+        def motors_stopped():
+            latest = observer.latest('joint_states')
+            return latest is not None and latest[0] > first_zero + 0.2 and \
+                graph_velocities_small(observer)
+
+        graph.wait_for(motors_stopped, 10.0, 'the emulated motors to stop')
+
+        graph.start_process('vision')
+        resumed_after = time.time()
+        graph.wait_for(lambda: any(row[0] > resumed_after and np.any(row[2])
+                                   for row in observer.snapshot('commands')), 60.0,
+                       'control to resume after the vision restart')
+        # The restarted node has the first restart participant ID, hence its own shared-memory
+        # port (snake_graph/dds_profile.py: with the dead one's, it may never receive an image).
+        # The observer's graph cache can lag behind the data: wait for it.
+        graph.wait_for(lambda: RESTART_PARTICIPANT_IDS[0] in pose_publisher_participants(), 20.0,
+                       f'a head-pose publisher with participant ID {RESTART_PARTICIPANT_IDS[0]}')
+
+        client = observer.node.create_client(SetParameters, '/controller_node/set_parameters')
+
+        def set_k(values):
+            parameter = Parameter(name='K', value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=values))
+            graph.wait_for(client.service_is_ready, 20.0, 'the set_parameters service')
+            future = client.call_async(SetParameters.Request(parameters=[parameter]))
+            graph.wait_for(future.done, 20.0, 'the set_parameters response')
+            return future.result().results[0]
+
+        accepted = set_k([3.0, 3.0, 3.0])
+        rejected = set_k([-3.0, 3.0, 3.0])
+        codes = graph.stop()
+    assert accepted.successful, accepted.reason
+    assert not rejected.successful and 'K[0]' in rejected.reason
+    assert codes['controller'] == 0 and codes['driver'] == 0 and codes['sim'] == 0, codes
+
+
+def graph_velocities_small(observer, limit=0.03):
+    """All joints' measured velocities below ``limit`` [rad/s] (about one velocity LSB)."""
+    latest = observer.latest('joint_states')
+    velocities = latest[3] if len(latest) > 3 else None
+    return velocities is not None and max(abs(v) for v in velocities) < limit

@@ -1,0 +1,66 @@
+"""The simulated stereo cameras: geometry consistent with the CameraInfo, appearance, noise."""
+import numpy as np
+import pytest
+
+from snake_control.kinematics import forward_kinematics
+from test.snake_vision.support import configuration, default_renderer
+
+Q = configuration(0.5, 0.7, 0.4)
+
+
+@pytest.fixture(scope='module')
+def renderer():
+    return default_renderer()
+
+
+def test_camera_info_is_the_rig(renderer):
+    left, right = renderer.camera_info_messages()
+    p_left, p_right = renderer.rig.intrinsics.projection_matrices()
+    assert np.reshape(left.p, (3, 4)) == pytest.approx(p_left)
+    assert np.reshape(right.p, (3, 4)) == pytest.approx(p_right)
+    assert right.p[3] == pytest.approx(-right.p[0] * 0.3)
+    assert (left.width, left.height) == (640, 480)
+    assert left.header.frame_id != right.header.frame_id
+
+
+def test_same_seed_same_images_other_seed_other_noise(renderer):
+    a = renderer.render(Q, np.random.default_rng(1))
+    b = renderer.with_scene().render(Q, np.random.default_rng(1))
+    c = renderer.render(Q, np.random.default_rng(2))
+    np.testing.assert_array_equal(a[0], b[0])
+    assert np.any(a[0] != c[0])
+
+
+@pytest.mark.parametrize('pool', [True, False])
+def test_noise_has_the_configured_sigma(renderer, pool):
+    noisy = renderer.with_scene(noise_pool=pool).render(Q, np.random.default_rng(3))[0]
+    clean = renderer.with_scene(noise_sigma=0.0).render(Q, np.random.default_rng(3))[0]
+    difference = noisy.astype(float) - clean
+    assert abs(np.mean(difference)) < 0.05
+    # rounding to integers adds 1/12 to the variance
+    assert np.std(difference) == pytest.approx(np.sqrt(4.0 + 1 / 12), rel=0.05)
+
+
+def test_body_floor_and_markers_where_the_model_puts_them(renderer):
+    scene = renderer.scene
+    left, right = renderer.with_scene(noise_sigma=0.0).render(Q, np.random.default_rng(0))
+    body = forward_kinematics(renderer.robot, Q)
+    top = renderer.layout.height
+    mids = np.column_stack([body.link_midpoints[2:], np.full(len(body.link_midpoints) - 2, top)])
+    floor = np.array([[0.0, 1.3, 0.0]])
+    for image, (link_pixels, floor_pixel, marker_pixels) in zip(
+            (left, right), zip(renderer.project(mids), renderer.project(floor),
+                               renderer.project(renderer.marker_points_world(Q)))):
+        for u, v in np.rint(link_pixels).astype(int):
+            assert image[v, u] == pytest.approx([scene.body_grey] * 3, abs=1)
+        u, v = np.rint(floor_pixel[0]).astype(int)
+        assert image[v, u] == pytest.approx([scene.floor_grey] * 3, abs=scene.floor_grey * 0.1)
+        for marker, (u, v) in zip(renderer.layout.markers, np.rint(marker_pixels).astype(int)):
+            assert image[v, u] == pytest.approx(marker.render_bgr, abs=1)
+
+
+def test_lighting_gain_scales_the_image(renderer):
+    clean = renderer.with_scene(noise_sigma=0.0).render(Q, np.random.default_rng(0))[0]
+    dim = renderer.with_scene(noise_sigma=0.0, lighting_gain=0.5).render(
+        Q, np.random.default_rng(0))[0]
+    assert np.mean(dim) == pytest.approx(0.5 * np.mean(clean), rel=0.02)

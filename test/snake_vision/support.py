@@ -1,0 +1,29 @@
+"""Shared set-up of the vision tests (imported by name: the test dirs have no __init__.py)."""
+import functools
+import math
+import os
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CONFIG = os.path.join(REPO, 'config')
+CAMERAS = os.path.join(CONFIG, 'vision', 'cameras.yaml')
+EXTRINSICS = os.path.join(CONFIG, 'vision', 'extrinsics.yaml')
+MARKERS = os.path.join(CONFIG, 'vision', 'markers.yaml')
+SCENE = os.path.join(CONFIG, 'vision', 'scene.yaml')
+TARGETS = os.path.join(CONFIG, 'vision', 'floor_targets.yaml')
+ROBOT = os.path.join(CONFIG, 'robots', 'seven_link.yaml')
+
+
+@functools.lru_cache(maxsize=None)
+def default_renderer():
+    from snake_sim.cameras.renderer import StereoRenderer
+    return StereoRenderer.from_files(CAMERAS, EXTRINSICS, MARKERS, ROBOT, SCENE)
+
+
+def configuration(x, y, theta, joints=(0.3, -0.2, 0.4, 0.1, -0.3, 0.2)):
+    return np.array([x, y, theta, *joints], dtype=float)
+
+
+def angle_error(a, b):
+    return abs(math.remainder(a - b, 2.0 * math.pi))

@@ -1,0 +1,247 @@
+"""Through ROS topics: the simulated cameras and the vision node in separate processes; and the
+vision node's handling of bad input arriving over DDS."""
+import contextlib
+import math
+import signal
+import subprocess
+import sys
+import threading
+
+import cv2
+import numpy as np
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from msg_schemas.contract import TOPICS
+from snake_vision.frame_processor import stamp_to_ns
+from snake_vision.image_conversion import array_to_image
+from test.support import wait_for
+from test.snake_vision.support import configuration, default_renderer
+
+CAMERA_KEYS = ('left_image', 'right_image', 'left_camera_info', 'right_camera_info')
+
+
+@pytest.fixture
+def ros_context():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def _subscribe(node, key, sink):
+    spec = TOPICS[key]
+    return node.create_subscription(spec.message_class(), spec.name, sink.append,
+                                    spec.qos_profile())
+
+
+def _stop(process):
+    if process.poll() is None:
+        process.send_signal(signal.SIGTERM)
+    try:
+        _, stderr = process.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        _, stderr = process.communicate()
+    return process.returncode, stderr
+
+
+def _spin_until(executor, stop):
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=0.02)
+
+
+@contextlib.contextmanager
+def _spinning(context, *nodes):
+    """Spin ``nodes`` in a background thread for the ``with`` block, then destroy them."""
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    stop = threading.Event()
+    thread = threading.Thread(target=_spin_until, args=(executor, stop), daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+
+
+def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env):
+    """Once the graph is connected (the first pose arrived: every link from the cameras to the
+    vision node and on to this test carried data), each of the next pairs gets its pose, stamped
+    with the image stamp.  Frames before that may be lost to discovery (docs/conventions.md, section 5)."""
+    frames = 40
+    node = Node('vision_pipeline_listener', context=ros_context)
+    received = {key: [] for key in CAMERA_KEYS + ('head_pose', 'sim_true_head_pose')}
+    for key, sink in received.items():
+        _subscribe(node, key, sink)
+    # Spin continuously (not between polls of wait_for): 6 topics at 30 Hz must not back up.
+    with _spinning(ros_context, node):
+        vision = subprocess.Popen([sys.executable, '-m', 'snake_vision.vision_node'],
+                                  env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                  text=True)
+        camera = subprocess.Popen(
+            [sys.executable, '-m', 'snake_sim.cameras.stereo_camera_sim_node', '--ros-args',
+             '-p', 'rate:=30.0', '-p', 'wait_for_subscribers:=2', '-p', 'motion:=circle',
+             '-p', 'circle_radius:=0.3', '-p', 'circle_period:=3.0',
+             '-p', 'publish_true_pose:=true'],
+            env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+        def stamps(key):
+            return [stamp_to_ns(m.header.stamp) for m in list(received[key])]
+
+        def rendered_after_first_pose():
+            """Stamps of the pairs rendered after the first pose: seen on any camera topic or the
+            true pose (a lossy Python subscriber may miss single messages on one topic)."""
+            poses = stamps('head_pose')
+            if not poses:
+                return []
+            seen = set()
+            for key in CAMERA_KEYS + ('sim_true_head_pose',):
+                seen.update(s for s in stamps(key) if s > min(poses))
+            return sorted(seen)[:frames]
+
+        def settled():
+            assert vision.poll() is None and camera.poll() is None, 'a node process died'
+            window = rendered_after_first_pose()
+            if len(window) < frames:
+                return False
+            poses = set(stamps('head_pose'))
+            # Done when every pair has its pose, or the poses have moved well past the window.
+            return all(s in poses for s in window) or sum(s > window[-1] for s in poses) > 15
+        try:
+            wait_for(settled, timeout=60, what=f'poses for {frames} pairs')
+        finally:
+            vision_rc, vision_err = _stop(vision)
+            camera_rc, camera_err = _stop(camera)
+    assert (vision_rc, camera_rc) == (0, 0), vision_err + camera_err
+    assert 'Traceback' not in vision_err + camera_err
+    window = rendered_after_first_pose()
+    for key in CAMERA_KEYS + ('sim_true_head_pose',):
+        assert len(set(window) & set(stamps(key))) >= 0.8 * frames, key
+    # A pose for every pair; since every topic's stamps are in the window, this also says that
+    # the four camera messages of a pair carry the same stamp (else the window would hold stamps
+    # no pose has).
+    missing = sorted(set(window) - set(stamps('head_pose')))
+    assert missing == [], f'no pose for {len(missing)} of {frames} pairs; {vision_err}'
+    truth = {stamp_to_ns(m.header.stamp): m.pose for m in received['sim_true_head_pose']}
+    for pose in received['head_pose']:
+        assert pose.header.frame_id == 'world'
+        true_pose = truth[stamp_to_ns(pose.header.stamp)]
+        assert math.hypot(pose.pose.position.x - true_pose.position.x,
+                          pose.pose.position.y - true_pose.position.y) < 1e-3
+        yaw = 2 * math.atan2(pose.pose.orientation.z, pose.pose.orientation.w)
+        true_yaw = 2 * math.atan2(true_pose.orientation.z, true_pose.orientation.w)
+        assert abs(math.remainder(yaw - true_yaw, 2 * math.pi)) < math.radians(0.5)
+
+
+def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
+    from snake_vision.vision_node import VisionNode
+    renderer = default_renderer()
+    q = configuration(0.5, 0.8, -1.0)
+    left, right = renderer.render(q, np.random.default_rng(31))
+    vision = VisionNode(context=ros_context,
+                        parameter_overrides=[Parameter('warning_period', value=0.0)])
+    tester = Node('vision_bad_input_tester', context=ros_context)
+    publishers = {key: tester.create_publisher(TOPICS[key].message_class(), TOPICS[key].name,
+                                               TOPICS[key].qos_profile()) for key in CAMERA_KEYS}
+    poses, diagnostics = [], []
+    _subscribe(tester, 'head_pose', poses)
+    _subscribe(tester, 'diagnostics', diagnostics)
+    with _spinning(ros_context, vision, tester):
+        wait_for(lambda: all(p.get_subscription_count() >= 1 for p in publishers.values())
+                 and tester.count_publishers(TOPICS['head_pose'].name) >= 1, timeout=10,
+                 what='DDS matching')
+
+        def send_infos(infos):
+            publishers['left_camera_info'].publish(infos[0])
+            publishers['right_camera_info'].publish(infos[1])
+
+        def send_pair(second, left_image, right_image, encoding='bgr8'):
+            stamp = Time(sec=second, nanosec=0)
+            messages = [array_to_image(image, 'bgr8', stamp) for image in (left_image, right_image)]
+            messages[1].encoding = encoding
+            publishers['left_image'].publish(messages[0])
+            publishers['right_image'].publish(messages[1])
+
+        def rejected(reason, count=1):
+            wait_for(lambda: vision.statistics.rejected[reason] >= count, timeout=10,
+                     what=f'{reason} counted')
+
+        good_infos = renderer.camera_info_messages()
+        send_infos(good_infos)
+        wait_for(lambda: vision.processor.geometry is not None, timeout=10, what='calibration')
+
+        send_pair(1, left, right, encoding='yuv422')
+        rejected('bad_image')
+        send_pair(2, left, np.ascontiguousarray(right[:400, :600]))
+        rejected('size_mismatch')
+        occluded = right.copy()
+        pixel = renderer.project(renderer.marker_points_world(q))[1][1]
+        cv2.circle(occluded, (int(round(pixel[0])), int(round(pixel[1]))), 8, (45, 45, 45), -1)
+        send_pair(3, left, occluded)
+        rejected('marker_missing')
+
+        broken = renderer.camera_info_messages()
+        broken[0].p = [math.nan] * 12
+        send_infos(broken)
+        wait_for(lambda: vision.processor.geometry is None, timeout=10, what='broken calibration')
+        send_pair(4, left, right)
+        rejected('camera_info_invalid')
+
+        send_infos(good_infos)
+        wait_for(lambda: vision.processor.geometry is not None, timeout=10, what='calibration')
+        send_pair(5, left, right)
+        wait_for(lambda: poses, timeout=10, what='a pose for the good pair')
+        wait_for(lambda: any(dict((kv.key, kv.value) for kv in d.status[0].values)
+                             .get('rejected_camera_info_invalid') == '1' for d in diagnostics),
+                 timeout=10, what='diagnostics counting the rejections')
+    assert [stamp_to_ns(p.header.stamp) for p in poses] == [5_000_000_000]
+    assert abs(poses[0].pose.position.x - q[0]) < 1e-3
+    warned = {reason for reason, _ in vision.recent_warnings}
+    assert warned == {'bad_image', 'size_mismatch', 'marker_missing', 'camera_info_invalid'}
+    assert vision.statistics.pairs == 5 and vision.statistics.poses == 1
+
+
+def test_missing_images_are_reported_by_topic_not_silent(ros_context):
+    """A node whose cameras send nothing, or only one of them, forms no pair and publishes no
+    pose; its diagnostics say which topic is silent."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from snake_vision.vision_node import VisionNode
+    left_topic, right_topic = TOPICS['left_image'].name, TOPICS['right_image'].name
+    vision = VisionNode(context=ros_context,
+                        parameter_overrides=[Parameter('diagnostics_period', value=0.1)])
+    tester = Node('vision_silence_tester', context=ros_context)
+    left_publisher = tester.create_publisher(TOPICS['left_image'].message_class(), left_topic,
+                                             TOPICS['left_image'].qos_profile())
+    diagnostics = []
+    _subscribe(tester, 'diagnostics', diagnostics)
+    def statuses(predicate):
+        return [d.status[0] for d in list(diagnostics) if predicate(d.status[0].message)]
+
+    with _spinning(ros_context, vision, tester):
+        wait_for(lambda: statuses(lambda m: left_topic in m and right_topic in m), timeout=10,
+                 what='diagnostics naming both silent image topics')
+        image = array_to_image(np.zeros((48, 64, 3), np.uint8), 'bgr8', Time(sec=1))
+        wait_for(lambda: left_publisher.get_subscription_count() >= 1, timeout=10,
+                 what='DDS matching')
+        seen = len(diagnostics)
+
+        def only_right_silent():
+            left_publisher.publish(image)            # the left camera alone keeps sending
+            return [d for d in list(diagnostics)[seen:]
+                    if right_topic in d.status[0].message and left_topic not in
+                    d.status[0].message and 'left, 0 right' in d.status[0].message]
+        wait_for(only_right_silent, timeout=10, what='diagnostics naming the right topic only')
+    both = statuses(lambda m: left_topic in m and right_topic in m)[0]
+    assert both.level == DiagnosticStatus.WARN and '0 left, 0 right' in both.message
+    assert vision.statistics.pairs == 0
