@@ -1,35 +1,10 @@
 """Host side of the motor bus over the official ``dynamixel_sdk`` (PortHandler, PacketHandler 2.0,
 GroupSyncRead / GroupSyncWrite).  No rclpy.
 
-Quirks of ``dynamixel_sdk`` 4.1 found on this machine, and what :class:`TunedPortHandler` does
-about them (each is a small override of one PortHandler method, nothing in the SDK is patched):
-
-1. ``setupPort`` opens pyserial with ``timeout=0``, so ``rxPacket`` busy-polls a non-blocking read
-   until its deadline: a whole CPU core while waiting for status packets, and GIL starvation of the
-   ROS executor thread in the same process.  We open with a short blocking read timeout
-   (``read_block_s``, 1 ms): pyserial then waits in ``select`` and returns as soon as the bytes
-   arrive, and the SDK's own deadline logic is unchanged.
-2. The status timeout is ``tx_time * bytes + 2 * LATENCY_TIMER + 2`` ms with ``LATENCY_TIMER`` a
-   module constant of 16 ms (the FTDI default latency of a U2D2).  With the adapter's latency set
-   to 1 ms (``/sys/bus/usb-serial/devices/ttyUSB*/latency_timer``) or on a pty, 34 ms per lost
-   packet is needlessly long; ``latency_timer_ms`` makes it a setting (default 16 = SDK behaviour).
-3. Baud rates: the SDK accepts only its list of standard rates (``getCFlagBaud``); on a pty any of
-   them is accepted and ignored by the kernel, so the emulator works at the real 1 Mbps setting.
-4. ``port.is_using`` is set by ``txPacket`` and cleared by ``rxPacket``; an exception from pyserial
-   in between (port unplugged) leaves it set and every later call returns ``COMM_PORT_BUSY``.  We
-   clear it whenever a transaction raises, and reopen the port from scratch on reconnect.
-5. The SDK's ``GroupSyncRead.rxPacket`` discards the status error byte, which carries the alert
-   bit (hardware error).  :meth:`DynamixelBus.read_state` sends with the group's ``txPacket`` and
-   receives each status with ``PacketHandler.readRx`` to keep it.
-6. The SDK times packets with ``time.time()`` (wall clock): a clock step during a transaction can
-   end it early or late.  Not worked around; it costs at most one failed read.
-7. pyserial's ``exclusive=True`` (flock) is used so that two drivers never share one bus.
-8. ``Protocol2PacketHandler.txPacket`` calls ``addStuffing`` but ignores its result, which is a new
-   list whenever stuffing lengthens the packet: instruction packets are sent *unstuffed* (with LEN
-   and CRC of the unstuffed bytes).  Devices (and our emulator) still decode them unless the
-   parameters contain ``FF FF FD FD``.  The driver's traffic cannot: Goal Velocity records are
-   an ID (<= 252) and a value within +-1023, whose bytes never form ``FF FF FD``.  Receiving
-   (``removeStuffing``) works, and status packets that need stuffing are exercised in the tests.
+Eight quirks of ``dynamixel_sdk`` 4.1 shape this module (numbered as in docs/driver.md, section
+"dynamixel_sdk quirks"); :class:`TunedPortHandler` overrides one PortHandler method for each of
+1, 2 and 7, nothing in the SDK is patched.  Values are raw register units (ticks, LSB) in joint
+table order; :mod:`snake_driver.units` converts them.
 """
 from dataclasses import dataclass
 import struct
@@ -40,9 +15,9 @@ import serial
 
 from snake_driver import control_table as ct
 from snake_driver import units
-
-SUPPORTED_BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000,
-                        921600, 1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)
+from snake_driver.errors import (BusIOError, MotorConfigError, MotorMissingError, MotorModelError,
+                                 PortUnavailable)
+from snake_driver.settings import SUPPORTED_BAUD_RATES
 
 _RESULT_NAMES = {
     sdk.COMM_SUCCESS: 'success', sdk.COMM_PORT_BUSY: 'port busy', sdk.COMM_TX_FAIL: 'tx fail',
@@ -67,32 +42,9 @@ def status_error_name(error):
     return ', '.join(parts) if parts else 'none'
 
 
-class BusError(RuntimeError):
-    """Base of the bus errors; the message names the port, motor, register and value involved."""
-
-
-class PortUnavailable(BusError):
-    """The serial port cannot be opened (absent, busy, permissions)."""
-
-
-class BusIOError(BusError):
-    """The port failed mid-transaction (unplugged, closed pty): reconnect needed."""
-
-
-class MotorMissingError(BusError):
-    """A motor of the joint table does not answer PING."""
-
-
-class MotorModelError(BusError):
-    """A motor answers with a model the joint table does not expect."""
-
-
-class MotorConfigError(BusError):
-    """A configuration write or read failed (status error or repeated timeouts)."""
-
-
 class TunedPortHandler(sdk.PortHandler):
-    """``dynamixel_sdk.PortHandler`` with the workarounds 1, 2 and 7 of the module docstring."""
+    """``dynamixel_sdk.PortHandler`` with the workarounds of quirks 1 (blocking reads), 2 (status
+    timeout from ``latency_timer_ms``) and 7 (exclusive open), docs/driver.md."""
 
     def __init__(self, port_name, latency_timer_ms=16.0, read_block_s=0.001):
         super().__init__(port_name)
@@ -126,8 +78,6 @@ class StateReading:
     velocities_raw: tuple = ()
     #: status error byte per joint (0 when OK), joint order
     status_errors: tuple = ()
-    #: the motor ID at which reception failed, if any
-    failed_id: int = None
 
 
 class DynamixelBus:
@@ -183,7 +133,8 @@ class DynamixelBus:
         return self.port is not None
 
     def _guard(self, function, *args):
-        """Run one SDK call; a pyserial/OS error becomes :class:`BusIOError` (quirk 4)."""
+        """Run one SDK call; a pyserial/OS error becomes :class:`BusIOError` (quirk 4,
+        docs/driver.md)."""
         if self.port is None:
             raise BusIOError(f'serial port {self.port_name!r} is not open')
         try:
@@ -316,7 +267,7 @@ class DynamixelBus:
                                               ct.STATE_BLOCK_SIZE)
             if result != sdk.COMM_SUCCESS or len(data) != ct.STATE_BLOCK_SIZE:
                 return StateReading(False, result if result != sdk.COMM_SUCCESS
-                                    else sdk.COMM_RX_CORRUPT, failed_id=motor_id)
+                                    else sdk.COMM_RX_CORRUPT)
             velocity, position = struct.unpack('<ii', bytes(data))
             velocities.append(velocity)
             positions.append(position)

@@ -16,13 +16,7 @@ import math
 
 import numpy as np
 
-
-class CommandRejected(ValueError):
-    """A command the driver will not execute; ``reason`` names the field and the value."""
-
-    def __init__(self, reason):
-        super().__init__(reason)
-        self.reason = reason
+from snake_driver.errors import CommandRejected, SettingsError
 
 
 def validate_command(names, velocities, active_names, passive_names=(), positions=(),
@@ -88,7 +82,7 @@ def scale_to_limits(velocities, limits):
     velocities = np.asarray(velocities, dtype=float)
     limits = np.asarray(limits, dtype=float)
     if np.any(limits <= 0) or not np.all(np.isfinite(limits)):
-        raise ValueError(f'velocity limits must be finite and > 0, got {limits.tolist()}')
+        raise SettingsError(f'velocity limits must be finite and > 0, got {limits.tolist()}')
     magnitude = np.abs(velocities)
     over = magnitude > limits
     if not np.any(over):

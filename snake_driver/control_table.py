@@ -6,6 +6,8 @@ written while Torque Enable (64) is 0.
 """
 from dataclasses import dataclass
 
+from snake_driver.errors import SettingsError
+
 
 @dataclass(frozen=True)
 class Register:
@@ -119,6 +121,6 @@ def watchdog_register_value(timeout_s):
     """Bus Watchdog register value (20 ms units, 1..127) for a timeout in seconds."""
     units = int(round(timeout_s / BUS_WATCHDOG_UNIT_S))
     if not 1 <= units <= 127:
-        raise ValueError(f'bus watchdog timeout {timeout_s!r} s is outside 0.02..2.54 s '
+        raise SettingsError(f'bus watchdog timeout {timeout_s!r} s is outside 0.02..2.54 s '
                          f'(register 98 takes 1..127 units of 20 ms)')
     return units

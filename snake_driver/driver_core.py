@@ -28,49 +28,9 @@ import numpy as np
 
 from snake_driver import control_table as ct
 from snake_driver import units
-from snake_driver.bus import BusError, BusIOError, DynamixelBus, result_name
-from snake_driver.command import (CommandRejected, scale_to_limits, stop_at_position_limits,
-                                  validate_command)
-
-
-@dataclass
-class DriverSettings:
-    port: str = '/dev/ttyUSB0'
-    baud_rate: int = 1000000
-    cycle_rate: float = 200.0
-    command_timeout: float = 0.1
-    bus_watchdog_timeout: float = 0.1
-    latency_timer_ms: float = 16.0
-    state_timeout: float = 0.05
-    reconnect_backoff_min: float = 0.1
-    reconnect_backoff_max: float = 2.0
-    health_period: float = 0.5
-
-    def validate(self):
-        """Raise ``ValueError`` naming the first bad field and its value; return ``self``."""
-        if not isinstance(self.port, str) or not self.port:
-            raise ValueError(f'port must be a serial device path, got {self.port!r}')
-        if not 1.0 <= self.cycle_rate <= 1000.0:
-            raise ValueError(f'cycle_rate must be in 1..1000 Hz, got {self.cycle_rate!r}')
-        period = 1.0 / self.cycle_rate
-        if not period <= self.command_timeout <= 10.0:
-            raise ValueError(f'command_timeout must be at least one cycle ({period:.4f} s) and at '
-                             f'most 10 s, got {self.command_timeout!r}')
-        ct.watchdog_register_value(self.bus_watchdog_timeout)
-        if self.bus_watchdog_timeout < 4 * period:
-            raise ValueError(f'bus_watchdog_timeout {self.bus_watchdog_timeout!r} s is shorter '
-                             f'than 4 cycles ({4 * period:.3f} s): the servos would stop between '
-                             f'cycles')
-        if not 0.0 <= self.latency_timer_ms <= 100.0:
-            raise ValueError(f'latency_timer_ms must be in 0..100 ms, got '
-                             f'{self.latency_timer_ms!r}')
-        if not period <= self.state_timeout <= 1.0:
-            raise ValueError(f'state_timeout must be in one cycle ({period:.4f} s) .. 1 s, got '
-                             f'{self.state_timeout!r}')
-        if not 0.0 < self.reconnect_backoff_min <= self.reconnect_backoff_max <= 60.0:
-            raise ValueError(f'reconnect back-off must satisfy 0 < min <= max <= 60 s, got min '
-                             f'{self.reconnect_backoff_min!r}, max {self.reconnect_backoff_max!r}')
-        return self
+from snake_driver.bus import DynamixelBus
+from snake_driver.command import scale_to_limits, stop_at_position_limits, validate_command
+from snake_driver.errors import BusError, BusIOError, CommandRejected
 
 
 @dataclass
@@ -118,7 +78,6 @@ class DriverCore:
         self._estop_requested = False
         self._estop_reason = ''
         self._estop_applied = threading.Event()
-        self._torque_wanted = True
 
         # bus state (bus thread only)
         self.bus = None
@@ -129,7 +88,6 @@ class DriverCore:
         self._last_logged_error = ('', -float('inf'))
         self._last_good_read = None
         self._positions = None          # joint order, rad
-        self._velocities = None
         self._next_health = -float('inf')
         self._alerted = set()
         self.hardware_errors = {}       # motor ID -> bits
@@ -312,7 +270,6 @@ class DriverCore:
             if error & ct.ALERT_BIT:
                 self._alerted.add(joint.motor_id)
         self._positions = np.array(positions)
-        self._velocities = np.array(velocities)
         self.publish_state(JointStateSample(stamp, self.table.names, tuple(positions),
                                             tuple(velocities)))
 
@@ -441,5 +398,3 @@ class DriverCore:
             watchdog_trips=self.watchdog_trips, held_at_limit=self.held_at_limit,
             scale_factor=self.scale_factor, velocity_limits=tuple(self._limits))
 
-
-__all__ = ['DriverCore', 'DriverSettings', 'JointStateSample', 'result_name']

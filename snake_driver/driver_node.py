@@ -21,20 +21,24 @@ handles commands, services and diagnostics.  SIGINT/SIGTERM: zero velocity, torq
 import sys
 import threading
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from std_srvs.srv import Trigger
 
 from msg_schemas.contract import TOPICS
 from snake_common.config import resolve_config
-from snake_driver import control_table as ct
-from snake_driver.bus import SUPPORTED_BAUD_RATES
-from snake_driver.driver_core import DriverCore, DriverSettings
-from snake_driver.joint_table import JointTableError, load_joint_table
+from snake_common.node_runtime import run_node
+from snake_driver.diagnostics import driver_statuses
+from snake_driver.driver_core import DriverCore
+from snake_driver.errors import DriverError, SettingsError
+from snake_driver.joint_table import load_joint_table
+from snake_driver.settings import RUNTIME_SETTINGS, SUPPORTED_BAUD_RATES, DriverSettings
 
 NODE_NAME = 'driver_node'
-_FIXED = ('port', 'baud_rate', 'cycle_rate', 'joint_table', 'bus_watchdog_timeout',
-          'latency_timer_ms', 'diagnostics_period')
+_LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+           'ERROR': DiagnosticStatus.ERROR}
 
 
 def _float_range(low, high):
@@ -85,11 +89,7 @@ class DriverNode(Node):
             cycle_rate=get('cycle_rate').value, command_timeout=get('command_timeout').value,
             bus_watchdog_timeout=get('bus_watchdog_timeout').value,
             latency_timer_ms=get('latency_timer_ms').value,
-            state_timeout=get('state_timeout').value)
-        if settings.baud_rate not in SUPPORTED_BAUD_RATES:
-            raise ValueError(f'baud_rate {settings.baud_rate!r} is not one of '
-                             f'{list(SUPPORTED_BAUD_RATES)}')
-        settings.validate()
+            state_timeout=get('state_timeout').value).validate()   # SettingsError names it
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._joint_state_class = TOPICS['joint_states'].message_class()
@@ -106,7 +106,6 @@ class DriverNode(Node):
             TOPICS['joint_velocity_command'].message_class(),
             TOPICS['joint_velocity_command'].name, self._on_command,
             TOPICS['joint_velocity_command'].qos_profile())
-        from std_srvs.srv import Trigger
         self._estop_service = self.create_service(Trigger, '~/estop', self._on_estop)
         self._reset_service = self.create_service(Trigger, '~/reset_estop', self._on_reset)
         self._diagnostics_timer = self.create_timer(get('diagnostics_period').value,
@@ -180,78 +179,30 @@ class DriverNode(Node):
         return response
 
     def _on_set_parameters(self, parameters):
-        for parameter in parameters:
-            if parameter.name in _FIXED:
-                return SetParametersResult(
-                    successful=False, reason=f'{parameter.name} is fixed while the node runs '
-                                             f'(got {parameter.value!r}); restart the node')
-            if parameter.name in ('command_timeout', 'state_timeout'):
-                value = parameter.value
-                period = 1.0 / self.core.settings.cycle_rate
-                if not isinstance(value, float) or not period <= value <= 10.0:
-                    return SetParametersResult(
-                        successful=False, reason=f'{parameter.name} must be a float between one '
-                                                 f'cycle ({period:.4f} s) and 10 s, got {value!r}')
-        for parameter in parameters:
-            if parameter.name in ('command_timeout', 'state_timeout'):
-                setattr(self.core.settings, parameter.name, parameter.value)
+        """Accept run-time changes of :data:`RUNTIME_SETTINGS` that keep the settings valid;
+        reject anything else with the reason (read-only parameters are refused by rclpy)."""
+        changes = {p.name: p.value for p in parameters if p.name in RUNTIME_SETTINGS}
+        try:
+            self.core.settings.with_changes(**changes)
+        except SettingsError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        for name, value in changes.items():
+            setattr(self.core.settings, name, value)   # one attribute each: safe across threads
         return SetParametersResult(successful=True)
 
     def _publish_diagnostics(self):
-        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-        snapshot = self.core.snapshot()
         array = self._diagnostic_array_class()
         array.header.stamp = self.get_clock().now().to_msg()
-        counts = snapshot['counts']
-        if not snapshot['connected']:
-            level, message = DiagnosticStatus.ERROR, f'bus down: {snapshot["last_error"]}'
-        elif snapshot['estop']:
-            level, message = DiagnosticStatus.WARN, 'e-stop latched (torque off)'
-        elif snapshot['hardware_errors'] and any(snapshot['hardware_errors'].values()):
-            level, message = DiagnosticStatus.ERROR, 'motor hardware error'
-        elif snapshot['read_error_rate'] > 0.02:
-            level, message = (DiagnosticStatus.WARN,
-                              f'bus errors: {100 * snapshot["read_error_rate"]:.1f} % of reads')
-        else:
-            level, message = DiagnosticStatus.OK, f'cycling, goal: {snapshot["goal_state"]}'
-        values = {
-            'port': snapshot['port'], 'connected': snapshot['connected'],
-            'estop': snapshot['estop'], 'goal_state': snapshot['goal_state'],
-            'cycles': snapshot['cycles'],
-            'cycle_rate_measured_hz': f'{snapshot["cycle_rate_measured"]:.1f}',
-            'cycle_time_mean_ms': f'{1000 * snapshot["cycle_time_mean"]:.3f}',
-            'cycle_time_max_ms': f'{1000 * snapshot["cycle_time_max"]:.3f}',
-            'read_error_rate': f'{snapshot["read_error_rate"]:.4f}',
-            **{f'count_{key}': value for key, value in counts.items()},
-            'commands_accepted': snapshot['commands_accepted'],
-            'commands_rejected': snapshot['commands_rejected'],
-            'last_rejection': snapshot['last_rejection'],
-            'last_error': snapshot['last_error'],
-            'watchdog_trips': snapshot['watchdog_trips'],
-            'held_at_position_limit': ','.join(snapshot['held_at_limit']),
-            'velocity_scale_factor': f'{snapshot["scale_factor"]:.4f}',
-        }
-        bus_status = DiagnosticStatus(
-            level=level, name=f'{NODE_NAME}: motor bus', message=message,
-            hardware_id=snapshot['port'],
-            values=[KeyValue(key=key, value=str(value)) for key, value in values.items()])
-        array.status.append(bus_status)
-        for joint in self.joint_table.joints:
-            bits = snapshot['hardware_errors'].get(joint.motor_id, 0)
+        for status in driver_statuses(self.core.snapshot(), self.joint_table, NODE_NAME):
             array.status.append(DiagnosticStatus(
-                level=DiagnosticStatus.ERROR if bits else DiagnosticStatus.OK,
-                name=f'{NODE_NAME}: motor {joint.motor_id} ({joint.name})',
-                message=ct.describe_hardware_error(bits) if bits else 'ok',
-                hardware_id=f'{snapshot["port"]}#{joint.motor_id}',
-                values=[KeyValue(key='hardware_error_status', value=f'0x{bits:02X}'),
-                        KeyValue(key='mode', value='active' if joint.active else 'passive')]))
+                level=_LEVELS[status.level], name=status.name, message=status.message,
+                hardware_id=status.hardware_id,
+                values=[KeyValue(key=key, value=value) for key, value in status.values.items()]))
         self._diagnostics_publisher.publish(array)
 
-
 def main(argv=None):
-    from snake_common.node_runtime import run_node
-    return run_node(DriverNode, NODE_NAME, __doc__, argv,
-                    startup_errors=(JointTableError, ValueError))
+    # ValueError: a config file that cannot be found (snake_common.config.ConfigError)
+    return run_node(DriverNode, NODE_NAME, __doc__, argv, startup_errors=(DriverError, ValueError))
 
 
 if __name__ == '__main__':

@@ -22,21 +22,17 @@ from dataclasses import dataclass
 import math
 import os
 
-
-from snake_control.robot import RobotDescriptionError, load_robot
-from snake_driver.control_table import X_SERIES_MODELS
 from snake_common.config import ConfigError, resolve_config
 from snake_common.yaml_values import read_yaml_section
+from snake_control.robot import RobotDescriptionError, load_robot
+from snake_driver.control_table import X_SERIES_MODELS
+from snake_driver.errors import JointTableError
 
 ACTIVE = 'active'
 PASSIVE = 'passive'
 _JOINT_FIELDS = ('name', 'id', 'mode', 'direction', 'zero_offset', 'velocity_limit',
                  'position_limits')
 _TABLE_FIELDS = ('robot', 'model_number', 'joints')
-
-
-class JointTableError(ValueError):
-    """A joint table that is malformed or disagrees with its robot description."""
 
 
 @dataclass(frozen=True)

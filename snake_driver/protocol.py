@@ -18,17 +18,14 @@ Packet layout (both directions)::
 from dataclasses import dataclass
 import struct
 
+from snake_driver.errors import ProtocolError
+
 HEADER = b'\xff\xff\xfd\x00'
 BROADCAST_ID = 0xFE
-MAX_DEVICE_ID = 0xFC
 
 INST_PING = 0x01
 INST_READ = 0x02
 INST_WRITE = 0x03
-INST_REG_WRITE = 0x04
-INST_ACTION = 0x05
-INST_FACTORY_RESET = 0x06
-INST_REBOOT = 0x08
 INST_STATUS = 0x55
 INST_SYNC_READ = 0x82
 INST_SYNC_WRITE = 0x83
@@ -37,7 +34,6 @@ INST_BULK_WRITE = 0x93
 
 ERR_RESULT_FAIL = 0x01
 ERR_INSTRUCTION = 0x02
-ERR_CRC = 0x03
 ERR_DATA_RANGE = 0x04
 ERR_DATA_LENGTH = 0x05
 ERR_DATA_LIMIT = 0x06
@@ -46,10 +42,6 @@ ERR_ACCESS = 0x07
 #: longest LEN accepted by the parser (the SDK's buffers are 1024 bytes)
 MAX_LENGTH_FIELD = 1024
 _POLYNOMIAL = 0x8005
-
-
-class ProtocolError(ValueError):
-    """A packet whose parameters do not fit its instruction (names the field and the value)."""
 
 
 def _crc_table():
@@ -70,16 +62,6 @@ def crc16(data, crc=0):
     table = _CRC_TABLE
     for byte in data:
         crc = ((crc << 8) & 0xFFFF) ^ table[((crc >> 8) ^ byte) & 0xFF]
-    return crc
-
-
-def crc16_bitwise(data, crc=0):
-    """The same CRC computed bit by bit: the reference the table-driven version is tested against."""
-    for byte in data:
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ _POLYNOMIAL) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
     return crc
 
 
@@ -144,7 +126,7 @@ class PacketParser:
     """Streaming receiver: feed bytes in any chunking, get whole packets with a valid CRC.
 
     A packet with a bad CRC is dropped silently, as devices do (counted in ``crc_errors``);
-    bytes before a header are skipped (counted in ``discarded_bytes``).  After a bad CRC the search
+    bytes before a header are skipped.  After a bad CRC the search
     restarts one byte after the rejected header, so a good packet hidden behind a corrupted
     length field is still found.
     """
@@ -152,11 +134,9 @@ class PacketParser:
     def __init__(self):
         self._buffer = bytearray()
         self.crc_errors = 0
-        self.discarded_bytes = 0
 
     def reset(self):
         """Drop a partial packet (e.g. after an inter-byte gap, as a device's receive timeout)."""
-        self.discarded_bytes += len(self._buffer)
         self._buffer.clear()
 
     @property
@@ -178,17 +158,14 @@ class PacketParser:
                     if len(buffer) >= size and buffer[-size:] == HEADER[:size]:
                         keep = size
                         break
-                self.discarded_bytes += len(buffer) - keep
                 del buffer[:len(buffer) - keep]
                 break
             if start:
-                self.discarded_bytes += start
                 del buffer[:start]
             if len(buffer) < 7:
                 break
             length = buffer[5] | (buffer[6] << 8)
             if length < 3 or length > MAX_LENGTH_FIELD or buffer[4] == 0xFD:
-                self.discarded_bytes += 1
                 del buffer[:1]
                 continue
             total = 7 + length
@@ -197,7 +174,6 @@ class PacketParser:
             received_crc = buffer[total - 2] | (buffer[total - 1] << 8)
             if crc16(buffer[:total - 2]) != received_crc:
                 self.crc_errors += 1
-                self.discarded_bytes += 1
                 del buffer[:1]
                 continue
             raw = bytes(buffer[:total])
@@ -247,21 +223,3 @@ def decode_sync_write(params):
     records = [(block[i], bytes(block[i + 1:i + 1 + length]))
                for i in range(0, len(block), 1 + length)]
     return address, length, records
-
-
-def encode_sync_read(address, length, ids):
-    """Host-side SYNC READ packet (used by tests to drive the emulator without the SDK)."""
-    return encode_packet(BROADCAST_ID, INST_SYNC_READ,
-                         struct.pack('<HH', address, length) + bytes(ids))
-
-
-def encode_sync_write(address, length, records):
-    """Host-side SYNC WRITE packet from ``[(id, data), ...]``."""
-    params = bytearray(struct.pack('<HH', address, length))
-    for device_id, data in records:
-        if len(data) != length:
-            raise ProtocolError(f'SYNC WRITE record for ID {device_id} has {len(data)} bytes, '
-                                f'expected {length}')
-        params.append(device_id)
-        params.extend(data)
-    return encode_packet(BROADCAST_ID, INST_SYNC_WRITE, bytes(params))

@@ -19,6 +19,8 @@ Joint convention used by the driver (a joint table row gives ``direction`` and `
 """
 import math
 
+from snake_driver.errors import UnitConversionError
+
 TICKS_PER_REV = 4096
 CENTER_TICKS = 2048
 RAD_PER_TICK = 2.0 * math.pi / TICKS_PER_REV
@@ -28,16 +30,6 @@ RAD_PER_S_PER_LSB = RPM_PER_LSB * 2.0 * math.pi / 60.0
 
 INT32_MIN = -(1 << 31)
 INT32_MAX = (1 << 31) - 1
-
-
-class UnitConversionError(ValueError):
-    """A value that cannot be represented in the servo's registers (names the value)."""
-
-
-def to_signed32(value):
-    """Interpret an unsigned 32-bit register value (as the SDK returns it) as signed."""
-    value &= 0xFFFFFFFF
-    return value - (1 << 32) if value & 0x80000000 else value
 
 
 def to_unsigned32(value):

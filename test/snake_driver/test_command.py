@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from snake_driver.command import (CommandRejected, scale_to_limits, stop_at_position_limits,
-                                  validate_command)
+from snake_driver.command import scale_to_limits, stop_at_position_limits, validate_command
+from snake_driver.errors import CommandRejected, SettingsError
 
 ACTIVE = ('joint_1', 'joint_3', 'joint_4')
 PASSIVE = ('joint_2',)
@@ -93,5 +93,5 @@ def test_beyond_the_limit_counts_as_at_it():
 
 
 def test_bad_limits_are_an_error():
-    with pytest.raises(ValueError, match='limits'):
+    with pytest.raises(SettingsError, match='limits'):
         scale_to_limits([1.0], [0.0])

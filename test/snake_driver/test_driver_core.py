@@ -6,13 +6,13 @@ import pytest
 from snake_common.config import config_path
 from snake_driver import control_table as ct
 from snake_driver import units
-from snake_driver.driver_core import DriverCore, DriverSettings
-from snake_sim.boards.emulator import MotorBoardEmulator
+from snake_driver.driver_core import DriverCore
 from snake_driver.joint_table import load_joint_table
+from snake_driver.settings import DriverSettings
+from snake_sim.boards.emulator import MotorBoardEmulator
 from test.support import FakeClock, wait_for
 
 PERIOD = 0.005
-
 
 
 @pytest.fixture

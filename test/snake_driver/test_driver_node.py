@@ -15,8 +15,8 @@ import pytest
 from msg_schemas.contract import TOPICS
 from snake_common.config import config_path
 from snake_driver import units
-from snake_sim.boards.emulator import MotorBoardEmulator
 from snake_driver.joint_table import load_joint_table
+from snake_sim.boards.emulator import MotorBoardEmulator
 from test.support import wait_for
 
 rclpy = pytest.importorskip('rclpy')
@@ -289,3 +289,30 @@ def test_sigkill_leaves_the_motors_to_the_bus_watchdog(rig, ros_env_module):
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_run_time_parameters_are_checked_and_fixed_ones_refused():
+    """In process, without a bus (the bus thread is not started): the on-set callback."""
+    from rclpy.parameter import Parameter
+
+    from snake_driver.driver_node import DriverNode
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = DriverNode(context=context, parameter_overrides=[
+            Parameter('port', value='/tmp/no_motor_bus'),
+            Parameter('joint_table', value='eight_link_joints.yaml')])
+        try:
+            (result,) = node.set_parameters([Parameter('command_timeout', value=0.002)])
+            assert not result.successful
+            assert 'command_timeout must be at least one cycle (0.0050 s)' in result.reason
+            assert node.core.settings.command_timeout == 0.1
+            (result,) = node.set_parameters([Parameter('cycle_rate', value=100.0)])
+            assert not result.successful and 'read-only' in result.reason
+            (result,) = node.set_parameters([Parameter('state_timeout', value=0.2)])
+            assert result.successful, result.reason
+            assert node.core.settings.state_timeout == 0.2
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

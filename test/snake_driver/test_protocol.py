@@ -6,6 +6,7 @@ import dynamixel_sdk as sdk
 import pytest
 
 from snake_driver import protocol as proto
+from snake_driver.errors import ProtocolError
 
 # (packet bytes) from the ROBOTIS e-Manual, Protocol 2.0 page
 EMANUAL_PACKETS = [
@@ -32,11 +33,21 @@ def test_crc_and_encoding_reproduce_the_emanual_examples(text):
     assert again == packet
 
 
+def crc16_bitwise(data, crc=0):
+    """The Protocol 2.0 CRC computed bit by bit: the reference for the table-driven one."""
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
 def test_table_crc_equals_bitwise_crc_and_the_standard_check_value():
     rng = random.Random(1)
     for _ in range(200):
         data = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 60)))
-        assert proto.crc16(data) == proto.crc16_bitwise(data)
+        assert proto.crc16(data) == crc16_bitwise(data)
     # CRC-16/BUYPASS (poly 0x8005, init 0, no reflection) check value
     assert proto.crc16(b'123456789') == 0xFEE8
 
@@ -79,11 +90,12 @@ def test_corrupted_length_does_not_hide_the_next_packet():
 
 
 def test_sync_parameter_decoding():
+    # address 104, 4 bytes per record; records (ID 1: 1) and (ID 3: -1)
     address, length, records = proto.decode_sync_write(
-        proto.encode_sync_write(104, 4, [(1, b'\x01\x00\x00\x00'), (3, b'\xff\xff\xff\xff')])[8:-2])
+        bytes([104, 0, 4, 0, 1, 1, 0, 0, 0, 3, 0xFF, 0xFF, 0xFF, 0xFF]))
     assert (address, length) == (104, 4)
     assert records == [(1, b'\x01\x00\x00\x00'), (3, b'\xff\xff\xff\xff')]
-    with pytest.raises(proto.ProtocolError, match='not a whole number'):
+    with pytest.raises(ProtocolError, match='not a whole number'):
         proto.decode_sync_write(bytes([104, 0, 4, 0, 1, 2, 3]))
     assert proto.decode_sync_read(bytes([132, 0, 4, 0, 1, 2, 5])) == (132, 4, (1, 2, 5))
 
@@ -136,7 +148,7 @@ def test_sdk_instruction_packets_decode_on_the_device_side():
     group.txPacket()
     # dynamixel_sdk 4.1 quirk: txPacket discards addStuffing's result when stuffing lengthens the
     # packet, so instruction packets go out unstuffed (LEN and CRC consistent with that).  The
-    # device side must still decode them (snake_driver.bus docstring, quirk 8).
+    # device side must still decode them (docs/driver.md, dynamixel_sdk quirk 8).
     assert b'\xff\xff\xfd\x00\x02' in port.written and b'\xff\xff\xfd\xfd' not in port.written
     (packet,) = proto.PacketParser().feed(bytes(port.written))
     assert proto.decode_sync_write(packet.params) == (

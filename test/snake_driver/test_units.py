@@ -1,10 +1,11 @@
 """X-series unit conversions (snake_driver.units)."""
 import math
+import struct
 
 import pytest
 
 from snake_driver import units
-
+from snake_driver.errors import UnitConversionError
 
 def test_ticks_resolution_and_centre_match_the_x_series():
     # 0.088 deg per tick, 4096 ticks per revolution, 2048 = centre (e-Manual)
@@ -49,19 +50,20 @@ def test_velocity_to_raw_rounds_to_nearest_and_round_trips():
 
 
 def test_velocity_beyond_the_register_limit_is_an_error_not_a_clip():
-    with pytest.raises(units.UnitConversionError, match='Velocity Limit'):
+    with pytest.raises(UnitConversionError, match='Velocity Limit'):
         units.joint_velocity_to_raw(100 * units.RAD_PER_S_PER_LSB, raw_limit=50)
-    with pytest.raises(units.UnitConversionError, match='not finite'):
+    with pytest.raises(UnitConversionError, match='not finite'):
         units.joint_velocity_to_raw(float('nan'))
 
 
 def test_signed_32_bit_register_values():
-    assert units.to_signed32(0xFFFFFFFF) == -1
-    assert units.to_signed32(0x80000000) == -(1 << 31)
-    assert units.to_signed32(5) == 5
+    assert units.to_unsigned32(-1) == 0xFFFFFFFF
+    assert units.to_unsigned32(-(1 << 31)) == 0x80000000
+    assert units.to_unsigned32(5) == 5
     for value in (-(1 << 31), -1, 0, 1, (1 << 31) - 1):
-        assert units.to_signed32(units.to_unsigned32(value)) == value
-    with pytest.raises(units.UnitConversionError):
+        # the register bytes, read back as the signed value the servo holds
+        assert struct.unpack('<i', struct.pack('<I', units.to_unsigned32(value)))[0] == value
+    with pytest.raises(UnitConversionError):
         units.to_unsigned32(1 << 31)
     # multi-turn ticks (outside 0..4095) are legal in velocity mode
     assert units.ticks_to_joint_angle(-2048) == pytest.approx(-2 * math.pi)

@@ -1,5 +1,6 @@
 """The motor-board emulator (snake_sim.boards.emulator) driven by dynamixel_sdk over its pty."""
 import os
+import struct
 
 import dynamixel_sdk as sdk
 import pytest
@@ -12,6 +13,9 @@ from snake_sim.boards.emulator import MotorBoardEmulator
 from snake_driver.joint_table import load_joint_table
 from test.support import FakeClock, wait_for
 
+
+def signed32(value):
+    return struct.unpack('<i', struct.pack('<I', value))[0]
 
 
 @pytest.fixture
@@ -64,7 +68,7 @@ def test_access_rules_of_the_control_table(port):
     assert PH.write4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, units.to_unsigned32(-200)) \
         == (sdk.COMM_SUCCESS, 0)
     value, _, _ = PH.read4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address)
-    assert units.to_signed32(value) == -200
+    assert signed32(value) == -200
 
 
 def test_velocity_servo_lag_and_potentiometer(port, emulator, table):
@@ -80,13 +84,13 @@ def test_velocity_servo_lag_and_potentiometer(port, emulator, table):
     assert emulator.actual_velocities()[2] == pytest.approx(goal, rel=1e-6)
     angle = emulator.joint_positions()[2]
     value, _, _ = PH.read4ByteTxRx(port, 3, ct.PRESENT_POSITION.address)
-    assert units.ticks_to_joint_angle(units.to_signed32(value)) == pytest.approx(
+    assert units.ticks_to_joint_angle(signed32(value)) == pytest.approx(
         angle, abs=units.RAD_PER_TICK)
     # other joints did not move; the passive joint 2 only moves when the world sets it
     assert emulator.joint_positions()[0] == 0.0
     emulator.set_passive_angle(2, -0.4)
     value, _, _ = PH.read4ByteTxRx(port, 2, ct.PRESENT_POSITION.address)
-    assert units.ticks_to_joint_angle(units.to_signed32(value)) == pytest.approx(
+    assert units.ticks_to_joint_angle(signed32(value)) == pytest.approx(
         -0.4, abs=units.RAD_PER_TICK)
     with pytest.raises(ValueError, match='active'):
         emulator.set_passive_angle(3, 0.1)

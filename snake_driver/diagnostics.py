@@ -1,0 +1,70 @@
+"""What the driver reports on ``diagnostics``, from a :meth:`DriverCore.snapshot` (pure, no ROS).
+
+One status for the bus and one per motor; levels are the names of
+``diagnostic_msgs/DiagnosticStatus`` levels (``'OK'``, ``'WARN'``, ``'ERROR'``); values are strings.
+"""
+from dataclasses import dataclass
+
+from snake_driver import control_table as ct
+
+#: share of failed reads over the last second above which the bus status is WARN
+READ_ERROR_RATE_WARN = 0.02
+
+
+@dataclass(frozen=True)
+class Status:
+    """One ``DiagnosticStatus``: ``level`` is ``'OK'``, ``'WARN'`` or ``'ERROR'``."""
+
+    level: str
+    name: str
+    message: str
+    hardware_id: str
+    values: dict
+
+
+def bus_status(snapshot):
+    """``(level, message, values)`` of the motor bus; the first matching condition wins:
+    bus down, e-stop, a motor hardware error, read errors above :data:`READ_ERROR_RATE_WARN`."""
+    if not snapshot['connected']:
+        level, message = 'ERROR', f'bus down: {snapshot["last_error"]}'
+    elif snapshot['estop']:
+        level, message = 'WARN', 'e-stop latched (torque off)'
+    elif any(snapshot['hardware_errors'].values()):
+        level, message = 'ERROR', 'motor hardware error'
+    elif snapshot['read_error_rate'] > READ_ERROR_RATE_WARN:
+        level, message = 'WARN', f'bus errors: {100 * snapshot["read_error_rate"]:.1f} % of reads'
+    else:
+        level, message = 'OK', f'cycling, goal: {snapshot["goal_state"]}'
+    values = {
+        'port': snapshot['port'], 'connected': snapshot['connected'],
+        'estop': snapshot['estop'], 'goal_state': snapshot['goal_state'],
+        'cycles': snapshot['cycles'],
+        'cycle_rate_measured_hz': f'{snapshot["cycle_rate_measured"]:.1f}',
+        'cycle_time_mean_ms': f'{1000 * snapshot["cycle_time_mean"]:.3f}',
+        'cycle_time_max_ms': f'{1000 * snapshot["cycle_time_max"]:.3f}',
+        'read_error_rate': f'{snapshot["read_error_rate"]:.4f}',
+        **{f'count_{key}': value for key, value in snapshot['counts'].items()},
+        'commands_accepted': snapshot['commands_accepted'],
+        'commands_rejected': snapshot['commands_rejected'],
+        'last_rejection': snapshot['last_rejection'],
+        'last_error': snapshot['last_error'],
+        'watchdog_trips': snapshot['watchdog_trips'],
+        'held_at_position_limit': ','.join(snapshot['held_at_limit']),
+        'velocity_scale_factor': f'{snapshot["scale_factor"]:.4f}',
+    }
+    return level, message, {key: str(value) for key, value in values.items()}
+
+
+def driver_statuses(snapshot, joint_table, node_name):
+    """The bus status, then one :class:`Status` per motor (joint order)."""
+    level, message, values = bus_status(snapshot)
+    statuses = [Status(level, f'{node_name}: motor bus', message, snapshot['port'], values)]
+    for joint in joint_table.joints:
+        bits = snapshot['hardware_errors'].get(joint.motor_id, 0)
+        statuses.append(Status(
+            'ERROR' if bits else 'OK', f'{node_name}: motor {joint.motor_id} ({joint.name})',
+            ct.describe_hardware_error(bits) if bits else 'ok',
+            f'{snapshot["port"]}#{joint.motor_id}',
+            {'hardware_error_status': f'0x{bits:02X}',
+             'mode': 'active' if joint.active else 'passive'}))
+    return statuses

@@ -1,0 +1,41 @@
+"""The driver's diagnostics (snake_driver.diagnostics) from snapshots of a real DriverCore."""
+from snake_common.config import config_path
+from snake_driver.diagnostics import bus_status, driver_statuses
+from snake_driver.driver_core import DriverCore
+from snake_driver.joint_table import load_joint_table
+from snake_driver.settings import DriverSettings
+
+
+def snapshot(**changes):
+    table = load_joint_table(config_path('driver', 'eight_link_joints.yaml'))
+    core = DriverCore(table, DriverSettings(port='/tmp/no_bus'))
+    return table, dict(core.snapshot(), **changes)
+
+
+def test_the_first_matching_condition_sets_level_and_message():
+    _, down = snapshot(last_error='cannot open')
+    assert bus_status(down)[:2] == ('ERROR', 'bus down: cannot open')
+    _, estop = snapshot(connected=True, estop=True, hardware_errors={1: 0x20})
+    assert bus_status(estop)[:2] == ('WARN', 'e-stop latched (torque off)')
+    _, hardware = snapshot(connected=True, hardware_errors={1: 0x20}, read_error_rate=0.5)
+    assert bus_status(hardware)[:2] == ('ERROR', 'motor hardware error')
+    _, errors = snapshot(connected=True, read_error_rate=0.05)
+    assert bus_status(errors)[:2] == ('WARN', 'bus errors: 5.0 % of reads')
+    _, healthy = snapshot(connected=True, read_error_rate=0.02, goal_state='command')
+    assert bus_status(healthy)[:2] == ('OK', 'cycling, goal: command')
+
+
+def test_values_are_strings_and_every_motor_has_a_status():
+    table, data = snapshot(connected=True, hardware_errors={3: 0x24})
+    statuses = driver_statuses(data, table, 'driver_node')
+    assert [s.name for s in statuses[1:]] == [f'driver_node: motor {j.motor_id} ({j.name})'
+                                              for j in table.joints]
+    bus = statuses[0]
+    assert bus.name == 'driver_node: motor bus' and bus.hardware_id == '/tmp/no_bus'
+    assert all(isinstance(value, str) for value in bus.values.values())
+    assert bus.values['count_timeouts'] == '0' and bus.values['connected'] == 'True'
+    motor_3 = statuses[1 + [j.motor_id for j in table.joints].index(3)]
+    assert (motor_3.level, motor_3.message) == ('ERROR', 'overheating error, overload error')
+    assert motor_3.values['hardware_error_status'] == '0x24'
+    assert motor_3.hardware_id == '/tmp/no_bus#3'
+    assert {s.level for s in statuses[1:] if s is not motor_3} == {'OK'}
