@@ -16,6 +16,8 @@ import sys
 import tempfile
 import threading
 
+from snake_sim.boards.errors import EmulatorError
+
 
 def add_arguments(parser):
     parser.add_argument('--robot', help='robot description YAML (default: the joint table\'s)')
@@ -53,27 +55,27 @@ def _load_table(args):
         if args.robot:
             robot = load_robot(resolve_config(args.robot, 'robots', field='--robot'))
             if robot != table.robot:
-                raise ValueError(f'--robot {args.robot!r} is not the robot of --joint-table '
-                                 f'{args.joint_table!r} ({table.robot.source})')
+                raise EmulatorError(f'--robot {args.robot!r} is not the robot of --joint-table '
+                                    f'{args.joint_table!r} ({table.robot.source})')
         return table
     if not args.robot:
-        raise ValueError('give --robot or --joint-table')
+        raise EmulatorError('give --robot or --joint-table')
     robot = load_robot(resolve_config(args.robot, 'robots', field='--robot'))
     path = resolve_config(f'{robot.name}_joints.yaml', 'driver', field='--joint-table')
     table = load_joint_table(path)
     if table.robot != robot:
-        raise ValueError(f'{path} describes robot {table.robot.source}, not {args.robot!r}')
+        raise EmulatorError(f'{path} describes robot {table.robot.source}, not {args.robot!r}')
     return table
 
 
 def run(args):
-    from snake_sim.boards.emulator import FaultConfig, MotorBoardEmulator
-    from snake_driver.joint_table import JointTableError
-    from snake_control.robot import RobotDescriptionError
+    from snake_sim.boards.emulator import MotorBoardEmulator
+    from snake_sim.boards.faults import FaultConfig
     try:
         table = _load_table(args)
         faults = FaultConfig(args.drop, args.corrupt, args.latency).validate()
-    except (ValueError, JointTableError, RobotDescriptionError) as error:
+    except ValueError as error:
+        # EmulatorError, JointTableError, RobotDescriptionError and ConfigError are ValueErrors
         print(f'snake emulator: {error}', file=sys.stderr)
         return 2
     link = args.link or os.path.join(tempfile.mkdtemp(prefix='snake_emulator_'), 'motor_bus')

@@ -1,0 +1,9 @@
+"""The errors of the emulated motor boards; every one derives from :class:`EmulatorError`.
+
+``EmulatorError`` is a ``ValueError``: it reports bad input (a fault rate, a joint, a command-line
+option), and callers catch ``ValueError`` for it.
+"""
+
+
+class EmulatorError(ValueError):
+    """Bad input to the emulated motor boards; the message names the field and the value."""

@@ -1,0 +1,49 @@
+"""The pseudo-terminal of the emulated bus (snake_sim.boards.pty_port): unplugging and plugging
+back keeps the port's name."""
+import os
+
+import dynamixel_sdk as sdk
+import pytest
+
+from snake_driver.bus import TunedPortHandler
+from snake_sim.boards.pty_port import PtyPort
+from test.snake_sim.boards.support import PH
+
+
+def test_close_and_reopen_keeps_the_port_name(emulator, port):
+    old_pts = emulator.pts_path
+    emulator.close_port()
+    assert not os.path.exists(emulator.port_path)
+    with pytest.raises(Exception):
+        for _ in range(3):
+            PH.ping(port, 1)
+            port.is_using = False
+            if not os.path.exists(old_pts):
+                raise OSError('pty gone')
+    emulator.reopen_port()
+    assert os.path.realpath(emulator.port_path) == emulator.pts_path
+    fresh = TunedPortHandler(emulator.port_path)
+    assert fresh.openPort()
+    try:
+        assert PH.ping(fresh, 1)[1] == sdk.COMM_SUCCESS
+    finally:
+        fresh.closePort()
+
+
+def test_bytes_written_by_the_driver_are_received_from_the_same_master(tmp_path):
+    line = PtyPort(str(tmp_path / 'bus'))
+    line.open()
+    try:
+        driver = os.open(line.port_path, os.O_RDWR | os.O_NOCTTY)
+        try:
+            os.write(driver, b'\x01\x02')
+            master, data = line.receive(2.0)
+            assert (master, data) == (line.master, b'\x01\x02')
+            line.send(master, b'\x03')
+            assert os.read(driver, 1) == b'\x03'
+        finally:
+            os.close(driver)
+        line.close()
+        assert line.receive(0.01) == (None, b'') and not os.path.lexists(tmp_path / 'bus')
+    finally:
+        line.destroy()

@@ -1,0 +1,75 @@
+"""One emulated servo (snake_sim.boards.servo), reached through the emulator with dynamixel_sdk:
+control-table access rules, the velocity lag and potentiometer, the Bus Watchdog."""
+import dynamixel_sdk as sdk
+import pytest
+
+from snake_driver import control_table as ct
+from snake_driver import units
+from snake_sim.boards.errors import EmulatorError
+from test.snake_sim.boards.support import PH, signed32
+
+
+def test_access_rules_of_the_control_table(port):
+    assert PH.write1ByteTxRx(port, 1, ct.OPERATING_MODE.address, 1) == (sdk.COMM_SUCCESS, 0)
+    assert PH.write1ByteTxRx(port, 1, ct.TORQUE_ENABLE.address, 1) == (sdk.COMM_SUCCESS, 0)
+    # EEPROM is locked while torque is on
+    assert PH.write1ByteTxRx(port, 1, ct.OPERATING_MODE.address, 3)[1] == 7
+    # read-only register
+    assert PH.write4ByteTxRx(port, 1, ct.PRESENT_POSITION.address, 5)[1] == 7
+    # beyond Velocity Limit (350): data limit error, value unchanged
+    assert PH.write4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, 351)[1] == 6
+    assert PH.read4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address)[0] == 0
+    # out of range, and a write that splits a register
+    assert PH.write1ByteTxRx(port, 1, ct.BUS_WATCHDOG.address, 128)[1] == 4
+    assert PH.write2ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, 5)[1] == 5
+    assert PH.write4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, units.to_unsigned32(-200)) \
+        == (sdk.COMM_SUCCESS, 0)
+    value, _, _ = PH.read4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address)
+    assert signed32(value) == -200
+
+
+def test_velocity_servo_lag_and_potentiometer(port, emulator, table):
+    PH.write1ByteTxRx(port, 3, ct.OPERATING_MODE.address, 1)
+    PH.write1ByteTxRx(port, 3, ct.TORQUE_ENABLE.address, 1)
+    PH.write4ByteTxRx(port, 3, ct.GOAL_VELOCITY.address, 100)
+    goal = units.raw_to_joint_velocity(100)
+    tau = emulator.servo(3).time_constant
+    emulator.step(tau)                                  # one time constant: 63 %
+    assert emulator.actual_velocities()[2] == pytest.approx(goal * (1 - 1 / 2.718281828), rel=1e-3)
+    for _ in range(100):
+        emulator.step(0.01)
+    assert emulator.actual_velocities()[2] == pytest.approx(goal, rel=1e-6)
+    angle = emulator.joint_positions()[2]
+    value, _, _ = PH.read4ByteTxRx(port, 3, ct.PRESENT_POSITION.address)
+    assert units.ticks_to_joint_angle(signed32(value)) == pytest.approx(
+        angle, abs=units.RAD_PER_TICK)
+    # other joints did not move; the passive joint 2 only moves when the world sets it
+    assert emulator.joint_positions()[0] == 0.0
+    emulator.set_passive_angle(2, -0.4)
+    value, _, _ = PH.read4ByteTxRx(port, 2, ct.PRESENT_POSITION.address)
+    assert units.ticks_to_joint_angle(signed32(value)) == pytest.approx(
+        -0.4, abs=units.RAD_PER_TICK)
+    with pytest.raises(EmulatorError, match='active'):
+        emulator.set_passive_angle(3, 0.1)
+
+
+def test_bus_watchdog_stops_the_motor_and_reports_minus_one(port, emulator, clock):
+    PH.write1ByteTxRx(port, 1, ct.OPERATING_MODE.address, 1)
+    PH.write1ByteTxRx(port, 1, ct.BUS_WATCHDOG.address, 5)          # 100 ms
+    PH.write1ByteTxRx(port, 1, ct.TORQUE_ENABLE.address, 1)
+    PH.write4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, 80)
+    emulator.step(0.2)
+    assert emulator.actual_velocities()[0] > 0
+    clock.now += 0.09
+    emulator.step(0.0)
+    assert not emulator.watchdog_errors()[0]
+    clock.now += 0.02                                                # 110 ms of silence
+    emulator.step(0.5)
+    assert emulator.watchdog_errors()[0]
+    assert emulator.goal_velocities()[0] == 0.0
+    assert emulator.actual_velocities()[0] == pytest.approx(0.0, abs=1e-6)
+    assert PH.read1ByteTxRx(port, 1, ct.BUS_WATCHDOG.address)[0] == 0xFF     # -1
+    # Goal Velocity is read-only until the watchdog is cleared
+    assert PH.write4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, 10)[1] == 4
+    assert PH.write1ByteTxRx(port, 1, ct.BUS_WATCHDOG.address, 0) == (sdk.COMM_SUCCESS, 0)
+    assert PH.write4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, 10) == (sdk.COMM_SUCCESS, 0)
