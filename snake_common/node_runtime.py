@@ -1,20 +1,22 @@
-"""``main()`` of every ROS node of the project: --help without ROS, clean start-up and shutdown.
+"""``main()`` of every ROS executable of the project: --help without ROS, one start-up and shutdown.
 
     def main(argv=None):
-        return run_node(build_node, 'controller_node', __doc__, argv,
+        return run_node(ControllerNode, 'controller_node', __doc__, argv,
                         startup_errors=(RobotDescriptionError, ValueError))
 
 - ``--help`` (before ``--ros-args``) prints the node's usage from its module docstring and exits 0
   without initializing ROS (the colcon-install test runs every executable that way);
-- rclpy's own signal handlers are off: SIGINT/SIGTERM end the spin loop, then the node's optional
-  ``on_shutdown()`` runs (command zero, torque off, flush files...) before the node is destroyed,
-  so a stop never leaves a traceback or a moving robot;
+- rclpy's own signal handlers are off: SIGINT and SIGTERM both end the spin loop, then the node's
+  ``on_shutdown()`` runs (command zero, torque off, close the bag...) before the node is
+  destroyed, so a stop never leaves a traceback or a moving robot; a second signal during
+  ``on_shutdown()`` changes nothing;
 - a configuration error raised while building the node (``startup_errors``) is printed as one line
-  and gives exit code 2; a node that has an ``on_start()`` gets it called once the node exists;
-- the executor is rclpy's C++ ``EventsExecutor`` (measured here: a 500 Hz JointState subscriber
-  costs 9 % of a core with it, 22 % with the ``SingleThreadedExecutor``, which matters with six
-  nodes on two cores); ``SNAKE_ROS_EXECUTOR=single`` selects the classic one;
-- glibc's malloc keeps freed image-sized buffers (:func:`keep_large_buffers_in_the_heap`);
+  ``<name>: error: <message>`` and gives exit code 2;
+- the executor is rclpy's C++ ``EventsExecutor`` (measured: docs/runtime.md);
+  ``SNAKE_ROS_EXECUTOR=single`` selects the classic one;
+- glibc's malloc keeps freed image-sized buffers (:func:`keep_large_buffers_in_the_heap`).
+
+The hooks a node may define (all optional) are listed in :func:`run_node`.
 """
 import argparse
 import os
@@ -22,6 +24,8 @@ import signal
 import sys
 import threading
 
+#: How long one default spin step waits for work [s]; bounds how late a signal is noticed.
+SPIN_TIMEOUT = 0.05
 
 #: glibc mallopt parameters (malloc.h)
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
@@ -30,16 +34,9 @@ _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 def keep_large_buffers_in_the_heap(mmap_threshold=32 << 20, trim_threshold=256 << 20):
     """Let glibc reuse freed image-sized buffers instead of mapping fresh pages for each.
 
-    Every image a node sends or receives is copied a few times into buffers of its size (the
-    middleware's serialized message, the Python bytes; in the recorder the compressed chunk).
-    glibc serves blocks above its mmap threshold (128 KiB at start) with fresh ``mmap`` pages
-    and gives freed heap tops back to the kernel, so each 0.9 MB image costs hundreds of page
-    faults (each page zeroed by the kernel) per copy.  Measured: 72 000 page faults/s, most of
-    the recorder's CPU, at the benchmark load; in about half of its starts the vision node fell
-    into the same pattern (38 000 faults/s) and its image-to-pose latency grew by 2 ms.  Serving
-    those blocks from a heap that keeps up to ``trim_threshold`` bytes of free memory removes
-    that cost; what is kept is what the process used at its peak anyway.  Returns False where
-    this is not glibc (nothing changes then).
+    Blocks above the mmap threshold stay in a heap that keeps up to ``trim_threshold`` bytes free
+    (why, and what it saves: docs/runtime.md).  Returns False where this is not glibc (nothing
+    changes then).
     """
     import ctypes
     try:
@@ -61,9 +58,13 @@ def parse_help(name, description, argv):
     parser.parse_args(own)
 
 
-def make_executor(context=None):
-    """The executor every node of the project spins (see the module docstring)."""
-    if os.environ.get('SNAKE_ROS_EXECUTOR', 'events') != 'single':
+def make_executor(context=None, kind=None):
+    """The executor a node spins: ``kind`` ``'events'`` or ``'single'``; ``None`` = the project's
+    default (``SNAKE_ROS_EXECUTOR``, else ``'events'``; see the module docstring)."""
+    kind = kind or os.environ.get('SNAKE_ROS_EXECUTOR', 'events')
+    if kind not in ('events', 'single'):
+        raise ValueError(f'executor kind {kind!r} must be events or single')
+    if kind == 'events':
         try:
             from rclpy.experimental import EventsExecutor
             return EventsExecutor(context=context)
@@ -73,8 +74,60 @@ def make_executor(context=None):
     return SingleThreadedExecutor(context=context)
 
 
-def run_node(build_node, name, description, argv=None, startup_errors=(ValueError,)):
-    """Build the node with ``build_node()`` (after ``rclpy.init``) and spin it until a signal."""
+def stop_on_signals(stop):
+    """SIGINT and SIGTERM set the event ``stop`` (and do nothing else)."""
+    def request_stop(signum, frame):
+        stop.set()
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+
+
+def spin_until_stopped(node, executor, stop, context_ok=lambda: True):
+    """Call ``node.on_start()``, then run spin steps until ``stop`` is set, ``node.finished()``
+    is true or ``context_ok()`` is false.
+
+    A step is ``node.spin_step()`` if the node has one, else ``executor.spin_once`` waiting at
+    most :data:`SPIN_TIMEOUT`.  A node's own step must return within a few tens of milliseconds
+    so that a signal is noticed.
+
+    >>> class CountingNode:
+    ...     steps = 0
+    ...     def spin_step(self):
+    ...         self.steps += 1
+    ...     def finished(self):
+    ...         return self.steps == 3
+    >>> node = CountingNode()
+    >>> spin_until_stopped(node, None, threading.Event())
+    >>> node.steps
+    3
+    """
+    if hasattr(node, 'on_start'):
+        node.on_start()
+    step = getattr(node, 'spin_step', None)
+    if step is None:
+        def step():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+    finished = getattr(node, 'finished', None) or (lambda: False)
+    while not stop.is_set() and not finished() and context_ok():
+        step()
+
+
+def run_node(build_node, name, description, argv=None, startup_errors=(ValueError,), *,
+             executor_kind=None):
+    """Build the node with ``build_node()`` (after ``rclpy.init``), spin it, return the exit code.
+
+    ``argv`` is the command line after the program name (``sys.argv[1:]`` when ``None``): own
+    options (only ``--help``), then ``--ros-args ...`` for rcl.  A tool that parsed its own
+    command line already (``snake bag play``) passes ``argv=[]``, so rcl reads none of it.
+    ``executor_kind`` chooses the executor (:func:`make_executor`).
+
+    Hooks of the node, all optional: ``on_start()`` once the node is in the executor;
+    ``spin_step()`` one step of the loop instead of the executor's (the node spins
+    ``self.executor`` itself or not at all); ``finished()`` true ends the loop (end of a bag, a
+    write failure); ``on_shutdown()`` after the loop, on every way out; ``exit_code`` (an int,
+    read after ``on_shutdown()``; 0 if absent) is what this returns.  Exit codes: 0 after a
+    signal or when finished, ``exit_code`` if set, 2 for a start-up error.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     parse_help(name, description, argv)
     keep_large_buffers_in_the_heap()
@@ -84,32 +137,24 @@ def run_node(build_node, name, description, argv=None, startup_errors=(ValueErro
     try:
         rclpy.init(args=[name] + argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as error:  # rclpy raises RCLError for malformed --ros-args
-        print(f'{name}: cannot start ROS: {error}', file=sys.stderr)
+        print(f'{name}: error: cannot start ROS: {error}', file=sys.stderr)
         return 2
     stop = threading.Event()
-
-    def request_stop(signum, frame):
-        stop.set()
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    stop_on_signals(stop)
     try:
         node = build_node()
     except startup_errors as error:
-        print(f'{name}: cannot start: {error}', file=sys.stderr)
+        print(f'{name}: error: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = make_executor()
+    executor = make_executor(kind=executor_kind)
     executor.add_node(node)
     try:
-        if hasattr(node, 'on_start'):
-            node.on_start()
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+        spin_until_stopped(node, executor, stop, rclpy.ok)
     finally:
         if hasattr(node, 'on_shutdown'):
             node.on_shutdown()
         executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return int(getattr(node, 'exit_code', 0))
