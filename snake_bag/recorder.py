@@ -89,6 +89,68 @@ class RecorderConfig:
         return now.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
 
 
+#: The recorder node's ROS parameters: (name, kind, description, range or None); each is the
+#: :class:`RecorderConfig` field of the same name, whose default it takes.
+PARAMETERS = [
+    ('output', 'str', 'Bag folder to create (must not exist or be empty); empty = '
+                      'rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory.', None),
+    ('compression', 'str', 'MCAP chunk compression: lz4, zstd or none.', None),
+    ('chunk_size', 'int', 'MCAP chunk size [bytes] before compression.', (1024, 1 << 30)),
+    ('max_bag_size', 'int', 'Split the bag when a file reaches this size [bytes]; 0 = never.',
+     (0, 1 << 62)),
+    ('max_bag_duration', 'float', 'Split the bag when a file spans this long [s]; 0 = never.',
+     (0.0, 1e9)),
+    ('max_chunk_duration', 'float', 'Close a chunk holding messages this old [s] (crash '
+                                    'safety for slow topics).', (0.01, 3600.0)),
+    ('fsync_period', 'float', 'fsync the file at most this often [s]; negative = only at '
+                              'close.', (-1.0, 3600.0)),
+    ('topics', 'str[]', 'Topics to record (absolute names); empty with empty regex = all.', None),
+    ('regex', 'str', 'Also record topics fully matching this regular expression.', None),
+    ('exclude_topics', 'str[]', 'Topics never to record.', None),
+    ('exclude_regex', 'str', 'Never record topics fully matching this regular expression.', None),
+    ('include_hidden_topics', 'bool', 'Record hidden topics (a name token starting with _).',
+     None),
+    ('discovery_period', 'float', 'Graph polling period for new topics [s].', (0.01, 60.0)),
+    ('drain_period', 'float', 'Take the recorded topics\' messages in batches this often [s] '
+                              '(subscription depths cover it many times).', (0.001, 0.5)),
+    ('queue_depth', 'int', 'Subscription depth of topics of small messages whose rate is '
+                           'unknown, and the least depth of every small-message topic.',
+     (1, 100000)),
+    ('min_queue_depth', 'int', 'Smallest subscription depth.', (1, 100000)),
+    ('queue_seconds', 'float', 'Contract topics get this many seconds of their rate as depth.',
+     (0.01, 60.0)),
+    ('max_queue_bytes', 'int', 'Bound of the writer backlog [bytes]; beyond it messages are '
+                               'counted as dropped.', (1, 1 << 40)),
+    ('diagnostics_period', 'float', 'Period of the statistics on the diagnostics topic [s].',
+     (0.05, 3600.0)),
+]
+
+#: Storage options: fixed once the bag is open.
+FIXED_AFTER_START = ('output', 'compression', 'chunk_size', 'max_bag_size', 'max_bag_duration',
+                     'max_chunk_duration', 'fsync_period', 'queue_depth', 'min_queue_depth',
+                     'queue_seconds', 'max_queue_bytes')
+
+
+def config_from_parameters(values):
+    """A validated :class:`RecorderConfig` from parameter values (name -> value).
+
+    A string-array parameter may be ``None`` (rclpy's unset empty array) or hold empty strings
+    (``topics:=['']`` on a command line): both mean no entry.
+
+    >>> config_from_parameters({'topics': [''], 'exclude_topics': None}).topics
+    []
+    >>> config_from_parameters({'regex': '('})
+    Traceback (most recent call last):
+    ...
+    snake_bag.recorder.RecorderConfigError: regex '(' is not a valid regular expression: ...
+    """
+    values = dict(values)
+    for name, kind, _, _ in PARAMETERS:
+        if kind == 'str[]' and name in values:
+            values[name] = [v for v in (values[name] or []) if v]
+    return RecorderConfig(**values).validate()
+
+
 def is_hidden_topic(name):
     """A topic with a name token starting with ``_`` (rcl's hidden-topic rule)."""
     return any(token.startswith('_') for token in name.split('/') if token)

@@ -24,437 +24,355 @@ sequence gaps + middleware-reported losses + queue overflows, bytes) are publish
 contract's ``diagnostics`` topic every ``diagnostics_period``.
 """
 import os
-import signal
 import sys
 import threading
 import time
 
-from msg_schemas.contract import message_class
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.callback_groups import CallbackGroup
+from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
+from rclpy.exceptions import InvalidHandle, ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from msg_schemas.contract import TOPICS, message_class
+from msg_schemas.definitions import DefinitionCache, DefinitionError
 from msg_schemas.qos import profile_from_dict, profile_to_dict, qos_profile_dict
 from snake_bag import rosbag2_format as fmt
-from snake_bag.recorder import (RecorderConfig, RecorderConfigError, TopicSelector,
-                                TopicStatistics, queue_depth_for, statistics_table)
+from snake_bag.recorder import (FIXED_AFTER_START, PARAMETERS, RecorderConfig,
+                                RecorderConfigError, TopicSelector, TopicStatistics,
+                                config_from_parameters, queue_depth_for, statistics_table)
+from snake_bag.writer import BagError, BagWriter, QueuedBagWriter
 
-#: Storage options are fixed once the bag is open.
-_FIXED_AFTER_START = ('output', 'compression', 'chunk_size', 'max_bag_size', 'max_bag_duration',
-                      'max_chunk_duration', 'fsync_period', 'queue_depth', 'min_queue_depth',
-                      'queue_seconds', 'max_queue_bytes')
+NODE_NAME = 'recorder'
+_PARAMETER_TYPES = {'str': ParameterType.PARAMETER_STRING, 'int': ParameterType.PARAMETER_INTEGER,
+                    'float': ParameterType.PARAMETER_DOUBLE, 'bool': ParameterType.PARAMETER_BOOL,
+                    'str[]': ParameterType.PARAMETER_STRING_ARRAY}
 
 
-def _descriptor(description, kind, **ranges):
-    from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                    ParameterType)
-    types = {'str': ParameterType.PARAMETER_STRING, 'int': ParameterType.PARAMETER_INTEGER,
-             'float': ParameterType.PARAMETER_DOUBLE, 'bool': ParameterType.PARAMETER_BOOL,
-             'str[]': ParameterType.PARAMETER_STRING_ARRAY}
-    descriptor = ParameterDescriptor(description=description, type=types[kind])
-    if 'int_range' in ranges:
-        low, high = ranges['int_range']
-        descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
-    if 'float_range' in ranges:
-        low, high = ranges['float_range']
-        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high,
-                                                              step=0.0)]
+def _descriptor(description, kind, value_range):
+    descriptor = ParameterDescriptor(description=description, type=_PARAMETER_TYPES[kind])
+    if value_range is not None and kind == 'int':
+        descriptor.integer_range = [IntegerRange(from_value=value_range[0],
+                                                 to_value=value_range[1], step=1)]
+    elif value_range is not None:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=value_range[0], to_value=value_range[1], step=0.0)]
     return descriptor
 
 
-_PARAMETERS = [
-    # name, kind, description, ranges
-    ('output', 'str', 'Bag folder to create (must not exist or be empty); empty = '
-                      'rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory.', {}),
-    ('compression', 'str', 'MCAP chunk compression: lz4, zstd or none.', {}),
-    ('chunk_size', 'int', 'MCAP chunk size [bytes] before compression.',
-     {'int_range': (1024, 1 << 30)}),
-    ('max_bag_size', 'int', 'Split the bag when a file reaches this size [bytes]; 0 = never.',
-     {'int_range': (0, 1 << 62)}),
-    ('max_bag_duration', 'float', 'Split the bag when a file spans this long [s]; 0 = never.',
-     {'float_range': (0.0, 1e9)}),
-    ('max_chunk_duration', 'float', 'Close a chunk holding messages this old [s] (crash '
-                                    'safety for slow topics).', {'float_range': (0.01, 3600.0)}),
-    ('fsync_period', 'float', 'fsync the file at most this often [s]; negative = only at '
-                              'close.', {'float_range': (-1.0, 3600.0)}),
-    ('topics', 'str[]', 'Topics to record (absolute names); empty with empty regex = all.', {}),
-    ('regex', 'str', 'Also record topics fully matching this regular expression.', {}),
-    ('exclude_topics', 'str[]', 'Topics never to record.', {}),
-    ('exclude_regex', 'str', 'Never record topics fully matching this regular expression.', {}),
-    ('include_hidden_topics', 'bool', 'Record hidden topics (a name token starting with _).',
-     {}),
-    ('discovery_period', 'float', 'Graph polling period for new topics [s].',
-     {'float_range': (0.01, 60.0)}),
-    ('drain_period', 'float', 'Take the recorded topics\' messages in batches this often [s] '
-                              '(subscription depths cover it many times).',
-     {'float_range': (0.001, 0.5)}),
-    ('queue_depth', 'int', 'Subscription depth of topics of small messages whose rate is '
-                           'unknown, and the least depth of every small-message topic.',
-     {'int_range': (1, 100000)}),
-    ('min_queue_depth', 'int', 'Smallest subscription depth.', {'int_range': (1, 100000)}),
-    ('queue_seconds', 'float', 'Contract topics get this many seconds of their rate as depth.',
-     {'float_range': (0.01, 60.0)}),
-    ('max_queue_bytes', 'int', 'Bound of the writer backlog [bytes]; beyond it messages are '
-                               'counted as dropped.', {'int_range': (1, 1 << 40)}),
-    ('diagnostics_period', 'float', 'Period of the statistics on the diagnostics topic [s].',
-     {'float_range': (0.05, 3600.0)}),
-]
+class TakenByTheRecorder(CallbackGroup):
+    """Callback group of the recorded topics: the executor leaves their subscriptions and
+    event handlers alone (they are not even in its wait set); :meth:`RecorderNode.drain`
+    takes their messages in batches and :meth:`RecorderNode.poll_events` their events.
 
+    Why: rclpy's executor rebuilds its wait set in Python for every wake-up and takes one
+    message per ready subscription per wake-up, so a 500 Hz topic alone costs 500 wait
+    sets per second (most of the recorder's Python time when profiled).  Draining every
+    ``drain_period`` takes all queued messages of a topic in one go; the log time is the
+    middleware's reception timestamp, so it does not depend on when the message is taken.
+    (The events stay out too: with Fast DDS their status conditions wake the wait set
+    while messages are waiting, which made the executor spin.)
+    """
 
-def _make_node_class():
-    from rclpy.callback_groups import CallbackGroup
-    from rclpy.node import Node
+    def can_execute(self, entity):
+        return False
 
-    class TakenByTheRecorder(CallbackGroup):
-        """Callback group of the recorded topics: the executor leaves their subscriptions and
-        event handlers alone (they are not even in its wait set); :meth:`RecorderNode.drain`
-        takes their messages in batches and :meth:`RecorderNode.poll_events` their events.
+    def beginning_execution(self, entity):
+        return True
 
-        Why: rclpy's executor rebuilds its wait set in Python for every wake-up and takes one
-        message per ready subscription per wake-up, so a 500 Hz topic alone costs 500 wait
-        sets per second (most of the recorder's Python time when profiled).  Draining every
-        ``drain_period`` takes all queued messages of a topic in one go; the log time is the
-        middleware's reception timestamp, so it does not depend on when the message is taken.
-        (The events stay out too: with Fast DDS their status conditions wake the wait set
-        while messages are waiting, which made the executor spin.)
-        """
+    def ending_execution(self, entity):
+        pass
 
-        def can_execute(self, entity):
-            return False
+class RecorderNode(Node):
+    """The recorder node (see the module docstring)."""
 
-        def beginning_execution(self, entity):
-            return True
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        defaults = RecorderConfig()
+        for name, kind, description, value_range in PARAMETERS:
+            value = getattr(defaults, name)
+            if kind == 'str[]':
+                value = Parameter.Type.STRING_ARRAY
+            self.declare_parameter(name, value, _descriptor(description, kind, value_range))
+        self.config = self._read_config()
+        self.selector = TopicSelector.from_config(self.config)
+        self._started = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        def ending_execution(self, entity):
-            pass
+        self._contract = TOPICS
+        self._definitions = DefinitionCache()
+        self.folder = os.path.abspath(self.config.output_folder())
+        self.bag = QueuedBagWriter(BagWriter(self.folder, self.config.writer_options()),
+                                   max_queue_bytes=self.config.max_queue_bytes)
+        self._started = True
+        self.stats = {}
+        self._recorded = {}
+        self._publisher_counts = {}
+        self._warned = set()
+        self._taken_group = TakenByTheRecorder()
+        self._takers = []  # (subscription, message class, on_message) of recorded topics
+        self.failure = None
+        self.bag.on_error = self._on_writer_error
+        self.stop_requested = threading.Event()
+        self.exit_code = 0
+        self._next_drain = time.monotonic()
 
-    class RecorderNode(Node):
-        """The recorder node (see the module docstring)."""
+        diagnostics = TOPICS['diagnostics']
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, diagnostics.name,
+                                                      diagnostics.qos_profile())
+        self._discovery_timer = self.create_timer(self.config.discovery_period,
+                                                  self.discover)
+        self._diagnostics_timer = self.create_timer(self.config.diagnostics_period,
+                                                    self.publish_diagnostics)
+        self.get_logger().info(f'recording to {self.folder} ({self.config.compression}); '
+                               + ('all topics' if self.selector.record_all else
+                                  f'topics {sorted(self.selector.topics)} regex '
+                                  f'{self.config.regex!r}'))
+        self.discover()
 
-        def __init__(self, **kwargs):
-            super().__init__('recorder', **kwargs)
-            from rclpy.parameter import Parameter
-            defaults = RecorderConfig()
-            for name, kind, description, ranges in _PARAMETERS:
-                value = getattr(defaults, name)
-                if kind == 'str[]':
-                    value = Parameter.Type.STRING_ARRAY
-                self.declare_parameter(name, value, _descriptor(description, kind, **ranges))
-            self.config = self._read_config()
-            self.selector = TopicSelector.from_config(self.config)
-            self._started = False
-            self.add_on_set_parameters_callback(self._on_set_parameters)
+    # -- parameters ---------------------------------------------------------------------
+    def _value(self, name):
+        try:
+            return self.get_parameter(name).value
+        except ParameterUninitializedException:  # an empty string array
+            return None
 
-            from msg_schemas.contract import TOPICS
-            from msg_schemas.definitions import DefinitionCache
-            from snake_bag.writer import BagWriter, QueuedBagWriter
-            self._contract = TOPICS
-            self._definitions = DefinitionCache()
-            self.folder = os.path.abspath(self.config.output_folder())
-            self.bag = QueuedBagWriter(BagWriter(self.folder, self.config.writer_options()),
-                                       max_queue_bytes=self.config.max_queue_bytes)
-            self._started = True
-            self.stats = {}
-            self._recorded = {}
-            self._publisher_counts = {}
-            self._warned = set()
-            self._taken_group = TakenByTheRecorder()
-            self._takers = []  # (subscription, message class, on_message) of recorded topics
-            self.failure = None
-            self.bag.on_error = self._on_writer_error
-            self.stop_requested = threading.Event()
+    def _read_config(self):
+        try:
+            return config_from_parameters({name: self._value(name) for name, *_ in PARAMETERS})
+        except RecorderConfigError as error:
+            raise RecorderConfigError(f'invalid recorder parameters: {error}') from None
 
-            from diagnostic_msgs.msg import DiagnosticArray
-            diagnostics = TOPICS['diagnostics']
-            self._diagnostics_pub = self.create_publisher(DiagnosticArray, diagnostics.name,
-                                                          diagnostics.qos_profile())
-            self._discovery_timer = self.create_timer(self.config.discovery_period,
-                                                      self.discover)
-            self._diagnostics_timer = self.create_timer(self.config.diagnostics_period,
-                                                        self.publish_diagnostics)
-            self.get_logger().info(f'recording to {self.folder} ({self.config.compression}); '
-                                   + ('all topics' if self.selector.record_all else
-                                      f'topics {sorted(self.selector.topics)} regex '
-                                      f'{self.config.regex!r}'))
-            self.discover()
+    def _on_set_parameters(self, parameters):
+        values = {name: self._value(name) for name, *_ in PARAMETERS}
+        for parameter in parameters:
+            if self._started and parameter.name in FIXED_AFTER_START:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{parameter.name} cannot change while recording to '
+                           f'{self.folder}')
+            values[parameter.name] = parameter.value
+        try:
+            config = config_from_parameters(values)
+        except RecorderConfigError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.config = config
+        self.selector = TopicSelector.from_config(config)
+        return SetParametersResult(successful=True)
 
-        # -- parameters ---------------------------------------------------------------------
-        def _value(self, name):
-            from rclpy.exceptions import ParameterUninitializedException
+    # -- discovery ----------------------------------------------------------------------
+    def _warn_once(self, key, text):
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text)
+
+    def discover(self):
+        """Subscribe to every selected topic that has publishers and no subscription yet."""
+        if self.stop_requested.is_set():
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._recorded:
+                self._publisher_counts[name] = self.count_publishers(name)
+                continue
+            if not self.selector.selected(name):
+                continue
+            if len(types) != 1:
+                self._warn_once(('types', name), f'not recording {name}: it has several '
+                                                 f'types {types}')
+                continue
+            infos = [i for i in self.get_publishers_info_by_topic(name)]
+            if not infos:
+                continue
+            self._subscribe(name, types[0], infos)
+
+    def _type_hash(self, type_name, infos):
+        for info in infos:
+            text = str(info.topic_type_hash)
+            if text.startswith('RIHS01_') and set(text[7:]) != {'0'}:
+                return text
+        try:
+            return self._definitions.type_hash(type_name)
+        except LookupError:
+            return ''
+
+    def _subscribe(self, name, type_name, infos):
+        try:
+            message_type = message_class(type_name)
+        except LookupError:
+            self._warn_once(('class', name), f'not recording {name}: type {type_name} is '
+                                             'not installed here')
+            return
+        try:
+            definition = self._definitions.definition(type_name)
+        except DefinitionError as error:
+            self.get_logger().warning(f'{name}: no message definition ({error}); '
+                                      'recording it with an empty schema')
+            definition = None
+        offered = [profile_to_dict(info.qos_profile) for info in infos]
+        reliability, durability = fmt.adapt_request_to_offers(offered)
+        depth = queue_depth_for(name, self.config, self._contract, type_name)
+        qos = profile_from_dict(qos_profile_dict(depth=depth, reliability=reliability,
+                                                 durability=durability))
+        type_hash = self._type_hash(type_name, infos)
+        self.bag.add_topic(name, type_name, definition, offered, type_hash)
+        stats = TopicStatistics(name, type_name)
+        self.stats[name] = stats
+        self._publisher_counts[name] = len(infos)
+
+        def on_lost(info, stats=stats):
+            stats.lost_reported += int(getattr(info, 'total_count_change', 0))
+
+        def on_message(data, info, name=name, stats=stats):
+            received = info.get('received_timestamp') or time.time_ns()
+            source = info.get('source_timestamp') or received
+            sequence = info.get('publication_sequence_number')
+            stats.observe(len(data), sequence, self._publisher_counts.get(name, 0) == 1)
+            if not self.bag.write(name, data, received, source, sequence or 0):
+                stats.queue_full = self.bag.dropped_queue_full.get(name, 0)
+
+        group = self._taken_group
+        try:
+            events = SubscriptionEventCallbacks(message_lost=on_lost)
+            subscription = self.create_subscription(message_type, name, on_message, qos,
+                                                    raw=True, event_callbacks=events,
+                                                    callback_group=group)
+        except UnsupportedEventTypeError:  # message-lost events depend on the rmw
+            subscription = self.create_subscription(message_type, name, on_message, qos,
+                                                    raw=True, callback_group=group)
+        self._recorded[name] = subscription
+        self._takers.append((subscription, message_type, on_message))
+        self.get_logger().info(f'subscribed to {name} [{type_name}] {reliability}/'
+                               f'{durability} depth {depth}')
+
+    # -- taking messages ----------------------------------------------------------------
+    def drain(self, limit=100000):
+        """Take every message the middleware holds for the recorded topics (at most
+        ``limit`` per topic) and queue them for the writer; returns how many were taken."""
+        taken = 0
+        for subscription, message_type, on_message in self._takers:
             try:
-                return self.get_parameter(name).value
-            except ParameterUninitializedException:  # an empty string array
-                return None
+                handle = subscription.handle
+                with handle:
+                    take = handle.take_message
+                    for _ in range(limit):
+                        message = take(message_type, True)
+                        if message is None:
+                            break
+                        on_message(*message)
+                        taken += 1
+            except InvalidHandle:  # destroyed meanwhile
+                continue
+        return taken
 
-        def _read_config(self):
-            values = {}
-            for name, kind, _, _ in _PARAMETERS:
-                value = self._value(name)
-                if kind == 'str[]':
-                    value = [v for v in (value or []) if v]
-                values[name] = value
-            try:
-                return RecorderConfig(**values).validate()
-            except RecorderConfigError as error:
-                raise RecorderConfigError(f'invalid recorder parameters: {error}') from None
-
-        def _on_set_parameters(self, parameters):
-            from rcl_interfaces.msg import SetParametersResult
-            values = {name: self._value(name) for name, *_ in _PARAMETERS}
-            for parameter in parameters:
-                if self._started and parameter.name in _FIXED_AFTER_START:
-                    return SetParametersResult(
-                        successful=False,
-                        reason=f'{parameter.name} cannot change while recording to '
-                               f'{self.folder}')
-                values[parameter.name] = parameter.value
-            for name, kind, _, _ in _PARAMETERS:
-                if kind == 'str[]':
-                    values[name] = [v for v in (values[name] or []) if v]
-            try:
-                config = RecorderConfig(**values).validate()
-            except RecorderConfigError as error:
-                return SetParametersResult(successful=False, reason=str(error))
-            self.config = config
-            self.selector = TopicSelector.from_config(config)
-            return SetParametersResult(successful=True)
-
-        # -- discovery ----------------------------------------------------------------------
-        def _warn_once(self, key, text):
-            if key not in self._warned:
-                self._warned.add(key)
-                self.get_logger().warning(text)
-
-        def discover(self):
-            """Subscribe to every selected topic that has publishers and no subscription yet."""
-            if self.stop_requested.is_set():
-                return
-            for name, types in self.get_topic_names_and_types():
-                if name in self._recorded:
-                    self._publisher_counts[name] = self.count_publishers(name)
-                    continue
-                if not self.selector.selected(name):
-                    continue
-                if len(types) != 1:
-                    self._warn_once(('types', name), f'not recording {name}: it has several '
-                                                     f'types {types}')
-                    continue
-                infos = [i for i in self.get_publishers_info_by_topic(name)]
-                if not infos:
-                    continue
-                self._subscribe(name, types[0], infos)
-
-        def _type_hash(self, type_name, infos):
-            for info in infos:
-                text = str(info.topic_type_hash)
-                if text.startswith('RIHS01_') and set(text[7:]) != {'0'}:
-                    return text
-            try:
-                return self._definitions.type_hash(type_name)
-            except LookupError:
-                return ''
-
-        def _subscribe(self, name, type_name, infos):
-            from rclpy.event_handler import (SubscriptionEventCallbacks,
-                                             UnsupportedEventTypeError)
-            from msg_schemas.definitions import DefinitionError
-            try:
-                message_type = message_class(type_name)
-            except LookupError:
-                self._warn_once(('class', name), f'not recording {name}: type {type_name} is '
-                                                 'not installed here')
-                return
-            try:
-                definition = self._definitions.definition(type_name)
-            except DefinitionError as error:
-                self.get_logger().warning(f'{name}: no message definition ({error}); '
-                                          'recording it with an empty schema')
-                definition = None
-            offered = [profile_to_dict(info.qos_profile) for info in infos]
-            reliability, durability = fmt.adapt_request_to_offers(offered)
-            depth = queue_depth_for(name, self.config, self._contract, type_name)
-            qos = profile_from_dict(qos_profile_dict(depth=depth, reliability=reliability,
-                                                     durability=durability))
-            type_hash = self._type_hash(type_name, infos)
-            self.bag.add_topic(name, type_name, definition, offered, type_hash)
-            stats = TopicStatistics(name, type_name)
-            self.stats[name] = stats
-            self._publisher_counts[name] = len(infos)
-
-            def on_lost(info, stats=stats):
-                stats.lost_reported += int(getattr(info, 'total_count_change', 0))
-
-            def on_message(data, info, name=name, stats=stats):
-                received = info.get('received_timestamp') or time.time_ns()
-                source = info.get('source_timestamp') or received
-                sequence = info.get('publication_sequence_number')
-                stats.observe(len(data), sequence, self._publisher_counts.get(name, 0) == 1)
-                if not self.bag.write(name, data, received, source, sequence or 0):
-                    stats.queue_full = self.bag.dropped_queue_full.get(name, 0)
-
-            group = self._taken_group
-            try:
-                events = SubscriptionEventCallbacks(message_lost=on_lost)
-                subscription = self.create_subscription(message_type, name, on_message, qos,
-                                                        raw=True, event_callbacks=events,
-                                                        callback_group=group)
-            except UnsupportedEventTypeError:  # message-lost events depend on the rmw
-                subscription = self.create_subscription(message_type, name, on_message, qos,
-                                                        raw=True, callback_group=group)
-            self._recorded[name] = subscription
-            self._takers.append((subscription, message_type, on_message))
-            self.get_logger().info(f'subscribed to {name} [{type_name}] {reliability}/'
-                                   f'{durability} depth {depth}')
-
-        # -- taking messages ----------------------------------------------------------------
-        def drain(self, limit=100000):
-            """Take every message the middleware holds for the recorded topics (at most
-            ``limit`` per topic) and queue them for the writer; returns how many were taken."""
-            from rclpy.exceptions import InvalidHandle
-            taken = 0
-            for subscription, message_type, on_message in self._takers:
+    def poll_events(self):
+        """Run the event callbacks (message lost, incompatible QoS) of the recorded topics
+        whose status changed since the last poll."""
+        for subscription, _, _ in self._takers:
+            for handler in subscription.event_handlers:
+                # Waitable API: take_data() only takes what a wait set reported ready;
+                # here the status is polled, so mark it ready.
+                handler._ready_to_take_data = True
                 try:
-                    handle = subscription.handle
-                    with handle:
-                        take = handle.take_message
-                        for _ in range(limit):
-                            message = take(message_type, True)
-                            if message is None:
-                                break
-                            on_message(*message)
-                            taken += 1
-                except InvalidHandle:  # destroyed meanwhile
+                    status = handler.take_data()
+                except InvalidHandle:
                     continue
-            return taken
+                if status is not None and getattr(status, 'total_count_change', 1) > 0:
+                    handler.callback(status)
 
-        def poll_events(self):
-            """Run the event callbacks (message lost, incompatible QoS) of the recorded topics
-            whose status changed since the last poll."""
-            from rclpy.exceptions import InvalidHandle
-            for subscription, _, _ in self._takers:
-                for handler in subscription.event_handlers:
-                    # Waitable API: take_data() only takes what a wait set reported ready;
-                    # here the status is polled, so mark it ready.
-                    handler._ready_to_take_data = True
-                    try:
-                        status = handler.take_data()
-                    except InvalidHandle:
-                        continue
-                    if status is not None and getattr(status, 'total_count_change', 1) > 0:
-                        handler.callback(status)
+    # -- statistics ---------------------------------------------------------------------
+    def written_counts(self):
+        return {name: topic.message_count
+                for name, topic in self.bag.writer.topics.items()}
 
-        # -- statistics ---------------------------------------------------------------------
-        def written_counts(self):
-            return {name: topic.message_count
-                    for name, topic in self.bag.writer.topics.items()}
+    def publish_diagnostics(self):
+        self.poll_events()
+        written = self.written_counts()
+        status = DiagnosticStatus(name=f'{self.get_name()}: bag', hardware_id=self.folder)
+        dropped = sum(s.dropped for s in self.stats.values())
+        if self.failure is not None:
+            status.level, status.message = DiagnosticStatus.ERROR, self.failure
+        elif dropped:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'{dropped} messages dropped'
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = f'recording {len(self.stats)} topics'
+        values = [KeyValue(key='bytes_written', value=str(self.bag.writer.bytes_written)),
+                  KeyValue(key='queued_bytes', value=str(self.bag.queued_bytes))]
+        for name in sorted(self.stats):
+            s = self.stats[name]
+            values += [KeyValue(key=f'{name} received', value=str(s.received)),
+                       KeyValue(key=f'{name} written', value=str(written.get(name, 0))),
+                       KeyValue(key=f'{name} dropped', value=str(s.dropped)),
+                       KeyValue(key=f'{name} bytes', value=str(s.bytes_received))]
+        status.values = values
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics_pub.publish(array)
 
-        def publish_diagnostics(self):
-            from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-            self.poll_events()
-            written = self.written_counts()
-            status = DiagnosticStatus(name=f'{self.get_name()}: bag', hardware_id=self.folder)
-            dropped = sum(s.dropped for s in self.stats.values())
-            if self.failure is not None:
-                status.level, status.message = DiagnosticStatus.ERROR, self.failure
-            elif dropped:
-                status.level = DiagnosticStatus.WARN
-                status.message = f'{dropped} messages dropped'
-            else:
-                status.level = DiagnosticStatus.OK
-                status.message = f'recording {len(self.stats)} topics'
-            values = [KeyValue(key='bytes_written', value=str(self.bag.writer.bytes_written)),
-                      KeyValue(key='queued_bytes', value=str(self.bag.queued_bytes))]
-            for name in sorted(self.stats):
-                s = self.stats[name]
-                values += [KeyValue(key=f'{name} received', value=str(s.received)),
-                           KeyValue(key=f'{name} written', value=str(written.get(name, 0))),
-                           KeyValue(key=f'{name} dropped', value=str(s.dropped)),
-                           KeyValue(key=f'{name} bytes', value=str(s.bytes_received))]
-            status.values = values
-            array = DiagnosticArray(status=[status])
-            array.header.stamp = self.get_clock().now().to_msg()
-            self._diagnostics_pub.publish(array)
+    def _on_writer_error(self, message):
+        self.failure = message
+        self.stop_requested.set()
 
-        def _on_writer_error(self, message):
-            self.failure = message
-            self.stop_requested.set()
+    # -- the run loop (hooks of snake_common.node_runtime.run_node) ---------------------
+    def spin_step(self):
+        """Timers (discovery, diagnostics) through the executor; recorded messages in batches
+        every ``drain_period``."""
+        self.executor.spin_once(timeout_sec=max(0.0, self._next_drain - time.monotonic()))
+        if time.monotonic() >= self._next_drain:
+            self.drain()
+            self._next_drain = time.monotonic() + self.config.drain_period
 
-        # -- shutdown -----------------------------------------------------------------------
-        def finish(self, executor, drain_timeout=3.0, quiet_period=0.2):
-            """Take what the middleware still holds, then close the bag; returns the error."""
-            self.stop_requested.set()
-            self._discovery_timer.cancel()
-            deadline = time.monotonic() + drain_timeout
-            last_total, last_change = -1, time.monotonic()
-            while self.failure is None and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.02)
-                self.drain()
-                total = sum(s.received for s in self.stats.values())
-                if total != last_total:
-                    last_total, last_change = total, time.monotonic()
-                elif time.monotonic() - last_change >= quiet_period:
-                    break
-            self.poll_events()
-            self._takers = []
-            for subscription in list(self._recorded.values()):
-                self.destroy_subscription(subscription)
-            error = self.bag.close()
-            if error is not None and self.failure is None:
-                self.failure = error
-            return self.failure
+    def finished(self):
+        """A write failure ends the recording."""
+        return self.stop_requested.is_set()
 
-    return RecorderNode
+    def on_shutdown(self):
+        """Finish the bag, print the statistics; ``exit_code`` 1 if writing failed."""
+        failure = self.finish()
+        print(statistics_table(self.stats, self.written_counts(), self.bag.writer.bytes_written),
+              file=sys.stderr)
+        if failure is not None:
+            print(f'recorder_node: error: {failure}', file=sys.stderr)
+            self.exit_code = 1
+        else:
+            print(f'recorder_node: bag {self.folder} closed', file=sys.stderr)
+
+    def finish(self, drain_timeout=3.0, quiet_period=0.2):
+        """Take what the middleware still holds (until nothing arrived for ``quiet_period`` or
+        ``drain_timeout`` passed), then close the bag; returns the error or None."""
+        self.stop_requested.set()
+        self._discovery_timer.cancel()
+        deadline = time.monotonic() + drain_timeout
+        last_total, last_change = -1, time.monotonic()
+        while self.failure is None and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+            self.drain()
+            total = sum(s.received for s in self.stats.values())
+            if total != last_total:
+                last_total, last_change = total, time.monotonic()
+            elif time.monotonic() - last_change >= quiet_period:
+                break
+        self.poll_events()
+        self._takers = []
+        for subscription in list(self._recorded.values()):
+            self.destroy_subscription(subscription)
+        error = self.bag.close()
+        if error is not None and self.failure is None:
+            self.failure = error
+        return self.failure
 
 
 def main(argv=None):
     """Console script ``recorder_node``; returns the exit code (0 ok, 1 failure, 2 bad input)."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from snake_bag.writer import BagError
-
-    from snake_common.node_runtime import keep_large_buffers_in_the_heap, parse_help
-
-    argv = list(sys.argv[1:] if argv is None else argv)
-    parse_help('recorder_node', __doc__, argv)
-    keep_large_buffers_in_the_heap()
-    rclpy.init(args=['recorder_node'] + argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def on_signal(signum, _frame):
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    node = None
-    code = 0
-    try:
-        try:
-            node = _make_node_class()()
-        except (RecorderConfigError, BagError) as error:
-            print(f'recorder_node: error: {error}', file=sys.stderr)
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        drain_period = node.config.drain_period
-        next_drain = time.monotonic()
-        while not stop.is_set() and not node.stop_requested.is_set():
-            # timers (discovery, diagnostics) and QoS events; recorded messages in batches
-            executor.spin_once(timeout_sec=max(0.0, next_drain - time.monotonic()))
-            if time.monotonic() >= next_drain:
-                node.drain()
-                next_drain = time.monotonic() + drain_period
-        failure = node.finish(executor)
-        written = node.written_counts()
-        print(statistics_table(node.stats, written, node.bag.writer.bytes_written),
-              file=sys.stderr)
-        if failure is not None:
-            print(f'recorder_node: error: {failure}', file=sys.stderr)
-            code = 1
-        else:
-            print(f'recorder_node: bag {node.folder} closed', file=sys.stderr)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    from snake_common.node_runtime import run_node
+    # The classic executor: the EventsExecutor would take the recorded topics' messages itself,
+    # ignoring TakenByTheRecorder.
+    return run_node(RecorderNode, 'recorder_node', __doc__, argv,
+                    startup_errors=(RecorderConfigError, BagError), executor_kind='single')
 
 
 if __name__ == '__main__':
