@@ -17,8 +17,9 @@ QoS: each topic is offered what its recorded publishers offered when they agreed
 time, so nodes with ``use_sim_time`` follow the bag.  Pause/resume: the space key (when stdin is
 a terminal) or the services ``~/pause``, ``~/resume``, ``~/toggle_paused`` (std_srvs/Trigger).
 
-The scheduling logic (:class:`Timeline`, :func:`parse_remaps`, :func:`plan_playback`) imports
-no rclpy.
+This module imports no rclpy (the ``snake`` command imports it for its options): the scheduling
+(:class:`Timeline`, :func:`parse_remaps`, :func:`plan_playback`) is here, the ROS node that
+publishes is :class:`snake_bag.player_node.PlayerNode`.
 """
 from dataclasses import dataclass
 import math
@@ -28,10 +29,12 @@ import sys
 import threading
 import time
 
-from msg_schemas.contract import message_class
 from snake_bag import rosbag2_format as fmt
 
+#: How long before a message's wall time the player stops sleeping and spins [s] (a sleep can
+#: overshoot by a tenth of a millisecond).
 SPIN_WINDOW = 0.0003
+#: ``--clock`` without a rate [Hz]
 DEFAULT_CLOCK_HZ = 40.0
 
 
@@ -138,38 +141,40 @@ def progress_line(bag_ns, plan, rate, paused, width=30):
             f' / {span * 1e-9:.2f} s  x{rate:g}  {"Paused " if paused else "Playing"}')
 
 
-def _qos_for(info):
-    """What the player offers on a topic: rosbag2's adapted offer, a second of history."""
-    from msg_schemas.qos import depth_for_rate, profile_from_dict
-    offer = dict(fmt.adapt_offer_to_recorded_offers(info.offered_qos_profiles))
-    offer['depth'] = depth_for_rate(info.rate_hz, 1.0)
-    return profile_from_dict(offer)
-
-
-def _reader_thread(reader, plan, out, stop, loop):
-    """Feeds (BagMessage | ('loop',) | ('end',) | ('error', text)) into ``out``."""
+def feed_messages(reader, plan, out, stop, loop):
+    """Put the plan's messages into the queue ``out``, then ``('end',)`` (``('loop',)`` before
+    each repetition with ``loop``; ``('error', text)`` if the bag cannot be read); returns early
+    once ``stop`` is set.  Runs in a thread of its own."""
     from snake_bag.writer import BagError
+
+    def put(item):
+        while not stop.is_set():
+            try:
+                out.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
     try:
         while True:
             for message in reader.messages(list(plan.topics), plan.start_ns, plan.end_ns):
-                while not stop.is_set():
-                    try:
-                        out.put(message, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if stop.is_set():
+                if not put(message):
                     return
             if not loop:
                 break
-            out.put(('loop',))
-        out.put(('end',))
+            if not put(('loop',)):
+                return
+        put(('end',))
     except BagError as error:
-        out.put(('error', str(error)))
+        put(('error', str(error)))
 
 
 def run_player(args):
-    """Play per the parsed ``args`` (see :func:`add_arguments`); returns the exit code."""
+    """Play per the parsed ``args`` (see :func:`add_arguments`); returns the exit code.
+
+    Exit codes: 0 at the end of the bag or after SIGINT/SIGTERM, 1 if the bag cannot be read
+    while playing, 2 for a bad option or file (before ROS starts).
+    """
     from snake_bag.reader import BagReader
     from snake_bag.writer import BagError
     try:
@@ -191,98 +196,16 @@ def run_player(args):
         except PlaybackError as error:
             print(f'snake bag play: error: {error}', file=sys.stderr)
             return 2
-        return _play(reader, plan, args)
+        from snake_bag.player_node import PlayerNode
+        from snake_common.node_runtime import run_node
+        # argv=[]: the options are parsed; rcl must not read --remap old:=new as ROS remaps.
+        # The classic executor: its thread serves the pause services and releases the GIL
+        # while it waits, which the publishing thread's timing relies on.
+        return run_node(lambda: PlayerNode(reader, plan, args), 'snake bag play', __doc__, [],
+                        startup_errors=(PlaybackError,), executor_kind='single')
 
 
-def _play(reader, plan, args):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-    import signal
-
-    # args=[...]: rcl must not read our own --remap old:=new arguments as ROS remaps
-    rclpy.init(args=['snake_bag_player'], signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    node = rclpy.create_node('player')
-    timeline = Timeline(plan.rate)
-    executor = SingleThreadedExecutor()
-    spinner = None
-    keys = None
-    try:
-        publishers = {}
-        for name, info in plan.topics.items():
-            try:
-                cls = message_class(info.type_name)
-            except LookupError:
-                print(f'snake bag play: warning: type {info.type_name} of {name} is not '
-                      'installed here; not playing it', file=sys.stderr)
-                continue
-            publishers[name] = node.create_publisher(cls, plan.output_names[name],
-                                                     _qos_for(info))
-        if not publishers:
-            print('snake bag play: error: none of the selected topics can be published',
-                  file=sys.stderr)
-            return 2
-        clock_pub = None
-        if args.clock is not None:
-            from msg_schemas.contract import TOPICS
-            from rosgraph_msgs.msg import Clock
-            clock_pub = node.create_publisher(Clock, TOPICS['clock'].name,
-                                              TOPICS['clock'].qos_profile())
-        _add_pause_services(node, timeline)
-        executor.add_node(node)
-        spinner = threading.Thread(target=_spin, args=(executor, stop), daemon=True)
-        spinner.start()
-        if args.wait_for_subscribers:
-            deadline = time.monotonic() + args.wait_for_subscribers
-            waiting = list(publishers.values()) + ([clock_pub] if clock_pub else [])
-            while (not stop.is_set() and time.monotonic() < deadline
-                   and any(p.get_subscription_count() == 0 for p in waiting)):
-                time.sleep(0.01)
-        if args.delay:
-            stop.wait(args.delay)
-        if sys.stdin is not None and sys.stdin.isatty():
-            keys = _KeyReader(timeline)
-        return _play_loop(reader, plan, args, publishers, clock_pub, timeline, stop)
-    finally:
-        stop.set()
-        if keys is not None:
-            keys.close()
-        if spinner is not None:
-            spinner.join(1.0)
-        executor.shutdown(0.5)
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-
-
-def _spin(executor, stop):
-    while not stop.is_set():
-        try:
-            executor.spin_once(timeout_sec=0.05)
-        except Exception:  # shutting down
-            return
-
-
-def _add_pause_services(node, timeline):
-    from std_srvs.srv import Trigger
-
-    def handler(action):
-        def callback(_request, response):
-            action()
-            response.success = True
-            response.message = 'paused' if timeline.paused else 'playing'
-            return response
-        return callback
-
-    node.create_service(Trigger, '~/pause', handler(timeline.pause))
-    node.create_service(Trigger, '~/resume', handler(timeline.resume))
-    node.create_service(Trigger, '~/toggle_paused', handler(timeline.toggle))
-
-
-class _KeyReader:
+class KeyReader:
     """Space toggles pause (terminal in cbreak mode, restored on close)."""
 
     def __init__(self, timeline):
@@ -308,92 +231,8 @@ class _KeyReader:
         termios.tcsetattr(self._fd, termios.TCSADRAIN, self._saved)
 
 
-def _wait_until(target, timeline, stop, tick):
-    """Sleep/spin until wall ``target``; run ``tick()`` meanwhile; False if stopped/paused."""
-    while not stop.is_set():
-        if timeline.paused:
-            return False
-        remaining = target - time.monotonic()
-        if remaining <= 0:
-            return True
-        next_tick = tick()
-        wake = min(target, next_tick) if next_tick is not None else target
-        remaining = wake - time.monotonic()
-        if remaining > SPIN_WINDOW:
-            time.sleep(min(remaining - SPIN_WINDOW, 0.05))
-    return False
-
-
-def _play_loop(reader, plan, args, publishers, clock_pub, timeline, stop):
-    messages = queue.Queue(maxsize=2000)
-    feeder = threading.Thread(target=_reader_thread,
-                              args=(reader, plan, messages, stop, args.loop), daemon=True)
-    feeder.start()
-    show_progress = args.progress or sys.stderr.isatty()
-    clock_period = 1.0 / args.clock if args.clock else None
-    state = {'next_clock': time.monotonic(), 'next_progress': 0.0}
-
-    def tick():
-        now = time.monotonic()
-        if clock_pub is not None and now >= state['next_clock']:
-            _publish_clock(clock_pub, timeline.bag_time_now())
-            state['next_clock'] = now + clock_period
-        if show_progress and now >= state['next_progress']:
-            sys.stderr.write(progress_line(timeline.bag_time_now(), plan, plan.rate,
-                                           timeline.paused))
-            sys.stderr.flush()
-            state['next_progress'] = now + 0.1
-        return state['next_clock'] if clock_pub is not None else None
-
-    timeline.start(plan.start_ns)
-    published = 0
-    code = 0
-    pending = None
-    while not stop.is_set():
-        if pending is None:
-            try:
-                pending = messages.get(timeout=0.05)
-            except queue.Empty:
-                tick()
-                continue
-        if isinstance(pending, tuple):
-            if pending[0] == 'loop':
-                timeline.start(plan.start_ns)
-                pending = None
-                continue
-            if pending[0] == 'error':
-                print(f'\nsnake bag play: error: {pending[1]}', file=sys.stderr)
-                code = 1
-            break
-        if timeline.paused:
-            tick()
-            time.sleep(0.02)
-            continue
-        if not _wait_until(timeline.wall_time_of(pending.log_time_ns), timeline, stop, tick):
-            continue
-        publisher = publishers.get(pending.topic)
-        if publisher is not None:
-            publisher.publish(pending.data)
-            published += 1
-        pending = None
-    if clock_pub is not None and code == 0 and not stop.is_set():
-        _publish_clock(clock_pub, min(plan.end_ns - 1, timeline.bag_time_now()))
-    stop.set()
-    if show_progress:
-        sys.stderr.write('\n')
-    print(f'snake bag play: published {published} messages', file=sys.stderr)
-    return code
-
-
-def _publish_clock(publisher, bag_ns):
-    from rosgraph_msgs.msg import Clock
-    message = Clock()
-    message.clock.sec = int(bag_ns // 1_000_000_000)
-    message.clock.nanosec = int(bag_ns % 1_000_000_000)
-    publisher.publish(message)
-
-
 def add_arguments(parser):
+    """Register the options of ``snake bag play`` on ``parser``; returns it."""
     parser.add_argument('bag', help='bag folder (with metadata.yaml) or a single .mcap file')
     parser.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
     parser.add_argument('--loop', action='store_true', help='play again from the start')
