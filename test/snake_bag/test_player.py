@@ -1,5 +1,6 @@
 """The player: same messages and order, recorded timing (scaled by --rate), topic filters and
-remapping, /clock for use_sim_time nodes; and clear errors of every tool on bad files."""
+remapping, /clock for use_sim_time nodes; clear errors of every tool on bad files; the timeline
+and the remap syntax."""
 import subprocess
 import sys
 
@@ -8,6 +9,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
+from snake_bag.player import PlaybackError, Timeline, parse_remaps
 from test.snake_bag.support import write_sample_bag
 from test.support import spinning_node, wait_for
 
@@ -131,3 +133,24 @@ def test_bad_files_give_one_line_errors(tmp_path, ros_env, repo_root, sample_bag
         assert result.returncode != 0, (tool, case, result.stdout)
         assert 'Traceback' not in result.stderr, result.stderr
         assert f'snake bag {tool[0]}: error:' in result.stderr
+
+
+def test_timeline_scales_by_rate_and_resumes_where_it_paused():
+    now = [100.0]
+    timeline = Timeline(2.0, clock=lambda: now[0])
+    timeline.start(1_000_000_000)
+    assert timeline.wall_time_of(3_000_000_000) == pytest.approx(101.0)
+    now[0] = 100.5
+    timeline.pause()
+    paused_at = timeline.bag_time_now()
+    assert paused_at == 2_000_000_000
+    now[0] = 110.0
+    assert timeline.bag_time_now() == paused_at
+    timeline.resume()
+    assert timeline.wall_time_of(3_000_000_000) == pytest.approx(110.5)
+
+
+def test_remap_syntax_errors_name_the_entry():
+    assert parse_remaps(['/a:=/b']) == {'/a': '/b'}
+    with pytest.raises(PlaybackError, match="'/a=/b'"):
+        parse_remaps(['/a=/b'])

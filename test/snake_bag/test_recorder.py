@@ -1,11 +1,16 @@
-"""Recorder subscription depths and the queued writer (pure logic, no rclpy)."""
+"""The recorder's logic without ROS: options, topic selection, subscription depths, statistics;
+and the queued writer it feeds."""
 import os
 import threading
+
+import pytest
 
 from test.snake_bag.support import add_topic, joint_state_cdr
 from msg_schemas.contract import TOPICS
 from snake_bag.reader import BagReader
-from snake_bag.recorder import LARGE_MESSAGE_TYPES, RecorderConfig, queue_depth_for
+from snake_bag.recorder import (LARGE_MESSAGE_TYPES, PARAMETERS, RecorderConfig,
+                                RecorderConfigError, TopicSelector, TopicStatistics,
+                                config_from_parameters, queue_depth_for)
 from snake_bag.writer import BagWriter, QueuedBagWriter, WriterOptions
 from test.support import wait_for
 
@@ -74,3 +79,40 @@ def test_queued_writer_counts_what_exceeds_the_backlog_bound(tmp_path):
     assert refused >= 20 - 6  # at most the bound (plus the one being written) was accepted
     assert queued.dropped_queue_full['/js'] == refused
     assert writer.topics['/js'].message_count == 20 - refused
+
+
+def test_topic_selection_like_ros2_bag_record():
+    everything = TopicSelector(exclude_regex='/stereo/.*')
+    assert everything.selected('/snake/joint_states')
+    assert not everything.selected('/stereo/left/image_raw')
+    assert not everything.selected('/snake/_hidden')
+    listed = TopicSelector(topics=['/a'], regex='/snake/.*', exclude_topics=['/snake/x'])
+    assert listed.selected('/a') and listed.selected('/snake/y')
+    assert not listed.selected('/b') and not listed.selected('/snake/x')
+
+
+def test_recorder_config_rejects_bad_values_naming_them():
+    with pytest.raises(RecorderConfigError, match='compression'):
+        RecorderConfig(compression='gzip').validate()
+    with pytest.raises(RecorderConfigError, match='regex'):
+        RecorderConfig(regex='(').validate()
+    with pytest.raises(RecorderConfigError, match='exclude_topics'):
+        RecorderConfig(exclude_topics=['relative']).validate()
+
+
+def test_sequence_gaps_count_drops_only_for_a_single_publisher():
+    stats = TopicStatistics('/t', 'std_msgs/msg/String')
+    for sequence in (1, 2, 5, 6):
+        stats.observe(10, sequence, single_publisher=True)
+    assert stats.sequence_gaps == 2 and stats.received == 4
+    stats.observe(10, 100, single_publisher=False)
+    stats.observe(10, 3, single_publisher=False)
+    assert stats.sequence_gaps == 2
+
+
+def test_parameters_are_the_config_fields_and_arrays_drop_empty_entries():
+    assert [name for name, *_ in PARAMETERS] == list(RecorderConfig.__dataclass_fields__)
+    config = config_from_parameters({'topics': ['', '/a'], 'exclude_topics': None})
+    assert config.topics == ['/a'] and config.exclude_topics == []
+    with pytest.raises(RecorderConfigError, match="discovery_period 0.0"):
+        config_from_parameters({'discovery_period': 0.0})

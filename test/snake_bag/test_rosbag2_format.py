@@ -1,9 +1,8 @@
-"""metadata.yaml and QoS exactly in rosbag2's (Jazzy, version 9) form; recorder/player pure logic."""
+"""metadata.yaml and QoS exactly in rosbag2's (Jazzy, version 9) form."""
 import pytest
 
+from msg_schemas.qos import INFINITE_NSEC, INFINITE_SEC, qos_profile_dict
 from snake_bag import rosbag2_format as fmt
-from snake_bag.player import PlaybackError, Timeline, parse_remaps
-from snake_bag.recorder import RecorderConfig, RecorderConfigError, TopicSelector, TopicStatistics
 
 # metadata.yaml written by `ros2 bag record` on Jazzy (mcap storage), verbatim.
 JAZZY_METADATA = """rosbag2_bagfile_information:
@@ -54,7 +53,7 @@ JAZZY_METADATA = """rosbag2_bagfile_information:
 
 def test_metadata_yaml_matches_what_rosbag2_jazzy_writes():
     start, duration, name = 1791340443504644767, 28000217976, 'rosbag2_2026_10_07-10_34_02_0.mcap'
-    qos = [fmt.qos_profile_dict(history='unknown', depth=0)]
+    qos = [qos_profile_dict(history='unknown', depth=0)]
     topic = fmt.topic_information(
         '/number_count', 'example_interfaces/msg/Int64', qos,
         'RIHS01_1b3b9a6502f560d079520c73c685a9550e5a1838d2cefd537fe0aba75a3639a0', 29)
@@ -65,7 +64,7 @@ def test_metadata_yaml_matches_what_rosbag2_jazzy_writes():
 
 
 def test_channel_qos_metadata_is_a_yaml_dump_of_the_list():
-    profiles = [fmt.qos_profile_dict(durability='transient_local', depth=1,
+    profiles = [qos_profile_dict(durability='transient_local', depth=1,
                                      lifespan_ns=10_000_000_000)]
     text = fmt.channel_qos_metadata(profiles)
     assert text.startswith('- history: keep_last\n  depth: 1\n  reliability: reliable\n'
@@ -83,68 +82,18 @@ def test_version_8_integer_qos_is_understood():
     (profile,) = fmt.parse_qos_profiles(v8)
     assert (profile['history'], profile['reliability'], profile['durability']) == (
         'unknown', 'best_effort', 'transient_local')
-    assert profile['deadline'] == {'sec': fmt.INFINITE_SEC, 'nsec': fmt.INFINITE_NSEC}
+    assert profile['deadline'] == {'sec': INFINITE_SEC, 'nsec': INFINITE_NSEC}
     with pytest.raises(fmt.MetadataError, match='reliability'):
         fmt.parse_qos_profiles([dict(profile, reliability='sometimes')])
 
 
 def test_request_and_offer_adaptation_follow_rosbag2():
-    reliable_latched = fmt.qos_profile_dict(durability='transient_local')
-    best_effort = fmt.qos_profile_dict(reliability='best_effort')
+    reliable_latched = qos_profile_dict(durability='transient_local')
+    best_effort = qos_profile_dict(reliability='best_effort')
     assert fmt.adapt_request_to_offers([reliable_latched]) == ('reliable', 'transient_local')
     assert fmt.adapt_request_to_offers([reliable_latched, best_effort]) == ('best_effort',
                                                                             'volatile')
     assert fmt.adapt_offer_to_recorded_offers([reliable_latched])['durability'] == \
         'transient_local'
     assert fmt.adapt_offer_to_recorded_offers([reliable_latched, best_effort]) == \
-        fmt.qos_profile_dict()
-
-
-def test_topic_selection_like_ros2_bag_record():
-    everything = TopicSelector(exclude_regex='/stereo/.*')
-    assert everything.selected('/snake/joint_states')
-    assert not everything.selected('/stereo/left/image_raw')
-    assert not everything.selected('/snake/_hidden')
-    listed = TopicSelector(topics=['/a'], regex='/snake/.*', exclude_topics=['/snake/x'])
-    assert listed.selected('/a') and listed.selected('/snake/y')
-    assert not listed.selected('/b') and not listed.selected('/snake/x')
-
-
-def test_recorder_config_rejects_bad_values_naming_them():
-    with pytest.raises(RecorderConfigError, match='compression'):
-        RecorderConfig(compression='gzip').validate()
-    with pytest.raises(RecorderConfigError, match='regex'):
-        RecorderConfig(regex='(').validate()
-    with pytest.raises(RecorderConfigError, match='exclude_topics'):
-        RecorderConfig(exclude_topics=['relative']).validate()
-
-
-def test_sequence_gaps_count_drops_only_for_a_single_publisher():
-    stats = TopicStatistics('/t', 'std_msgs/msg/String')
-    for sequence in (1, 2, 5, 6):
-        stats.observe(10, sequence, single_publisher=True)
-    assert stats.sequence_gaps == 2 and stats.received == 4
-    stats.observe(10, 100, single_publisher=False)
-    stats.observe(10, 3, single_publisher=False)
-    assert stats.sequence_gaps == 2
-
-
-def test_timeline_scales_by_rate_and_resumes_where_it_paused():
-    now = [100.0]
-    timeline = Timeline(2.0, clock=lambda: now[0])
-    timeline.start(1_000_000_000)
-    assert timeline.wall_time_of(3_000_000_000) == pytest.approx(101.0)
-    now[0] = 100.5
-    timeline.pause()
-    paused_at = timeline.bag_time_now()
-    assert paused_at == 2_000_000_000
-    now[0] = 110.0
-    assert timeline.bag_time_now() == paused_at
-    timeline.resume()
-    assert timeline.wall_time_of(3_000_000_000) == pytest.approx(110.5)
-
-
-def test_remap_syntax_errors_name_the_entry():
-    assert parse_remaps(['/a:=/b']) == {'/a': '/b'}
-    with pytest.raises(PlaybackError, match="'/a=/b'"):
-        parse_remaps(['/a=/b'])
+        qos_profile_dict()
