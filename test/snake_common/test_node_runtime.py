@@ -1,0 +1,127 @@
+"""Every ROS executable runs through ``snake_common.node_runtime.run_node``: started as a child
+process with minimal valid parameters and stopped with SIGINT or SIGTERM once its node is in the
+ROS graph, it exits 0 and prints no traceback.  Also the runner's loop and executor choice."""
+import signal
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from snake_common.config import config_path
+from snake_common.node_runtime import make_executor, spin_until_stopped
+from test.support import RosTestNode, wait_for
+
+#: executable -> (python -m arguments after the module, node name in the graph)
+#: and, for some, what their ``on_shutdown()`` prints (the proof it ran)
+EXECUTABLES = {
+    'controller_node': (['snake_control.controller_node', '--ros-args', '--params-file',
+                         config_path('controller.yaml')], 'controller_node'),
+    'driver_node': (['snake_driver.driver_node', '--ros-args', '--params-file',
+                     config_path('driver', 'driver_params.yaml'), '-p', 'port:={motor_bus}',
+                     '-p', 'joint_table:=seven_link_joints.yaml'], 'driver_node'),
+    'vision_node': (['snake_vision.vision_node'], 'vision_node'),
+    'recorder_node': (['snake_bag.recorder_node', '--ros-args', '--params-file',
+                       config_path('recorder.yaml'), '-p', 'output:={tmp}/bag'], 'recorder',
+                      'bag {tmp}/bag closed'),
+    'snake_sim_node': (['snake_sim.sim_node', '--ros-args', '-p', 'experiment:=case2',
+                        '-p', 'port_link:={tmp}/sim_motor_bus', '-p', 'camera_rate:=5.0'],
+                       'snake_sim_node'),
+    'stereo_camera_sim_node': (['snake_sim.cameras.stereo_camera_sim_node', '--ros-args',
+                                '-p', 'rate:=5.0'], 'stereo_camera_sim_node'),
+    'snake bag play': (['snake_cli.main', 'bag', 'play', '{sample_bag}', '--loop'], 'player',
+                       'snake bag play: published'),
+}
+
+
+@pytest.fixture(scope='module')
+def graph():
+    with RosTestNode('node_runtime_test') as ros:
+        yield ros.node
+
+
+@pytest.fixture(scope='module')
+def motor_bus(tmp_path_factory):
+    """The seven-link motor boards, emulated in this process, for the driver."""
+    from snake_driver.joint_table import load_joint_table
+    from snake_sim.boards.emulator import MotorBoardEmulator
+    table = load_joint_table(config_path('driver', 'seven_link_joints.yaml'))
+    link = tmp_path_factory.mktemp('node_runtime') / 'motor_bus'
+    emulator = MotorBoardEmulator(table, link_path=str(link))
+    emulator.start().start_physics(200.0)
+    yield str(link)
+    emulator.stop()
+
+
+@pytest.fixture(scope='module')
+def sample_bag(tmp_path_factory):
+    from test.snake_bag.support import write_sample_bag
+    folder = tmp_path_factory.mktemp('node_runtime') / 'sample'
+    write_sample_bag(str(folder), count=100, period_ns=10_000_000)
+    return str(folder)
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+@pytest.mark.parametrize('executable', list(EXECUTABLES))
+def test_a_signal_ends_the_node_cleanly(executable, signum, graph, motor_bus, sample_bag,
+                                        tmp_path, ros_env):
+    arguments, node_name, *shutdown_text = EXECUTABLES[executable]
+    values = {'motor_bus': motor_bus, 'tmp': tmp_path, 'sample_bag': sample_bag}
+    # the previous run's process must have left the graph (its name would look like this one)
+    wait_for(lambda: node_name not in graph.get_node_names(), 30,
+             what=f'the previous {node_name} to leave the ROS graph')
+    command = [sys.executable, '-m'] + [a.format(**values) for a in arguments]
+    process = subprocess.Popen(command, env=ros_env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, text=True)
+    stderr = []
+    reader = threading.Thread(target=lambda: stderr.append(process.stderr.read()), daemon=True)
+    reader.start()
+    try:
+        wait_for(lambda: node_name in graph.get_node_names() or process.poll() is not None,
+                 60, what=f'{node_name} in the ROS graph')
+        assert process.poll() is None, f'{executable} exited early: {process.wait()}'
+        process.send_signal(signum)
+        code = process.wait(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        reader.join(10)
+    output = ''.join(stderr)
+    assert code == 0, output
+    assert 'Traceback' not in output, output
+    for text in shutdown_text:
+        assert text.format(**values) in output, output
+
+
+def test_the_loop_ends_on_stop_or_when_the_node_is_finished_and_starts_it_first():
+    calls = []
+
+    class Node:
+        def on_start(self):
+            calls.append('start')
+
+        def spin_step(self):
+            calls.append('step')
+            if len(calls) == 3:
+                stop.set()
+
+    stop = threading.Event()
+    spin_until_stopped(Node(), None, stop)
+    assert calls == ['start', 'step', 'step']
+
+    class Executor:
+        def spin_once(self, timeout_sec):
+            calls.append(timeout_sec)
+
+    calls.clear()
+    finished = Node()
+    finished.finished = lambda: len(calls) >= 2
+    del Node.spin_step                    # the executor's step is the default
+    spin_until_stopped(finished, Executor(), threading.Event())
+    assert calls[0] == 'start' and len(calls) == 2 and 0 < calls[1] <= 0.1
+
+
+def test_an_unknown_executor_kind_is_named():
+    with pytest.raises(ValueError, match="'threads'"):
+        make_executor(kind='threads')
