@@ -15,12 +15,12 @@ Example::
 from dataclasses import dataclass
 import importlib
 
+from msg_schemas.errors import UnknownMessageTypeError
 from msg_schemas.qos import depth_for_rate, profile_from_dict, qos_profile_dict
 
 RELIABLE = 'reliable'
 BEST_EFFORT = 'best_effort'
 VOLATILE = 'volatile'
-TRANSIENT_LOCAL = 'transient_local'
 
 
 @dataclass(frozen=True)
@@ -58,13 +58,17 @@ class TopicSpec:
 def message_class(type_name):
     """The installed message class of a ROS 2 type name ``pkg/msg/Type``.
 
-    ``LookupError`` names the type when it is malformed or not installed here.
+    :class:`msg_schemas.errors.UnknownMessageTypeError` (a ``LookupError``) names the type when
+    it is malformed or not installed here.
+
+    >>> message_class('std_msgs/msg/String').__name__
+    'String'
     """
     try:
         package, kind, short = type_name.split('/')
         return getattr(importlib.import_module(f'{package}.{kind}'), short)
     except (ValueError, ImportError, AttributeError):
-        raise LookupError(f'message type {type_name!r} is not installed here') from None
+        raise UnknownMessageTypeError(f'message type {type_name!r} is not installed here') from None
 
 
 # History depths: a second of messages.  A reliable publisher drops a sample that a subscriber has
@@ -128,11 +132,3 @@ _SPECS = [
 
 #: key -> TopicSpec
 TOPICS = {spec.key: spec for spec in _SPECS}
-
-
-def topic(key):
-    """The :class:`TopicSpec` for ``key``; ``KeyError`` names the unknown key and the known ones."""
-    try:
-        return TOPICS[key]
-    except KeyError:
-        raise KeyError(f'unknown topic key {key!r}; known: {sorted(TOPICS)}') from None

@@ -25,6 +25,9 @@ import json
 import os
 import re
 
+# DefinitionError is raised here; importers find it in this module as before.
+from msg_schemas.errors import DefinitionError, DefinitionNotFoundError  # noqa: F401
+
 #: The separator line rosbag2 (and rosbags, which rejects anything else) uses between definitions.
 DELIMITER_LINE = '=' * 80
 ENCODING_MSG = 'ros2msg'
@@ -40,14 +43,6 @@ _IDL_FIELD_TYPE = re.compile(r'(?:^|\n)#include\s+(?:"|<)([a-zA-Z0-9_/]+)\.idl(?
 _PRIMITIVE_TYPES = frozenset({
     'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
     'uint32', 'int64', 'uint64', 'string'})
-
-
-class DefinitionError(LookupError):
-    """A message definition cannot be produced (unknown package, type, or malformed name)."""
-
-
-class DefinitionNotFoundError(DefinitionError):
-    """No definition file of the requested format exists for the type."""
 
 
 @dataclass(frozen=True)

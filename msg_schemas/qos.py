@@ -14,26 +14,23 @@
 """
 import math
 
+from msg_schemas.errors import QosError
+
 #: RMW_DURATION_INFINITE as rosbag2 writes it.
 INFINITE_SEC = 9223372036
 INFINITE_NSEC = 854775807
 INFINITE_NS = INFINITE_SEC * 1_000_000_000 + INFINITE_NSEC
 
+#: Policy names in the rosbag2 form; a name's index is its rmw enum value (bags of version <= 8
+#: wrote the integers), except for liveliness (see ``_LIVELINESS_BY_INT``).
 HISTORY_NAMES = ('system_default', 'keep_last', 'keep_all', 'unknown')
 RELIABILITY_NAMES = ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available')
 DURABILITY_NAMES = ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available')
 LIVELINESS_NAMES = ('system_default', 'automatic', 'manual_by_topic', 'unknown',
                     'best_available')
 
-HISTORY_NAMES = ('system_default', 'keep_last', 'keep_all', 'unknown')
-RELIABILITY_NAMES = ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available')
-DURABILITY_NAMES = ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available')
-LIVELINESS_NAMES = ('system_default', 'automatic', 'manual_by_topic', 'unknown',
-                    'best_available')
-
-
-class QosError(ValueError):
-    """A QoS value that is not of the rosbag2 form; the message names the field."""
+_LIVELINESS_BY_INT = {0: 'system_default', 1: 'automatic', 2: 'manual_by_node',
+                      3: 'manual_by_topic', 4: 'unknown', 5: 'best_available'}
 
 
 def duration_to_yaml(nanoseconds):
@@ -49,7 +46,7 @@ def duration_from_yaml(node, field):
         sec, nsec = int(node['sec']), int(node['nsec'])
     except (KeyError, TypeError, ValueError):
         raise QosError(f'QoS field {field!r} must be a map with integer sec and nsec, '
-                            f'got {node!r}') from None
+                       f'got {node!r}') from None
     if (sec, nsec) in ((INFINITE_SEC, INFINITE_NSEC), (0x7FFFFFFF, 0xFFFFFFFF),
                        (0x7FFFFFFF, 0x7FFFFFFF)) or sec * 1_000_000_000 + nsec >= INFINITE_NS:
         return None
@@ -74,6 +71,48 @@ def qos_profile_dict(history='keep_last', depth=10, reliability='reliable',
     }
 
 
+def _policy_name(value, names, field):
+    """A policy as its rmw name, from the name or (version <= 8) the rmw enum integer."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        by_int = _LIVELINESS_BY_INT if names is LIVELINESS_NAMES else dict(enumerate(names))
+        if value not in by_int:
+            raise QosError(f'QoS {field} {value!r} is not a known rmw enum value')
+        return by_int[value]
+    text = str(value).lower()
+    if text not in names:
+        raise QosError(f'QoS {field} {value!r} is not one of {list(names)}')
+    return text
+
+
+def qos_profile_dict_from_yaml(entry):
+    """One offered profile as read from YAML (version 9 names or version <= 8 integers; missing
+    policies are ``unknown``, missing durations infinite) in the form of
+    :func:`qos_profile_dict`; :class:`QosError` names a bad field.
+
+    >>> qos_profile_dict_from_yaml({'history': 1, 'depth': 5, 'reliability': 2})['reliability']
+    'best_effort'
+    """
+    infinite = {'sec': INFINITE_SEC, 'nsec': INFINITE_NSEC}
+    try:
+        depth = int(entry.get('depth', 0))
+    except (TypeError, ValueError):
+        raise QosError(f'QoS depth {entry.get("depth")!r} is not an integer') from None
+    return qos_profile_dict(
+        history=_policy_name(entry.get('history', 'unknown'), HISTORY_NAMES, 'history'),
+        depth=depth,
+        reliability=_policy_name(entry.get('reliability', 'unknown'), RELIABILITY_NAMES,
+                                 'reliability'),
+        durability=_policy_name(entry.get('durability', 'unknown'), DURABILITY_NAMES,
+                                'durability'),
+        deadline_ns=duration_from_yaml(entry.get('deadline', infinite), 'deadline'),
+        lifespan_ns=duration_from_yaml(entry.get('lifespan', infinite), 'lifespan'),
+        liveliness=_policy_name(entry.get('liveliness', 'unknown'), LIVELINESS_NAMES,
+                                'liveliness'),
+        liveliness_lease_duration_ns=duration_from_yaml(
+            entry.get('liveliness_lease_duration', infinite), 'liveliness_lease_duration'),
+        avoid_ros_namespace_conventions=bool(entry.get('avoid_ros_namespace_conventions', False)))
+
+
 def depth_for_rate(rate_hz, seconds=1.0, minimum=10, maximum=5000):
     """History depth holding ``seconds`` of messages at ``rate_hz``."""
     if not rate_hz or not math.isfinite(rate_hz) or rate_hz <= 0:
@@ -86,7 +125,9 @@ def profile_from_dict(qos):
 
     Only what rmw can take is set: keep-last history of ``depth``, reliability and durability
     (best effort / transient local where named, else reliable / volatile), the finite deadline,
-    lifespan and liveliness lease, and manual-by-topic liveliness where named.
+    lifespan and liveliness lease, and manual-by-topic liveliness where named.  The rest stays
+    rmw's default, which a publisher's reported QoS shows as infinite durations and automatic
+    liveliness: an offer made from a recorded one is reported back as it was recorded.
     """
     from rclpy.duration import Duration
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,

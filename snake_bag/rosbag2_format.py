@@ -12,32 +12,28 @@ What is reproduced here, from ``rosbag2_storage`` (``yaml.hpp``, ``qos.cpp``,
   ``files`` (path, starting_time, duration, message_count), ``custom_data`` and ``ros_distro``.
   Emitted in yaml-cpp's block style (2-space indent, sequences indented under their key,
   ``""`` for empty strings, ``~`` for null, no trailing newline).
-- QoS profiles (version 9): ``history``/``reliability``/``durability``/``liveliness`` as the
-  rmw names (``keep_last``, ``reliable``, ``transient_local``, ``automatic``, ``unknown``, ...),
-  ``depth``, durations as ``{sec, nsec}`` (infinite = 9223372036 s 854775807 ns) and
-  ``avoid_ros_namespace_conventions``.  The MCAP channel metadata ``offered_qos_profiles`` is the
-  same list dumped as a YAML document (``[]`` when empty).
+- QoS profiles in the rosbag2 form of :mod:`msg_schemas.qos` (version 9 policy names; the
+  integers of version <= 8 are read too).  The MCAP channel metadata ``offered_qos_profiles`` is
+  the same list dumped as a YAML document (``[]`` when empty).
 - The MCAP metadata record ``rosbag2`` with key ``serialized_metadata`` = the BagMetadata map
   (without the ``rosbag2_bagfile_information`` root) dumped the same way.
 """
 import os
 import re
 
-from msg_schemas.qos import (DURABILITY_NAMES, HISTORY_NAMES, INFINITE_NSEC, INFINITE_SEC,
-                             LIVELINESS_NAMES, RELIABILITY_NAMES, QosError, duration_from_yaml,
-                             qos_profile_dict)
+from msg_schemas.qos import QosError, qos_profile_dict, qos_profile_dict_from_yaml
 
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = 'mcap'
 METADATA_FILENAME = 'metadata.yaml'
 MCAP_PROFILE = 'ros2'
-SCHEMA_ENCODING_MSG = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
 METADATA_RECORD_NAME = 'rosbag2'
 METADATA_RECORD_KEY = 'serialized_metadata'
 CHANNEL_QOS_KEY = 'offered_qos_profiles'
 CHANNEL_TYPE_HASH_KEY = 'topic_type_hash'
 ROS_DISTRO = os.environ.get('ROS_DISTRO', 'jazzy') or 'jazzy'
+
 
 class MetadataError(ValueError):
     """metadata.yaml (or a QoS entry) is malformed; the message names the field."""
@@ -121,23 +117,6 @@ def dump_yaml(value):
 # ---------------------------------------------------------------------------------------------
 # QoS
 
-_LIVELINESS_BY_INT = {0: 'system_default', 1: 'automatic', 2: 'manual_by_node',
-                      3: 'manual_by_topic', 4: 'unknown', 5: 'best_available'}
-
-
-def _policy_name(value, names, field):
-    """A policy as its rmw name; version <= 8 bags wrote the rmw enum integers."""
-    if isinstance(value, int) and not isinstance(value, bool):
-        by_int = _LIVELINESS_BY_INT if names is LIVELINESS_NAMES else dict(enumerate(names))
-        if value not in by_int:
-            raise MetadataError(f'QoS {field} {value!r} is not a known rmw enum value')
-        return by_int[value]
-    text = str(value).lower()
-    if text not in names:
-        raise MetadataError(f'QoS {field} {value!r} is not one of {list(names)}')
-    return text
-
-
 def parse_qos_profiles(value):
     """Offered QoS profiles (list of dicts or a YAML string of one) -> normalized dicts.
 
@@ -160,32 +139,9 @@ def parse_qos_profiles(value):
         if not isinstance(entry, dict):
             raise MetadataError(f'offered_qos_profiles[{index}] must be a map, got {entry!r}')
         try:
-            profiles.append(qos_profile_dict(
-                history=_policy_name(entry.get('history', 'unknown'), HISTORY_NAMES, 'history'),
-                depth=int(entry.get('depth', 0)),
-                reliability=_policy_name(entry.get('reliability', 'unknown'), RELIABILITY_NAMES,
-                                         'reliability'),
-                durability=_policy_name(entry.get('durability', 'unknown'), DURABILITY_NAMES,
-                                        'durability'),
-                deadline_ns=duration_from_yaml(entry.get('deadline', {'sec': INFINITE_SEC,
-                                                                      'nsec': INFINITE_NSEC}),
-                                               'deadline'),
-                lifespan_ns=duration_from_yaml(entry.get('lifespan', {'sec': INFINITE_SEC,
-                                                                      'nsec': INFINITE_NSEC}),
-                                               'lifespan'),
-                liveliness=_policy_name(entry.get('liveliness', 'unknown'), LIVELINESS_NAMES,
-                                        'liveliness'),
-                liveliness_lease_duration_ns=duration_from_yaml(
-                    entry.get('liveliness_lease_duration',
-                              {'sec': INFINITE_SEC, 'nsec': INFINITE_NSEC}),
-                    'liveliness_lease_duration'),
-                avoid_ros_namespace_conventions=bool(
-                    entry.get('avoid_ros_namespace_conventions', False)),
-            ))
-        except (TypeError, ValueError) as error:
-            if isinstance(error, (MetadataError, QosError)):
-                raise MetadataError(f'offered_qos_profiles[{index}]: {error}') from None
-            raise MetadataError(f'offered_qos_profiles[{index}] is malformed: {error}') from None
+            profiles.append(qos_profile_dict_from_yaml(entry))
+        except QosError as error:
+            raise MetadataError(f'offered_qos_profiles[{index}]: {error}') from None
     return profiles
 
 
