@@ -82,8 +82,10 @@ _SPECS = [
               description='All joints (active and passive): position [rad], velocity [rad/s], '
                           'stamped at bus read time.'),
     TopicSpec('joint_velocity_command', '/snake/joint_velocity_command',
-              'sensor_msgs/msg/JointState', 'controller_node', 100.0, depth=depth_for_rate(100.0),
-              description='Active joints only: name + velocity [rad/s]; position and effort empty.'),
+              'sensor_msgs/msg/JointState', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
+              description='Active joints only: name + velocity [rad/s]; position and effort '
+                          'empty.'),
     TopicSpec('diagnostics', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'any node',
               1.0, description='Standard ROS diagnostics of every node.'),
     # vision
@@ -107,14 +109,17 @@ _SPECS = [
               description='Right camera calibration (P carries -f*baseline in P[0,3]).'),
     # controller: what a user watches and plots (labels in layout.dim[0].label, comma separated)
     TopicSpec('controller_reference', '/snake/controller/reference',
-              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0, depth=depth_for_rate(100.0),
+              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
               description='w_d: x_h [m], y_h [m], theta_h [rad], then the passive joints [rad]; '
                           'labels in layout.dim[0].label.'),
     TopicSpec('controller_error', '/snake/controller/tracking_error',
-              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0, depth=depth_for_rate(100.0),
+              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
               description='w - w_d, angles wrapped to (-pi, pi]; same labels as the reference.'),
     TopicSpec('controller_metrics', '/snake/controller/metrics',
-              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0, depth=depth_for_rate(100.0),
+              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
               description='manipulability_a, manipulability_b, V, null_space_share, t [s] '
                           'since activation, head_pose_stamp [s] of the pose the command used, '
                           'head_pose_age [s] of it at the tick (labels in layout.dim[0].label).'),

@@ -1,9 +1,9 @@
 """QoS in the two forms the project meets, and history depth from a rate: the one copy of each.
 
-- the rosbag2 form (``metadata.yaml`` version 9, the MCAP channel metadata ``offered_qos_profiles``):
-  a dict with policies as rmw names (``keep_last``, ``reliable``, ``transient_local``,
-  ``automatic``...), ``depth``, and durations as ``{sec, nsec}`` (infinite = 9223372036 s
-  854775807 ns);
+- the rosbag2 form (``metadata.yaml`` version 9, the MCAP channel metadata
+  ``offered_qos_profiles``): a dict with policies as rmw names (``keep_last``, ``reliable``,
+  ``transient_local``, ``automatic``...), ``depth``, and durations as ``{sec, nsec}``
+  (infinite = 9223372036 s 854775807 ns);
 - ``rclpy.qos.QoSProfile``, for publishers and subscriptions (:func:`profile_from_dict`,
   :func:`profile_to_dict`; these two import rclpy when called, nothing else here does).
 

@@ -64,18 +64,9 @@ def _descriptor(description, kind, value_range):
 
 
 class TakenByTheRecorder(CallbackGroup):
-    """Callback group of the recorded topics: the executor leaves their subscriptions and
-    event handlers alone (they are not even in its wait set); :meth:`RecorderNode.drain`
-    takes their messages in batches and :meth:`RecorderNode.poll_events` their events.
-
-    Why: rclpy's executor rebuilds its wait set in Python for every wake-up and takes one
-    message per ready subscription per wake-up, so a 500 Hz topic alone costs 500 wait
-    sets per second (most of the recorder's Python time when profiled).  Draining every
-    ``drain_period`` takes all queued messages of a topic in one go; the log time is the
-    middleware's reception timestamp, so it does not depend on when the message is taken.
-    (The events stay out too: with Fast DDS their status conditions wake the wait set
-    while messages are waiting, which made the executor spin.)
-    """
+    """Callback group of the recorded topics: the executor never runs their subscriptions or
+    event handlers; :meth:`RecorderNode.drain` takes their messages in batches and
+    :meth:`RecorderNode.poll_events` their events (why: docs/runtime.md, section 4)."""
 
     def can_execute(self, entity):
         return False
@@ -85,6 +76,7 @@ class TakenByTheRecorder(CallbackGroup):
 
     def ending_execution(self, entity):
         pass
+
 
 class RecorderNode(Node):
     """The recorder node (see the module docstring)."""
