@@ -253,13 +253,3 @@ def add_arguments(parser):
     parser.add_argument('--progress', action='store_true',
                         help='show the progress bar even when stderr is not a terminal')
     return parser
-
-
-def main(argv=None):
-    import argparse
-    parser = add_arguments(argparse.ArgumentParser(prog='snake bag play'))
-    return run_player(parser.parse_args(argv))
-
-
-if __name__ == '__main__':
-    sys.exit(main())
