@@ -1,6 +1,7 @@
 """The player: same messages and order, recorded timing (scaled by --rate), topic filters and
 remapping, /clock for use_sim_time nodes; clear errors of every tool on bad files; the timeline
 and the remap syntax."""
+import signal
 import subprocess
 import sys
 
@@ -109,6 +110,44 @@ def test_clock_drives_a_use_sim_time_node(sample_bag, ros_env, subscriber_node):
     inside = [t for t in seen if t > 0]
     assert inside and all(written[0][1] - 1e9 <= t <= written[-1][1] for t in inside)
     assert inside == sorted(inside)
+
+
+def test_pause_freezes_the_bag_clock_and_resume_moves_it_on(sample_bag, ros_env, subscriber_node):
+    from msg_schemas.contract import TOPICS
+    from std_srvs.srv import Trigger
+    folder, _ = sample_bag
+    clock = TOPICS['clock']
+    ticks = []
+    subscriber_node.create_subscription(
+        clock.message_class(), clock.name,
+        lambda message: ticks.append(message.clock.sec * 1_000_000_000 + message.clock.nanosec),
+        clock.qos_profile())
+    clients = {name: subscriber_node.create_client(Trigger, f'/player/{name}')
+               for name in ('pause', 'resume')}
+
+    def call(name):
+        wait_for(clients[name].service_is_ready, 20, what=f'the ~/{name} service')
+        future = clients[name].call_async(Trigger.Request())
+        return wait_for(lambda: future.done() and future.result(), 20, what=f'~/{name} reply')
+    process = subprocess.Popen([sys.executable, '-m', 'snake_cli.main', 'bag', 'play',
+                                str(folder), '--loop', '--clock', '100'],
+                               env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    try:
+        wait_for(lambda: len(ticks) > 5, 30, what='the bag clock')
+        assert call('pause').message == 'paused'
+        after_pause = len(ticks)
+        wait_for(lambda: len(ticks) >= after_pause + 10, 20, what='clock ticks while paused')
+        # the first ones may have been on their way when the reply came
+        assert len(set(ticks[after_pause + 2:])) == 1, ticks[after_pause:]
+        assert call('resume').message == 'playing'
+        after_resume = len(ticks)
+        wait_for(lambda: len(set(ticks[after_resume:])) > 2, 20, what='the clock moving again')
+    finally:
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)
+    assert process.returncode == 0, err
+    assert 'Traceback' not in err, err
 
 
 @pytest.mark.parametrize('tool', [
