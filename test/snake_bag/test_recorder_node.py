@@ -1,5 +1,6 @@
 """The recorder node against real publishers: exact bytes and counts, latched and late topics,
-graceful SIGINT, SIGKILL + recovery, clear errors for unwritable output."""
+graceful SIGINT, SIGKILL + recovery, clear errors for unwritable output, exit code 1 when
+writing fails during the recording."""
 import os
 import shutil
 import signal
@@ -227,3 +228,29 @@ def test_unwritable_output_is_a_clear_error(tmp_path, ros_env):
     assert recorder.returncode == 2
     assert 'recorder_node: error: cannot create bag' in err
     assert 'Traceback' not in err
+
+
+def test_a_write_failure_ends_the_recording_with_exit_code_1(tmp_path, ros_env, ros_node):
+    from sensor_msgs.msg import JointState
+
+    publisher = ros_node.create_publisher(JointState, '/t/fail', QoSProfile(depth=1000))
+    bag = tmp_path / 'failing'
+    recorder = start_recorder(bag, ros_env, 'regex:=/t/fail', 'chunk_size:=4096',
+                              'max_bag_size:=20000')
+    try:
+        wait_for(lambda: publisher.get_subscription_count() >= 1, 30, what='recorder subscribed')
+        (bag / 'failing_1.mcap').mkdir()  # the file of the first split cannot be created
+        message = JointState(name=['a', 'b', 'c'], position=[0.0, 1.0, 2.0])
+
+        def recorder_stopped():
+            publisher.publish(message)
+            return recorder.poll() is not None
+        wait_for(recorder_stopped, 60, interval=0.001, what='the recorder to stop by itself')
+        _, err = recorder.communicate(timeout=30)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+            recorder.communicate()
+    assert recorder.returncode == 1, err
+    assert f'recorder_node: error: writing {bag}' in err, err
+    assert 'Traceback' not in err, err
