@@ -25,8 +25,7 @@ import json
 import os
 import re
 
-# DefinitionError is raised here; importers find it in this module as before.
-from msg_schemas.errors import DefinitionError, DefinitionNotFoundError  # noqa: F401
+from msg_schemas.errors import DefinitionError, DefinitionNotFoundError
 
 #: The separator line rosbag2 (and rosbags, which rejects anything else) uses between definitions.
 DELIMITER_LINE = '=' * 80

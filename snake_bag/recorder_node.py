@@ -38,7 +38,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from msg_schemas.contract import TOPICS, message_class
-from msg_schemas.definitions import DefinitionCache, DefinitionError
+from msg_schemas.definitions import DefinitionCache
+from msg_schemas.errors import DefinitionError
 from msg_schemas.qos import profile_from_dict, profile_to_dict, qos_profile_dict
 from snake_bag import rosbag2_format as fmt
 from snake_bag.recorder import (FIXED_AFTER_START, PARAMETERS, RecorderConfig,

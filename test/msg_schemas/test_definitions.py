@@ -6,8 +6,9 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.msg import get_types_from_msg
 
-from msg_schemas.definitions import (DELIMITER_LINE, DefinitionCache, DefinitionError,
-                                     message_definition, type_description_hash)
+from msg_schemas.definitions import (DELIMITER_LINE, DefinitionCache, message_definition,
+                                     type_description_hash)
+from msg_schemas.errors import DefinitionError
 
 
 def _types_from_schema(text, root):
