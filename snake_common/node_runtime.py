@@ -1,8 +1,8 @@
 """``main()`` of every ROS executable of the project: --help without ROS, one start-up and shutdown.
 
     def main(argv=None):
-        return run_node(ControllerNode, 'controller_node', __doc__, argv,
-                        startup_errors=(RobotDescriptionError, ValueError))
+        return run_node(DriverNode, 'driver_node', __doc__, argv,
+                        startup_errors=(JointTableError, ValueError))
 
 - ``--help`` (before ``--ros-args``) prints the node's usage from its module docstring and exits 0
   without initializing ROS (the colcon-install test runs every executable that way);
