@@ -25,12 +25,6 @@ DURABILITY_NAMES = ('system_default', 'transient_local', 'volatile', 'unknown', 
 LIVELINESS_NAMES = ('system_default', 'automatic', 'manual_by_topic', 'unknown',
                     'best_available')
 
-HISTORY_NAMES = ('system_default', 'keep_last', 'keep_all', 'unknown')
-RELIABILITY_NAMES = ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available')
-DURABILITY_NAMES = ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available')
-LIVELINESS_NAMES = ('system_default', 'automatic', 'manual_by_topic', 'unknown',
-                    'best_available')
-
 
 class QosError(ValueError):
     """A QoS value that is not of the rosbag2 form; the message names the field."""
