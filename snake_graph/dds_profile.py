@@ -1,20 +1,14 @@
 """A Fast DDS profile with a fixed participant ID, for a node process that is restarted.
 
-Why: Fast DDS 2.14 (the Jazzy wheels) gives a new participant the lowest free participant ID,
-so a process restarted after SIGKILL gets the dead one's ID and with it the same shared-memory
-port (``/dev/shm/fastrtps_port<N>``).  Opening that port, it finds the dead owner's segment
-(its lock file is free), deletes it and creates a new one.  The other processes still have the
-deleted segment mapped and nothing tells them it is gone (the dead port is not marked as failed
-first; eProsima/Fast-DDS PR #4728 would do that).  They keep writing the restarted node's data
-into the deleted segment, and the node never receives any, with no error on either side.
-Observed here: the restarted vision node received 0 images while all writers mapped
-``fastrtps_port<N> (deleted)``, in about 1 of 18 kill/restart cycles.
-
-A restarted process that uses an ID nobody has used before gets a fresh port, which the writers
-open when they discover it.  :func:`with_participant_id` writes such a profile.  It keeps the
-project's transports (:file:`config/fastdds_profile.xml`) and sets ``<participantID>`` in the
-default participant profile.  The IDs start at 40, far above the automatic ones (0, 1, 2, ... in
-start order; a graph with its observer and test nodes has fewer than ten).
+Fast DDS 2.14 gives a new participant the lowest free participant ID, so a process restarted
+after SIGKILL can get the dead one's ID and its shared-memory port, recreate that port and then
+receive nothing while the other processes keep writing into the deleted segment
+(``docs/graph.md`` has what was observed).  A restarted process with an ID nobody has used yet
+gets a fresh port, which the writers open when they discover it.  :func:`with_participant_id`
+writes such a profile: the project's transports (:file:`config/fastdds_profile.xml`) with
+``<participantID>`` set in the default participant profile.  The IDs start at 40, far above the
+automatic ones (0, 1, 2, ... in start order; a graph with its observer and test nodes has fewer
+than ten).
 """
 import xml.etree.ElementTree as ElementTree
 
