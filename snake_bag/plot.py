@@ -39,7 +39,7 @@ def manipulabilities(run, times, robot_path=None, notes=None):
     if run.head_pose is None or run.joints is None:
         return nan, nan.copy()
     from snake_control.cost import manipulabilities as measures
-    from snake_control.robot import RobotDescriptionError
+    from snake_control.errors import RobotDescriptionError
     try:
         robot = _robot_for(run.joints.values.shape[1], robot_path)
     except (RobotDescriptionError, OSError) as error:

@@ -34,11 +34,8 @@ import math
 import numpy as np
 
 from snake_control.cost import gradient_terms, manipulabilities_from_determinants
+from snake_control.errors import GainError
 from snake_control.kinematics import constraint_matrices, evaluate_constraints, state_indices
-
-
-class GainError(ValueError):
-    """A control gain with a bad value (the message names the gain and the value)."""
 
 
 def wrap_angle(angle):

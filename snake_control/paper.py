@@ -102,7 +102,7 @@ def write_summary(out_dir, rows):
 
 
 def run(args):
-    from snake_control.scenario import ScenarioError
+    from snake_control.errors import ScenarioError
     names = list(PAPER_CASES) if args.case == 'all' else [args.case]
     rows = []
     for name in names:

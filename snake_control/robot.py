@@ -25,28 +25,14 @@ Example::
     >>> RobotDescription(links=7, half_link_length=0.0335, wheeled_links=(1, 2, 4, 5, 6, 7)).validate()
     Traceback (most recent call last):
     ...
-    snake_control.robot.RedundancyConditionError: condition 1 violated: the head link (link 1) must be wheelless, but link 1 is in wheeled_links
+    snake_control.errors.RedundancyConditionError: condition 1 violated: the head link (link 1) must be wheelless, but link 1 is in wheeled_links
 """
 from dataclasses import dataclass, field
 import math
 import os
 
 from snake_common.yaml_values import read_yaml_section
-
-
-class RobotDescriptionError(ValueError):
-    """A robot description that is malformed (a field has a bad type or value)."""
-
-
-class RedundancyConditionError(RobotDescriptionError):
-    """A well-formed description that violates one of the paper's conditions 1-4 or inequality (7).
-
-    ``condition`` is ``'condition 1'`` .. ``'condition 4'`` or ``'inequality (7)'``.
-    """
-
-    def __init__(self, condition, message):
-        super().__init__(f'{condition} violated: {message}')
-        self.condition = condition
+from snake_control.errors import RedundancyConditionError, RobotDescriptionError
 
 
 @dataclass(frozen=True)

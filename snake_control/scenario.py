@@ -21,15 +21,12 @@ import os
 import numpy as np
 
 from snake_control.kinematics import compose_state
-from snake_control.law import ControlGains, GainError
+from snake_control.errors import GainError, ScenarioError, TrajectoryError
+from snake_control.law import ControlGains
 from snake_common.config import ConfigError, resolve_config
 from snake_control.robot import load_robot
-from snake_control.trajectory import TrajectoryError, trajectory_from_config
+from snake_control.trajectory import trajectory_from_config
 from snake_common.yaml_values import number, numbers, read_yaml_section
-
-
-class ScenarioError(ValueError):
-    """A scenario file with a bad or missing field."""
 
 
 @dataclass(frozen=True)

@@ -32,10 +32,7 @@ import math
 import numpy as np
 
 from snake_common.yaml_values import number
-
-
-class TrajectoryError(ValueError):
-    """A trajectory description with a bad field (the message names it and the value)."""
+from snake_control.errors import TrajectoryError
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,8 @@ import math
 import os
 
 
-from snake_control.robot import RobotDescriptionError, load_robot
+from snake_control.errors import RobotDescriptionError
+from snake_control.robot import load_robot
 from snake_driver.control_table import X_SERIES_MODELS
 from snake_common.config import ConfigError, resolve_config
 from snake_common.yaml_values import read_yaml_section

@@ -32,8 +32,7 @@ import numpy as np
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose
 from snake_common.config import config_path
-from snake_control.robot import RobotDescriptionError
-from snake_control.scenario import ScenarioError
+from snake_control.errors import RobotDescriptionError, ScenarioError
 
 NODE_NAME = 'snake_sim_node'
 

@@ -69,7 +69,7 @@ def _load_table(args):
 def run(args):
     from snake_sim.boards.emulator import FaultConfig, MotorBoardEmulator
     from snake_driver.joint_table import JointTableError
-    from snake_control.robot import RobotDescriptionError
+    from snake_control.errors import RobotDescriptionError
     try:
         table = _load_table(args)
         faults = FaultConfig(args.drop, args.corrupt, args.latency).validate()

@@ -27,7 +27,8 @@ from rclpy.node import Node
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose
 from snake_common.config import config_path
-from snake_control.robot import RobotDescriptionError, load_robot
+from snake_control.errors import RobotDescriptionError
+from snake_control.robot import load_robot
 from snake_vision.camera_model import CameraConfigError, load_stereo_rig
 from snake_vision.marker_config import MarkerConfigError, load_marker_layout
 from snake_sim.cameras.stereo_publisher import StereoPairPublisher

@@ -3,7 +3,8 @@ import os
 
 import numpy as np
 
-from snake_control.robot import RedundancyConditionError, RobotDescription, load_robot
+from snake_control.errors import RedundancyConditionError
+from snake_control.robot import RobotDescription, load_robot
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), 'config', 'robots')

@@ -1,8 +1,8 @@
 """Robot descriptions: the paper's robots load; each violated condition is named."""
 import pytest
 
-from snake_control.robot import (RedundancyConditionError, RobotDescription, RobotDescriptionError,
-                                 robot_from_dict)
+from snake_control.errors import RedundancyConditionError, RobotDescriptionError
+from snake_control.robot import RobotDescription, robot_from_dict
 from test.snake_control.support import paper_robots
 
 

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from snake_control.trajectory import TrajectoryError, trajectory_from_config
+from snake_control.errors import TrajectoryError
+from snake_control.trajectory import trajectory_from_config
 from snake_common.yaml_values import number
 
 COMPONENTS = [
