@@ -1,5 +1,7 @@
 """controller_node as a separate process, through real DDS: activation, law output, input
-time-outs, live parameters."""
+time-outs, live parameters; and built in-process: its declared parameters are ControllerParams'."""
+import array
+import subprocess
 import sys
 
 import numpy as np
@@ -8,7 +10,9 @@ import pytest
 from msg_schemas.contract import TOPICS
 from snake_control.law import ControlGains, control_input
 from snake_control.robot import load_robot
-from snake_common.config import config_path
+from snake_common.config import config_path, resolve_config, shipped_names
+from snake_control.controller_params import PARAMETERS, ControllerParams
+from test.snake_control.support import controller_node_in_process
 from test.support import RosTestNode, start_process, stop_process
 
 Q = np.r_[0.02, -0.01, np.pi - 0.05, np.pi / np.array([90, 120, 110, 100, 80, 70])]
@@ -106,3 +110,47 @@ def test_controller_node_end_to_end(controller):
         count = len(commands)
         ros.spin_until(lambda: len(commands) > count + 3, 5.0, 'commands after the rejection')
         assert latest_matches(law(4.0))     # the rejected gain did not take effect
+
+
+@pytest.mark.parametrize('robot_name', shipped_names('robots'))
+def test_the_declared_defaults_are_controller_params_defaults(robot_name):
+    expected = ControllerParams.from_mapping({'robot_description': robot_name}, resolve_config)
+    with controller_node_in_process('-p', f'robot_description:={robot_name}') as node:
+        declared = {spec.name: node.get_parameter(spec.name).value for spec in PARAMETERS}
+        assert {name: (list(value) if isinstance(value, (list, tuple, array.array)) else value)
+                for name, value in declared.items()} == expected.ros_parameters()
+        assert node.params == expected
+        for spec in PARAMETERS:
+            descriptor = node.describe_parameter(spec.name)
+            assert (descriptor.description, descriptor.read_only) == (spec.description,
+                                                                       spec.read_only)
+            if spec.kind == 'double' and spec.low is not None:
+                bounds = descriptor.floating_point_range[0]
+                assert (bounds.from_value, bounds.to_value) == (spec.low, spec.high), spec.name
+
+
+def test_a_bad_change_is_rejected_with_the_field_named_and_changes_nothing():
+    from rclpy.parameter import Parameter
+    with controller_node_in_process() as node:
+        gains = node.core.gains
+        result, = node.set_parameters([Parameter('K', value=[2.0, -1.0, 2.0])])
+        assert not result.successful and 'K[1]: must be a finite gain > 0' in result.reason
+        result = node.set_parameters_atomically([Parameter('alpha', value=0.01),
+                                                 Parameter('trajectory', value='[{type: linear}]')])
+        assert not result.successful and 'trajectory' in result.reason
+        assert node.core.gains == gains        # the whole change was refused, alpha too
+        result, = node.set_parameters([Parameter('control_rate', value=10.0)])
+        assert not result.successful and 'read-only' in result.reason
+        result = node.set_parameters_atomically([Parameter('alpha', value=0.01),
+                                                 Parameter('input_timeout', value=0.5)])
+        assert result.successful, result.reason
+        assert (node.core.gains.alpha, node.core.limits.input_timeout) == (0.01, 0.5)
+
+
+def test_a_startup_value_out_of_range_stops_the_node_with_the_reason(ros_env):
+    output = subprocess.run(
+        [sys.executable, '-m', 'snake_control.controller_node', '--ros-args',
+         '-p', 'robot_description:=eight_link', '-p', 'K:=[2.0, 2.0, 2.0]'],
+        env=ros_env, capture_output=True, text=True, timeout=60)
+    assert output.returncode == 2, output.stderr
+    assert 'cannot start: K: w of eight_link has 4 components' in output.stderr

@@ -1,0 +1,347 @@
+"""The controller's parameters: one table (name, type, default, range, description, read-only or
+live) and :class:`ControllerParams`, a complete, validated set of values.
+
+``controller_node`` declares its ROS parameters from :data:`PARAMETERS` and checks every change
+with :meth:`ControllerParams.with_changes`; ``snake bag rerun`` reads a params YAML with
+:func:`load_params_file`; an experiment's ``controller:`` block goes through
+:meth:`ControllerParams.from_mapping`.  So the three share defaults, ranges and messages.
+
+Defaults that depend on the robot (``3 + s`` components of ``w``, ``s`` passive joints):
+
+- ``K``: 2.0 [1/s] for every component of ``w`` (the paper's experiment gain);
+- ``joint_names``: the robot description's ``joint_names``;
+- ``trajectory``: the paper's experiment ``w_d = [0.5, 1.0 - 0.01 t, pi/2]`` for
+  ``x_h, y_h, theta_h`` and 0 (straight) for each passive joint angle.
+
+``robot_description`` and a trajectory file are references ("a name or a path"), resolved by the
+``resolve`` function the constructors are given: :func:`snake_common.config.resolve_config` in
+every caller.  It is passed in rather than imported because ``snake_common.config`` reaches the
+ament index (for an installed package), and this module stays free of ROS.
+
+    >>> from snake_common.config import resolve_config
+    >>> params = ControllerParams.from_mapping({'robot_description': 'eight_link'}, resolve_config)
+    >>> params.K, params.joint_names[:2], len(params.desired_trajectory)
+    ((2.0, 2.0, 2.0, 2.0), ('joint_1', 'joint_2'), 4)
+    >>> params.with_changes({'alpha': -1.0})
+    Traceback (most recent call last):
+    ...
+    snake_control.errors.GainError: alpha: must be in [0, 100], got -1.0
+"""
+from dataclasses import dataclass, field, replace
+import math
+import os
+
+import yaml
+
+from snake_common.yaml_values import number, read_yaml
+from snake_control.controller_core import SafetyLimits
+from snake_control.errors import (ControllerParameterError, GainError, RobotDescriptionError,
+                                  TrajectoryError)
+from snake_control.law import ControlGains
+from snake_control.robot import load_robot
+from snake_control.trajectory import trajectory_from_config
+
+DEFAULT_ROBOT = 'seven_link'
+#: the paper's experiment w_d = [0.5, 1.0 - 0.01 t, pi/2] (section VII.A) for x_h, y_h, theta_h
+EXPERIMENT_HEAD_TRAJECTORY = ('{type: constant, value: 0.5}',
+                              '{type: linear, initial: 1.0, rate: -0.01}',
+                              '{type: constant, value: pi/2}')
+DEFAULT_GAIN = 2.0
+#: ROS parameters every node has; accepted in a params file and ignored
+ROS_COMMON_PARAMETERS = ('use_sim_time',)
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One controller parameter.  ``kind``: 'string', 'string_array', 'double', 'double_array' or
+    'bool'.  ``low``/``high`` bound a double (inclusive; also each element of a double array);
+    ``positive`` requires > 0 (K's elements).  ``default`` is ``None`` where it depends on the
+    robot (module docstring)."""
+
+    name: str
+    kind: str
+    default: object
+    description: str
+    read_only: bool = False
+    low: float = None
+    high: float = None
+    positive: bool = False
+
+
+PARAMETERS = (
+    ParameterSpec('robot_description', 'string', DEFAULT_ROBOT,
+                  'robot: a name in config/robots (seven_link, eight_link) or a YAML path; '
+                  'empty = seven_link', read_only=True),
+    ParameterSpec('joint_names', 'string_array', None,
+                  'JointState name of joint j (index j-1)', read_only=True),
+    ParameterSpec('control_rate', 'double', 100.0, 'control rate [Hz]', read_only=True,
+                  low=1.0, high=1000.0),
+    ParameterSpec('K', 'double_array', None,
+                  'gains K [1/s], one per component of w (x_h, y_h, theta_h, passive joints), '
+                  '> 0', positive=True),
+    ParameterSpec('alpha', 'double', 0.0, 'null-space gain alpha >= 0', low=0.0, high=100.0),
+    ParameterSpec('a', 'double', 5.0, 'weight of det(A^T A) in V, > 0', low=1e-9, high=1e9),
+    ParameterSpec('b', 'double', 1.0, 'weight of det(B B^T) in V, > 0', low=1e-9, high=1e9),
+    ParameterSpec('trajectory', 'string', None, 'w_d(t): YAML list of components, or a YAML file'),
+    ParameterSpec('input_timeout', 'double', 0.1, 'inputs older than this [s] -> zero command',
+                  low=0.001, high=10.0),
+    ParameterSpec('max_joint_velocity', 'double', 3.0, 'whole-vector limit [rad/s]',
+                  low=0.01, high=100.0),
+    ParameterSpec('singular_threshold', 'double', 0.05,
+                  'manipulability of A below this = singular', low=0.0, high=100.0),
+    ParameterSpec('singular_velocity_limit', 'double', 0.5,
+                  'whole-vector limit near a singularity [rad/s]', low=0.0, high=100.0),
+    ParameterSpec('autostart', 'bool', False,
+                  'activate (t = 0) at start instead of waiting for ~/activate', read_only=True),
+    ParameterSpec('tick_on_pose', 'bool', True,
+                  'also compute a command as soon as a new head pose arrives (the timer tick '
+                  'then skips if one ran less than half a period ago)', read_only=True),
+)
+SPECS = {spec.name: spec for spec in PARAMETERS}
+_GAINS = ('K', 'alpha', 'a', 'b')
+_LIMITS = ('input_timeout', 'max_joint_velocity', 'singular_threshold', 'singular_velocity_limit')
+
+
+def _error_type(name):
+    if name in _GAINS:
+        return GainError
+    if name == 'trajectory':
+        return TrajectoryError
+    if name == 'robot_description':
+        return RobotDescriptionError
+    return ControllerParameterError
+
+
+def _coerce(spec, value, where, expressions):
+    """``value`` as the type of ``spec`` (tuples for arrays); ints are taken for doubles, and
+    with ``expressions`` also arithmetic strings with pi (:mod:`snake_common.yaml_values`)."""
+    label = where + spec.name
+    error = _error_type(spec.name)
+
+    def as_double(item, item_label):
+        if expressions and isinstance(item, str):
+            try:
+                return number(item, item_label)
+            except ValueError as problem:
+                raise error(str(problem)) from None
+        if isinstance(item, bool) or not isinstance(item, (int, float)):
+            raise error(f'{item_label}: must be a number, got {item!r}')
+        return float(item)
+
+    if spec.kind == 'double':
+        return as_double(value, label)
+    if spec.kind == 'bool':
+        if not isinstance(value, bool):
+            raise error(f'{label}: must be true or false, got {value!r}')
+        return value
+    if spec.kind == 'string':
+        if spec.name == 'trajectory' and isinstance(value, list):
+            # a component list written as YAML (an experiment's block): kept as its YAML text
+            return yaml.safe_dump(value, default_flow_style=True, width=10000).strip()
+        if not isinstance(value, str):
+            raise error(f'{label}: must be a string, got {value!r}')
+        return value
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, '__iter__'):
+        raise error(f'{label}: must be a list, got {value!r}')
+    if spec.kind == 'string_array':
+        items = tuple(value)
+        for index, item in enumerate(items):
+            if not isinstance(item, str):
+                raise error(f'{label}[{index}]: must be a string, got {item!r}')
+        return items
+    return tuple(as_double(item, f'{label}[{index}]') for index, item in enumerate(value))
+
+
+def _check_range(spec, value, label):
+    error = _error_type(spec.name)
+    if not math.isfinite(value):
+        raise error(f'{label}: must be finite, got {value!r}')
+    if spec.positive and not value > 0:
+        raise error(f'{label}: must be a finite gain > 0 [1/s], got {value!r}')
+    if spec.low is not None and not spec.low <= value <= spec.high:
+        raise error(f'{label}: must be in [{spec.low:g}, {spec.high:g}], got {value!r}')
+
+
+def default_trajectory(robot):
+    """The ``trajectory`` default for ``robot`` (module docstring: the rule), as YAML text."""
+    passive = ('{type: constant, value: 0.0}',) * len(robot.passive_joints)
+    return '[' + ', '.join(EXPERIMENT_HEAD_TRAJECTORY + passive) + ']'
+
+
+def robot_defaults(robot):
+    """The defaults that depend on ``robot``: ``{'joint_names', 'K', 'trajectory'}``."""
+    return {'joint_names': tuple(robot.joint_names),
+            'K': (DEFAULT_GAIN,) * robot.controlled_dim,
+            'trajectory': default_trajectory(robot)}
+
+
+def trajectory_document(text, resolve, relative_to=None, where=''):
+    """The component list that the ``trajectory`` text gives: YAML text of the list, or a
+    reference to a YAML file holding that list (or a ``scenario:`` with a ``trajectory:``)."""
+    label = where + 'trajectory'
+    text = text.strip()
+    if text.endswith(('.yaml', '.yml')) and '\n' not in text:
+        try:
+            path = resolve(text, 'scenarios', relative_to, field=label)
+        except ValueError as error:
+            raise TrajectoryError(str(error)) from None
+        document = read_yaml(path, TrajectoryError, label)
+        if isinstance(document, dict):
+            document = (document.get('scenario', document) or {}).get('trajectory')
+        return document
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise TrajectoryError(f'{label}: not valid YAML: {error}') from None
+
+
+def parse_trajectory(text, dimension, resolve, relative_to=None, where=''):
+    """The :class:`~snake_control.trajectory.DesiredTrajectory` of the ``trajectory`` text
+    (:func:`trajectory_document`), checked to have ``dimension`` components."""
+    return trajectory_from_config(trajectory_document(text, resolve, relative_to, where),
+                                  dimension, where + 'trajectory')
+
+
+def load_robot_reference(reference, resolve, relative_to=None, where=''):
+    """The robot a ``robot_description`` value names (empty: seven_link)."""
+    reference = reference.strip() or DEFAULT_ROBOT
+    try:
+        return load_robot(resolve(reference, 'robots', relative_to,
+                                  field=where + 'robot_description'))
+    except RobotDescriptionError:
+        raise
+    except ValueError as error:
+        raise RobotDescriptionError(str(error)) from None
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Every controller parameter, validated against each other and the robot.
+
+    Build it with :meth:`from_mapping`; change it with :meth:`with_changes` (a new object).
+    ``robot`` is the loaded ``robot_description``; ``desired_trajectory`` the parsed
+    ``trajectory``.  ``relative_to`` is the folder relative references are resolved against
+    (a params file's; ``None``: the current directory); ``where`` prefixes field names in errors.
+    """
+
+    robot_description: str
+    joint_names: tuple
+    control_rate: float
+    K: tuple
+    alpha: float
+    a: float
+    b: float
+    trajectory: str
+    input_timeout: float
+    max_joint_velocity: float
+    singular_threshold: float
+    singular_velocity_limit: float
+    autostart: bool
+    tick_on_pose: bool
+    robot: object = field(compare=False, repr=False)
+    resolve: object = field(compare=False, repr=False)
+    relative_to: str = field(default=None, compare=False, repr=False)
+    where: str = field(default='', compare=False, repr=False)
+    desired_trajectory: object = field(init=False, compare=False, repr=False)
+    trajectory_components: list = field(init=False, compare=False, repr=False)
+
+    def __post_init__(self):
+        where = self.where
+        for spec in PARAMETERS:
+            value = getattr(self, spec.name)
+            if spec.kind == 'double':
+                _check_range(spec, value, where + spec.name)
+            elif spec.kind == 'double_array':
+                for index, item in enumerate(value):
+                    _check_range(spec, item, f'{where}{spec.name}[{index}]')
+        robot = self.robot
+        if len(self.K) not in (1, robot.controlled_dim):
+            raise GainError(f'{where}K: w of {robot.name} has {robot.controlled_dim} components '
+                            f'(one gain each, or one for all), got {len(self.K)}: {list(self.K)}')
+        names = self.joint_names
+        if len(names) != robot.links - 1 or len(set(names)) != len(names) or not all(names):
+            raise ControllerParameterError(
+                f'{where}joint_names: must name the {robot.links - 1} joints of {robot.name} '
+                f'once each, got {list(names)!r}')
+        document = trajectory_document(self.trajectory, self.resolve, self.relative_to, where)
+        object.__setattr__(self, 'desired_trajectory', trajectory_from_config(
+            document, robot.controlled_dim, where + 'trajectory'))
+        object.__setattr__(self, 'trajectory_components', document)
+
+    @classmethod
+    def from_mapping(cls, values, resolve, relative_to=None, where='', expressions=False):
+        """From ``{parameter name: value}`` (a ROS parameter mapping, a params YAML's
+        ``ros__parameters``); missing parameters take their defaults.  ``expressions``: numbers
+        may be strings with pi (experiment files).  Unknown names are an error."""
+        unknown = sorted(set(values) - set(SPECS) - set(ROS_COMMON_PARAMETERS))
+        if unknown:
+            raise ControllerParameterError(
+                f'{where}{unknown[0]}: not a controller parameter (known: {", ".join(SPECS)})')
+        given = {name: _coerce(SPECS[name], value, where, expressions)
+                 for name, value in values.items() if name in SPECS}
+        reference = given.get('robot_description', DEFAULT_ROBOT)
+        robot = load_robot_reference(reference, resolve, relative_to, where)
+        merged = {spec.name: spec.default for spec in PARAMETERS}
+        merged.update(robot_defaults(robot))
+        merged.update(given)
+        return cls(**merged, robot=robot, resolve=resolve, relative_to=relative_to, where=where)
+
+    def with_changes(self, changes, expressions=False):
+        """A new :class:`ControllerParams` with ``{name: value}`` changed (validated as a whole).
+        Changing ``robot_description`` reloads the robot (robot defaults are not re-derived)."""
+        unknown = sorted(set(changes) - set(SPECS))
+        if unknown:
+            raise ControllerParameterError(
+                f'{self.where}{unknown[0]}: not a controller parameter (known: '
+                f'{", ".join(SPECS)})')
+        coerced = {name: _coerce(SPECS[name], value, self.where, expressions)
+                   for name, value in changes.items()}
+        robot = self.robot
+        if coerced.get('robot_description', self.robot_description) != self.robot_description:
+            robot = load_robot_reference(coerced['robot_description'], self.resolve,
+                                         self.relative_to, self.where)
+        return replace(self, robot=robot, **coerced)
+
+    def ros_parameters(self):
+        """``{name: value}`` of every parameter, in table order, as ROS takes them (lists of
+        floats / strings, floats, bools, strings): a params file's ``ros__parameters``."""
+        return {spec.name: (list(getattr(self, spec.name)) if spec.kind.endswith('_array')
+                            else getattr(self, spec.name)) for spec in PARAMETERS}
+
+    @property
+    def gains(self):
+        return ControlGains(K=self.K, alpha=self.alpha, a=self.a, b=self.b)
+
+    @property
+    def limits(self):
+        return SafetyLimits(**{name: getattr(self, name) for name in _LIMITS})
+
+
+def ros_parameters_of(document, source='params', node_name='controller_node'):
+    """The ``ros__parameters`` of ``node_name`` in a params-file document: the ``/**`` and
+    ``[/]node_name`` entries merged in file order (as ROS applies them); a file with a single
+    entry of another name is taken too."""
+    if not isinstance(document, dict):
+        raise ControllerParameterError(f'{source}: expected <node>: {{ros__parameters: {{...}}}}, '
+                                       f'got {document!r}')
+    entries = {key: value for key, value in document.items()
+               if isinstance(value, dict) and isinstance(value.get('ros__parameters'), dict)}
+    matching = [key for key in entries if str(key).lstrip('/') in ('**', node_name)]
+    if not matching and len(entries) == 1:
+        matching = list(entries)
+    if not matching:
+        raise ControllerParameterError(
+            f'{source} has no "/**:" or "{node_name}:" entry with a ros__parameters: map '
+            f'(entries: {", ".join(map(str, document)) or "none"})')
+    values = {}
+    for key in matching:
+        values.update(entries[key]['ros__parameters'])
+    return values
+
+
+def load_params_file(path, resolve):
+    """:class:`ControllerParams` from a params YAML (``config/controller.yaml``'s format);
+    relative references are resolved against the file's folder."""
+    document = read_yaml(path, ControllerParameterError, 'params')
+    values = ros_parameters_of(document, f'params {path}')
+    return ControllerParams.from_mapping(values, resolve, os.path.dirname(os.path.abspath(path)))

@@ -1,0 +1,146 @@
+"""ControllerParams: the defaults per robot, config/controller.yaml, each bad value rejected with
+its field named, params files in the ROS format."""
+import numpy as np
+import pytest
+
+from snake_common.config import config_path, resolve_config, shipped_names
+from snake_control.controller_params import (PARAMETERS, ControllerParams, load_params_file,
+                                             ros_parameters_of)
+from snake_control.errors import (ControllerParameterError, ControlError, GainError,
+                                  RobotDescriptionError, TrajectoryError)
+from snake_control.robot import load_robot
+
+
+def defaults(robot_name):
+    return ControllerParams.from_mapping({'robot_description': robot_name}, resolve_config)
+
+
+@pytest.mark.parametrize('robot_name', shipped_names('robots'))
+def test_robot_dependent_defaults_follow_the_rule(robot_name):
+    robot = load_robot(config_path('robots', f'{robot_name}.yaml'))
+    params = defaults(robot_name)
+    assert params.K == (2.0,) * robot.controlled_dim
+    assert params.joint_names == tuple(robot.joint_names)
+    np.testing.assert_allclose(params.desired_trajectory.value(10.0),
+                               [0.5, 0.9, np.pi / 2] + [0.0] * len(robot.passive_joints))
+    # the gains and limits handed to the controller core are these values
+    assert params.gains.gain_vector(robot).tolist() == [2.0] * robot.controlled_dim
+    assert params.limits.input_timeout == 0.1
+
+
+def test_the_fixed_defaults_are_the_table_s():
+    params = ControllerParams.from_mapping({}, resolve_config)
+    assert params.robot_description == 'seven_link'
+    for spec in PARAMETERS:
+        if spec.default is not None:
+            assert getattr(params, spec.name) == spec.default, spec.name
+
+
+def test_the_shipped_controller_yaml_loads():
+    params = load_params_file(config_path('controller.yaml'), resolve_config)
+    assert (params.robot.name, params.K, params.alpha, params.autostart) == (
+        'seven_link', (2.0, 2.0, 2.0), 0.005, False)
+    assert params == defaults('seven_link').with_changes({'alpha': 0.005})
+
+
+def test_ros_parameters_give_back_the_same_params():
+    params = defaults('eight_link').with_changes({'K': [1.0, 2.0, 3.0, 4.0], 'alpha': 0.01})
+    values = params.ros_parameters()
+    assert [spec.name for spec in PARAMETERS] == list(values)
+    assert values['K'] == [1.0, 2.0, 3.0, 4.0] and isinstance(values['joint_names'], list)
+    assert ControllerParams.from_mapping(values, resolve_config) == params
+
+
+@pytest.mark.parametrize('name, value, error, text', [
+    ('K', [2.0, -1.0, 2.0], GainError, 'K[1]: must be a finite gain > 0'),
+    ('K', [2.0, 2.0], GainError, 'K: w of seven_link has 3 components'),
+    ('K', 2.0, GainError, 'K: must be a list, got 2.0'),
+    ('K', [2.0, float('nan'), 2.0], GainError, 'K[1]: must be finite'),
+    ('alpha', -0.1, GainError, 'alpha: must be in [0, 100], got -0.1'),
+    ('a', 0.0, GainError, 'a: must be in [1e-09, 1e+09], got 0.0'),
+    ('b', 'one', GainError, "b: must be a number, got 'one'"),
+    ('alpha', True, GainError, 'alpha: must be a number, got True'),
+    ('trajectory', '[{type: constant, value: 0}]', TrajectoryError,
+     'trajectory: w has 3 components but the trajectory gives 1'),
+    ('trajectory', '[1', TrajectoryError, 'trajectory: not valid YAML'),
+    ('trajectory', 'no_such_scenario.yaml', TrajectoryError, "trajectory: 'no_such_scenario.yaml'"),
+    ('input_timeout', 0.0, ControllerParameterError, 'input_timeout: must be in [0.001, 10]'),
+    ('max_joint_velocity', 1e3, ControllerParameterError, 'max_joint_velocity: must be in'),
+    ('singular_threshold', -1.0, ControllerParameterError, 'singular_threshold: must be in'),
+    ('singular_velocity_limit', float('inf'), ControllerParameterError,
+     'singular_velocity_limit: must be finite'),
+    ('control_rate', 0.5, ControllerParameterError, 'control_rate: must be in [1, 1000], got 0.5'),
+    ('joint_names', ['j1', 'j1', 'j3', 'j4', 'j5', 'j6'], ControllerParameterError,
+     'joint_names: must name the 6 joints of seven_link once each'),
+    ('joint_names', 'joint_1', ControllerParameterError, 'joint_names: must be a list'),
+    ('autostart', 'yes', ControllerParameterError, "autostart: must be true or false, got 'yes'"),
+    ('robot_description', 'no_such_robot', RobotDescriptionError,
+     "robot_description: 'no_such_robot' is not a file"),
+    ('kp', 1.0, ControllerParameterError, 'kp: not a controller parameter'),
+])
+def test_each_bad_value_is_rejected_naming_the_field(name, value, error, text):
+    with pytest.raises(error) as raised:
+        ControllerParams.from_mapping({name: value}, resolve_config)
+    assert text in str(raised.value)
+    assert isinstance(raised.value, ControlError) and isinstance(raised.value, ValueError)
+    if name not in ('robot_description', 'kp'):
+        with pytest.raises(error, match=text.replace('[', r'\[').replace('(', r'\(')
+                           .replace('+', r'\+')):
+            defaults('seven_link').with_changes({name: value})
+
+
+def test_a_change_is_checked_against_the_robot_and_returns_a_new_object():
+    eight = defaults('eight_link')
+    with pytest.raises(GainError, match='K: w of eight_link has 4 components'):
+        eight.with_changes({'K': [2.0, 2.0, 2.0]})
+    single = eight.with_changes({'K': [3.0]})     # one gain for every component of w
+    assert single.gains.gain_vector(single.robot).tolist() == [3.0] * 4
+    assert eight.K == (2.0,) * 4
+
+
+def test_experiment_blocks_may_write_numbers_as_expressions_and_the_trajectory_as_a_list():
+    params = ControllerParams.from_mapping(
+        {'K': ['pi', 2, 2], 'alpha': '0.001 * 5', 'trajectory': [
+            {'type': 'constant', 'value': 0}, {'type': 'constant', 'value': 0},
+            {'type': 'constant', 'value': 'pi/2'}]},
+        resolve_config, where='controller.', expressions=True)
+    assert params.K == (np.pi, 2.0, 2.0) and params.alpha == 0.005
+    assert params.trajectory_components[2] == {'type': 'constant', 'value': 'pi/2'}
+    with pytest.raises(GainError, match=r"controller.K\[0\]: 'pie' is not a number"):
+        ControllerParams.from_mapping({'K': ['pie', 2, 2]}, resolve_config, where='controller.',
+                                      expressions=True)
+    with pytest.raises(GainError, match="K: must be a list"):
+        ControllerParams.from_mapping({'K': 'pi'}, resolve_config)   # not without expressions
+
+
+def test_a_trajectory_file_is_resolved_against_the_params_file(tmp_path):
+    (tmp_path / 'my_path.yaml').write_text(
+        'scenario:\n  trajectory:\n    - {type: constant, value: 0.1}\n'
+        '    - {type: constant, value: 0.2}\n    - {type: constant, value: 0.3}\n')
+    params_file = tmp_path / 'params.yaml'
+    params_file.write_text("/**:\n  ros__parameters:\n    trajectory: ./my_path.yaml\n"
+                           "controller_node:\n  ros__parameters:\n    alpha: 0.002\n")
+    params = load_params_file(str(params_file), resolve_config)
+    assert params.desired_trajectory.value(0.0).tolist() == [0.1, 0.2, 0.3]
+    assert params.alpha == 0.002
+    assert params.relative_to == str(tmp_path)
+
+
+def test_params_file_entries_are_the_wildcard_and_the_controller_s():
+    document = {'/**': {'ros__parameters': {'alpha': 0.1, 'a': 2.0}},
+                'driver_node': {'ros__parameters': {'port': '/dev/x'}},
+                '/controller_node': {'ros__parameters': {'alpha': 0.2}}}
+    assert ros_parameters_of(document) == {'alpha': 0.2, 'a': 2.0}
+    assert ros_parameters_of({'my_controller': {'ros__parameters': {'b': 3.0}}}) == {'b': 3.0}
+    with pytest.raises(ControllerParameterError, match='no "/\\*\\*:" or "controller_node:"'):
+        ros_parameters_of({'a_node': {'ros__parameters': {}}, 'b_node': {'ros__parameters': {}}})
+    # every ROS node has use_sim_time: a params file may set it for the controller too
+    assert ControllerParams.from_mapping({'use_sim_time': False}, resolve_config) == \
+        defaults('seven_link')
+
+
+def test_params_file_that_is_not_yaml_is_a_clear_error(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**: [\n')
+    with pytest.raises(ControllerParameterError, match='params .*bad.yaml.* is not valid YAML'):
+        load_params_file(str(bad), resolve_config)
