@@ -20,7 +20,6 @@ import os
 import sys
 
 import numpy as np
-from snake_common.yaml_values import read_yaml
 
 RERUN_PREFIX = '/rerun'
 
@@ -29,44 +28,17 @@ class RerunError(ValueError):
     """Bad parameters or a bag the rerun cannot use; the message says which and why."""
 
 
-def load_params(path):
-    """The ``ros__parameters`` map of a controller params YAML (any node-name key)."""
-    document = read_yaml(path, RerunError, 'params')
-    if isinstance(document, dict):
-        for value in document.values():
-            if isinstance(value, dict) and isinstance(value.get('ros__parameters'), dict):
-                return value['ros__parameters']
-    raise RerunError(f'params {path} has no <node>: ros__parameters: map')
-
-
-def build_controller(params, base_dir):
-    from snake_control.controller_core import ControllerCore, SafetyLimits
-    from snake_control.controller_node import parse_trajectory
-    from snake_control.law import ControlGains
-    from snake_control.robot import load_robot
+def build_controller(params_path):
+    """``(ControllerParams, ControllerCore)`` from a controller params YAML."""
     from snake_common.config import resolve_config
+    from snake_control.controller_core import ControllerCore
+    from snake_control.controller_params import load_params_file
     try:
-        robot = load_robot(resolve_config(params.get('robot_description', 'seven_link'),
-                                          'robots', base_dir, field='robot_description'))
-        gains = ControlGains(K=tuple(params.get('K', [2.0, 2.0, 2.0])),
-                             alpha=params.get('alpha', 0.0), a=params.get('a', 5.0),
-                             b=params.get('b', 1.0))
-        trajectory = parse_trajectory(str(params['trajectory']), robot.controlled_dim) \
-            if 'trajectory' in params else None
-        if trajectory is None:
-            raise RerunError('params have no trajectory')
-        limits = SafetyLimits(**{k: float(params[k]) for k in (
-            'input_timeout', 'max_joint_velocity', 'singular_threshold',
-            'singular_velocity_limit') if k in params})
-        core = ControllerCore(robot, gains, trajectory, tuple(robot.joint_names), limits)
-    except RerunError:
-        raise
-    except (ValueError, KeyError, TypeError, OSError) as error:
-        raise RerunError(f'params: {error}') from None
-    rate = float(params.get('control_rate', 100.0))
-    if not rate > 0:
-        raise RerunError(f'control_rate {rate} must be > 0')
-    return robot, core, rate
+        params = load_params_file(params_path, resolve_config)
+        return params, ControllerCore(params.robot, params.gains, params.desired_trajectory,
+                                      params.joint_names, params.limits)
+    except ValueError as error:     # ControlError (the field and the value) or a config file
+        raise RerunError(f'params {params_path}: {error}') from None
 
 
 def _activation_time(run, first_input_s):
@@ -79,15 +51,15 @@ def _activation_time(run, first_input_s):
 def rerun(bag, params_path, out_folder):
     """Run the what-if; returns ``(out_folder, png, summary dict)``."""
     from snake_bag.bag_series import read_run
-    params = load_params(params_path)
-    robot, core, rate = build_controller(params, os.path.dirname(os.path.abspath(params_path)))
+    params, core = build_controller(params_path)
+    rate = params.control_rate
     run = read_run(bag)
     if run.head_pose is None or run.joints is None:
         raise RerunError(f'{bag} lacks {", ".join(run.missing)}: the rerun needs the recorded '
                          'head pose and joint states')
-    missing = [n for n in robot.joint_names if n not in run.joints.labels]
+    missing = [n for n in params.joint_names if n not in run.joints.labels]
     if missing:
-        raise RerunError(f'the recorded joint states lack joint {missing[0]!r} of {robot.name}')
+        raise RerunError(f'the recorded joint states lack joint {missing[0]!r} of {params.robot.name}')
     first = max(run.head_pose.times[0], run.joints.times[0])
     last = min(run.head_pose.times[-1], run.joints.times[-1])
     core.activate(_activation_time(run, first))
@@ -109,18 +81,23 @@ def rerun(bag, params_path, out_folder):
     if not rows:
         raise RerunError(f'{bag}: head pose and joint states do not overlap in time')
     png = out_folder.rstrip('/') + '.png'
-    _write_bag(bag, out_folder, robot, run, rows)
-    _write_figure(png, bag, params_path, robot, run, rows)
+    _write_bag(bag, out_folder, params, run, rows)
+    _write_figure(png, bag, params_path, active_joint_names(params), run, rows)
     ok = sum(1 for _, r in rows if r.ok)
     return out_folder, png, {'ticks': len(rows), 'ok_ticks': ok,
                              'zero_ticks': len(rows) - ok}
 
 
-def _write_bag(bag, out_folder, robot, run, rows):
+def active_joint_names(params):
+    """The names of the commanded joints, in the command's order (as the node names them)."""
+    return [params.joint_names[j - 1] for j in params.robot.active_joints]
+
+
+def _write_bag(bag, out_folder, params, run, rows):
     from rosbags.typesys import Stores, get_typestore
     from msg_schemas.contract import TOPICS
     from msg_schemas.definitions import DefinitionCache
-    from snake_control.controller_core import null_space_share
+    from snake_control.controller_core import null_space_share, passive_reference_names
     from snake_bag import rosbag2_format as fmt
     from snake_bag.reader import BagReader
     from snake_bag.writer import BagWriter, WriterOptions
@@ -145,14 +122,15 @@ def _write_bag(bag, out_folder, robot, run, rows):
                                  definitions.type_hash(spec.type_name))
                 outputs[key] = name
             generated = []
-            labels = ','.join(['x_h', 'y_h', 'theta_h'] + list(robot.passive_joint_names))
+            labels = ','.join(passive_reference_names(params.robot, params.joint_names))
+            active_names = active_joint_names(params)
             for now, result in rows:
                 t_ns = run.start_ns + int(round(now * 1e9))
                 stamp = types['builtin_interfaces/msg/Time'](sec=t_ns // 10**9,
                                                              nanosec=t_ns % 10**9)
                 command = types['sensor_msgs/msg/JointState'](
                     header=types['std_msgs/msg/Header'](stamp=stamp, frame_id=''),
-                    name=list(robot.active_joint_names), position=np.array([], dtype=float),
+                    name=active_names, position=np.array([], dtype=float),
                     velocity=np.asarray(result.velocities, dtype=float),
                     effort=np.array([], dtype=float))
                 generated.append((outputs['joint_velocity_command'], t_ns, store.serialize_cdr(
@@ -202,7 +180,7 @@ def _array(types, store, values, labels):
     return store.serialize_cdr(message, 'std_msgs/msg/Float64MultiArray')
 
 
-def _write_figure(png, bag, params_path, robot, run, rows):
+def _write_figure(png, bag, params_path, active_names, run, rows):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -216,7 +194,7 @@ def _write_figure(png, bag, params_path, robot, run, rows):
     figure, axes = plt.subplots(2, 1, figsize=(10, 7), constrained_layout=True, sharex=True)
     figure.suptitle(f'rerun of {os.path.basename(os.path.normpath(bag))} with '
                     f'{os.path.basename(params_path)} (open loop on the recorded states)')
-    for index, name in enumerate(robot.active_joint_names):
+    for index, name in enumerate(active_names):
         line, = axes[0].plot(times, u[:, index], '--', label=f'{name} rerun')
         if run.command is not None and name in run.command.labels:
             column = run.command.labels.index(name)

@@ -195,13 +195,6 @@ def trajectory_document(text, resolve, relative_to=None, where=''):
         raise TrajectoryError(f'{label}: not valid YAML: {error}') from None
 
 
-def parse_trajectory(text, dimension, resolve, relative_to=None, where=''):
-    """The :class:`~snake_control.trajectory.DesiredTrajectory` of the ``trajectory`` text
-    (:func:`trajectory_document`), checked to have ``dimension`` components."""
-    return trajectory_from_config(trajectory_document(text, resolve, relative_to, where),
-                                  dimension, where + 'trajectory')
-
-
 def load_robot_reference(reference, resolve, relative_to=None, where=''):
     """The robot a ``robot_description`` value names (empty: seven_link)."""
     reference = reference.strip() or DEFAULT_ROBOT

@@ -38,14 +38,6 @@ def write_csv(path, result):
                                repr(float(result.cost[row]))])
 
 
-def read_csv(path):
-    """``(header, array)`` of a paper CSV."""
-    with open(path, newline='', encoding='utf-8') as stream:
-        reader = csv.reader(stream)
-        header = next(reader)
-        return header, np.array([[float(value) for value in row] for row in reader])
-
-
 def summarize(name, result):
     """Figures of merit of one run: manipulability of A (final, min, mean over 20-30 s),
     head tracking error after 5 s."""

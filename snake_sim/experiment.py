@@ -6,38 +6,56 @@
       robot: seven_link                  # config/robots/<robot>.yaml (or a path)
       joint_table: seven_link_joints.yaml   # config/driver/<file> (or a path)
       initial: {w: [...], theta: [...]}  # true initial state of the simulated robot
-      controller: {K: [...], alpha: .., a: .., b: .., trajectory: [...]}
+      controller: {K: [...], alpha: .., a: .., b: .., trajectory: [...]}   # controller_node's
       simulation: {lateral_slip: 0.0, potentiometer_noise_ticks: 0.5, camera_noise_sigma: 2.0}
       duration: 30.0
 
-Numbers may be expressions with ``pi``.  Errors name the file and the field.
+The ``controller:`` block holds controller parameters (:mod:`snake_control.controller_params`:
+the node's defaults, ranges and checks), of which an experiment sets the gains and the trajectory
+(:data:`CONTROLLER_FIELDS`); the trajectory is a component list.  Numbers may be expressions with
+``pi``.  Errors name the file and the field.
 """
 from dataclasses import dataclass
 import os
 
 from snake_common.config import ConfigError, resolve_config
-from snake_control.robot import RobotDescriptionError, load_robot
-from snake_control.scenario import ScenarioError, parse_gains, parse_initial_state
-from snake_control.trajectory import TrajectoryError, trajectory_from_config
 from snake_common.yaml_values import number, read_yaml_section
+from snake_control.controller_params import ControllerParams
+from snake_control.errors import ControlError, ScenarioError
+from snake_control.scenario import parse_initial_state
 
 SIMULATION_DEFAULTS = {'lateral_slip': 0.0, 'potentiometer_noise_ticks': 0.0,
                        'camera_noise_sigma': 2.0}
+#: the controller parameters an experiment's ``controller:`` block may set
+CONTROLLER_FIELDS = ('K', 'alpha', 'a', 'b', 'trajectory')
 
 
 @dataclass(frozen=True)
 class Experiment:
+    """One experiment file, checked.  ``controller`` holds every controller parameter (its
+    ``robot_description`` is ``robot_path``); ``controller.ros_parameters()`` is the node's
+    parameter file."""
+
     name: str
     description: str
     robot: object
     robot_path: str
     joint_table_path: str
     initial_q: object
-    gains: object
-    trajectory_config: list
+    controller: ControllerParams
     simulation: dict
     duration: float
     source: str
+
+    @property
+    def gains(self):
+        """:class:`~snake_control.law.ControlGains` of the controller."""
+        return self.controller.gains
+
+    @property
+    def trajectory_config(self):
+        """The trajectory's component list (:func:`snake_control.trajectory.trajectory_from_config`)."""
+        return self.controller.trajectory_components
 
 
 def load_experiment(name_or_path):
@@ -52,13 +70,19 @@ def load_experiment(name_or_path):
             if key not in data:
                 raise ScenarioError(f'field {key!r} is missing')
         robot_path = resolve_config(str(data['robot']), 'robots', folder, field='robot')
-        robot = load_robot(robot_path)
         table_path = resolve_config(str(data['joint_table']), 'driver', folder,
                                     field='joint_table')
-        controller = dict(data['controller'])
-        trajectory_config = controller.pop('trajectory', None)
-        trajectory_from_config(trajectory_config, robot.controlled_dim, 'controller.trajectory')
-        gains = parse_gains(robot, controller, 'controller')
+        block = data['controller']
+        if not isinstance(block, dict):
+            raise ScenarioError(f'controller must be a mapping, got {block!r}')
+        unknown = sorted(set(block) - set(CONTROLLER_FIELDS))
+        if unknown:
+            raise ScenarioError(f'controller: unknown field {unknown[0]!r} (known: '
+                                f'{", ".join(CONTROLLER_FIELDS)})')
+        controller = ControllerParams.from_mapping(
+            dict(block, robot_description=robot_path), resolve_config, folder,
+            where='controller.', expressions=True)
+        robot = controller.robot
         simulation = dict(SIMULATION_DEFAULTS)
         for key, value in (data.get('simulation') or {}).items():
             if key not in SIMULATION_DEFAULTS:
@@ -70,9 +94,9 @@ def load_experiment(name_or_path):
         duration = number(data.get('duration', 30.0), 'duration')
         return Experiment(str(data.get('name', os.path.basename(path)[:-5])),
                           str(data.get('description', '')), robot, robot_path, table_path,
-                          parse_initial_state(robot, data['initial']), gains, trajectory_config,
-                          simulation, duration, path)
-    except (ValueError, RobotDescriptionError, TrajectoryError) as error:
+                          parse_initial_state(robot, data['initial']), controller, simulation,
+                          duration, path)
+    except (ValueError, ControlError) as error:
         if path in str(error):
             raise
         raise ScenarioError(f'experiment {path!r}: {error}') from None

@@ -1,14 +1,12 @@
-"""info, plot, rerun, reindex on bags of this system."""
+"""info, plot, reindex on bags of this system (rerun: test_rerun.py)."""
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-import yaml
 
-from test.snake_bag.support import STORE, write_sample_bag, write_system_bag
+from test.snake_bag.support import write_sample_bag, write_system_bag
 from msg_schemas.contract import TOPICS
-from snake_bag.reader import BagReader
 
 
 def snake_bag(ros_env, repo_root, *args):
@@ -55,42 +53,6 @@ def test_plot_without_any_system_topic_is_a_clear_error(tmp_path, ros_env, repo_
     write_sample_bag(str(tmp_path / 'other'), count=10)
     output = snake_bag(ros_env, repo_root, 'plot', str(tmp_path / 'other'))
     assert output.returncode == 2 and 'none of the topics the figure needs' in output.stderr
-
-
-def test_rerun_with_the_recorded_gains_reproduces_the_recorded_commands(system_bag, tmp_path,
-                                                                         ros_env, repo_root):
-    folder, result = system_bag
-    with open(f'{repo_root}/config/scenarios/case2.yaml') as handle:
-        scenario = yaml.safe_load(handle)['scenario']
-    params = {'controller_node': {'ros__parameters': {
-        'robot_description': 'seven_link', 'control_rate': 100.0,
-        'K': [3.0, 3.0, 3.0], 'alpha': 0.005, 'a': 5.0, 'b': 1.0,
-        'trajectory': yaml.safe_dump(scenario['trajectory'], default_flow_style=True),
-        'max_joint_velocity': 100.0, 'input_timeout': 1.0}}}
-    params_path = tmp_path / 'same_gains.yaml'
-    params_path.write_text(yaml.safe_dump(params))
-    out = tmp_path / 'what_if'
-    output = snake_bag(ros_env, repo_root, 'rerun', str(folder), '--params', str(params_path),
-                       '--out', str(out))
-    assert output.returncode == 0, output.stderr
-    assert (tmp_path / 'what_if.png').stat().st_size > 20_000
-    rerun_topic = '/rerun' + TOPICS['joint_velocity_command'].name
-    with BagReader(str(out)) as reader:
-        assert reader.topics[TOPICS['joint_states'].name].message_count == len(result.times)
-        commands = [(m.log_time_ns, STORE.deserialize_cdr(m.data, 'sensor_msgs/msg/JointState'))
-                    for m in reader.messages([rerun_topic])]
-        start = reader.start_ns
-    # At the ticks that coincide with a recorded sample the inputs are exactly that sample, so
-    # the rerun must give the command the simulation applied there.
-    sample_times = np.round(result.times / 0.05).astype(int)
-    by_sample = {int(round((t - start) * 1e-9 / 0.05)): m.velocity for t, m in commands
-                 if abs((t - start) * 1e-9 / 0.05 - round((t - start) * 1e-9 / 0.05)) < 1e-3}
-    compared = 0
-    for index, sample in enumerate(sample_times[:-1]):
-        if sample in by_sample:
-            assert np.allclose(by_sample[sample], result.u[index], atol=1e-9), index
-            compared += 1
-    assert compared >= len(result.times) - 2
 
 
 def test_reindex_rebuilds_a_lost_metadata_yaml(tmp_path, ros_env, repo_root):

@@ -1,4 +1,5 @@
 """``snake paper``: the CSV contract and the figures."""
+import csv
 import os
 import subprocess
 import sys
@@ -7,8 +8,15 @@ import numpy as np
 import pytest
 
 from snake_control.cost import manipulabilities
-from snake_control.paper import read_csv
 from snake_control.scenario import load_scenario
+
+
+def read_csv(path):
+    """``(header, array)`` of a paper CSV."""
+    with open(path, newline='', encoding='utf-8') as stream:
+        reader = csv.reader(stream)
+        header = next(reader)
+        return header, np.array([[float(value) for value in row] for row in reader])
 
 
 def test_snake_paper_writes_the_csv_and_figures(tmp_path, ros_env):
