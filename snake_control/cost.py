@@ -180,9 +180,7 @@ def cost_gradient_from_derivatives(robot, q, a, b):
 def cost_gradient_finite_difference(robot, q, a, b, step=1e-4):
     """``eta`` by central finite differences of :func:`cost_value` (reference for tests, benchmarks).
 
-    ``step`` is in radians.  Measured on the paper's robots at random configurations, the error
-    against the analytic gradient is about 1e-8 (relative) at 1e-4 and grows to 1e-6 at 1e-6, where
-    round-off in ``V`` dominates.
+    ``step`` is in radians (accuracy against the analytic gradient, measured: docs/control.md).
     """
     q = np.asarray(q, dtype=float)
     _, theta_index = state_indices(robot)

@@ -1,5 +1,7 @@
 """ControllerParams: the defaults per robot, config/controller.yaml, each bad value rejected with
-its field named, params files in the ROS format."""
+its field named, params files in the ROS format, docs/control.md's table."""
+import os
+
 import numpy as np
 import pytest
 
@@ -144,3 +146,23 @@ def test_params_file_that_is_not_yaml_is_a_clear_error(tmp_path):
     bad.write_text('/**: [\n')
     with pytest.raises(ControllerParameterError, match='params .*bad.yaml.* is not valid YAML'):
         load_params_file(str(bad), resolve_config)
+
+
+def test_docs_control_md_lists_every_parameter_as_the_table_has_it(repo_root):
+    rows = {}
+    with open(os.path.join(repo_root, 'docs', 'control.md'), encoding='utf-8') as stream:
+        for line in stream:
+            cells = [cell.strip() for cell in line.strip().strip('|').split('|')]
+            if len(cells) == 6 and cells[0].startswith('`'):
+                rows[cells[0].strip('`')] = cells
+    assert list(rows) == [spec.name for spec in PARAMETERS]
+    for spec in PARAMETERS:
+        _, kind, default, bounds, access, _ = rows[spec.name]
+        assert kind == spec.kind.replace('_', ' ')
+        assert access == ('read-only' if spec.read_only else 'live'), spec.name
+        if spec.default is not None:
+            assert default.strip('`') == (str(spec.default).lower() if isinstance(
+                spec.default, bool) else str(spec.default)), spec.name
+        if spec.low is not None:
+            assert bounds == f'[{spec.low:g}, {spec.high:g}]'.replace('e-09', 'e-9').replace(
+                'e+09', 'e9'), spec.name
