@@ -59,7 +59,8 @@ def rerun(bag, params_path, out_folder):
                          'head pose and joint states')
     missing = [n for n in params.joint_names if n not in run.joints.labels]
     if missing:
-        raise RerunError(f'the recorded joint states lack joint {missing[0]!r} of {params.robot.name}')
+        raise RerunError(f'the recorded joint states lack joint {missing[0]!r} of '
+                         f'{params.robot.name}')
     first = max(run.head_pose.times[0], run.joints.times[0])
     last = min(run.head_pose.times[-1], run.joints.times[-1])
     core.activate(_activation_time(run, first))

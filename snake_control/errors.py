@@ -1,4 +1,4 @@
-"""Errors of :mod:`snake_control`: one base, :class:`ControlError`, so that a caller can catch them all.
+"""Errors of :mod:`snake_control`: one base, :class:`ControlError`, for a caller to catch them all.
 
 Each derives from ``ValueError`` (through the base) because callers catch bad configuration as
 ``ValueError``; every message names the field and the value.

@@ -54,7 +54,7 @@ class Experiment:
 
     @property
     def trajectory_config(self):
-        """The trajectory's component list (:func:`snake_control.trajectory.trajectory_from_config`)."""
+        """The trajectory's component list, as ``trajectory_from_config`` takes it."""
         return self.controller.trajectory_components
 
 

@@ -1,4 +1,4 @@
-"""Experiment files: the shipped ones load; the controller block is checked as the node checks it."""
+"""Experiment files: the shipped ones load; the controller block is checked as the node does."""
 import pytest
 
 from snake_common.config import resolve_config, shipped_names
@@ -21,7 +21,8 @@ def test_shipped_experiments_give_the_node_s_parameters(name):
 
 def test_case1_states_the_paper_s_experiment_gains():
     controller = load_experiment('case1').controller
-    assert (controller.K, controller.alpha, controller.a, controller.b) == ((2.0,) * 3, 0.0, 5.0, 1.0)
+    assert (controller.K, controller.alpha, controller.a, controller.b) == (
+        (2.0,) * 3, 0.0, 5.0, 1.0)
     assert controller.desired_trajectory.value(10.0).round(6).tolist() == [0.5, 0.9, 1.570796]
 
 
