@@ -38,14 +38,6 @@ def write_csv(path, result):
                                repr(float(result.cost[row]))])
 
 
-def read_csv(path):
-    """``(header, array)`` of a paper CSV."""
-    with open(path, newline='', encoding='utf-8') as stream:
-        reader = csv.reader(stream)
-        header = next(reader)
-        return header, np.array([[float(value) for value in row] for row in reader])
-
-
 def summarize(name, result):
     """Figures of merit of one run: manipulability of A (final, min, mean over 20-30 s),
     head tracking error after 5 s."""
@@ -102,7 +94,7 @@ def write_summary(out_dir, rows):
 
 
 def run(args):
-    from snake_control.scenario import ScenarioError
+    from snake_control.errors import ScenarioError
     names = list(PAPER_CASES) if args.case == 'all' else [args.case]
     rows = []
     for name in names:

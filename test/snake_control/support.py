@@ -1,9 +1,12 @@
-"""Robots the model tests run on: the paper's two, and random valid descriptions."""
+"""Robots the model tests run on (the paper's two, and random valid descriptions), and the
+controller node built in-process."""
+import contextlib
 import os
 
 import numpy as np
 
-from snake_control.robot import RedundancyConditionError, RobotDescription, load_robot
+from snake_control.errors import RedundancyConditionError
+from snake_control.robot import RobotDescription, load_robot
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), 'config', 'robots')
@@ -39,3 +42,21 @@ def random_valid_robots(count, seed=0, max_links=14):
 
 def all_test_robots():
     return paper_robots() + random_valid_robots(12)
+
+
+@contextlib.contextmanager
+def controller_node_in_process(*ros_arguments):
+    """A :class:`~snake_control.controller_node.ControllerNode` in its own rclpy context, built
+    with ``--ros-args *ros_arguments`` (not spun: its parameters are what a test reads)."""
+    import rclpy
+    from snake_control.controller_node import ControllerNode
+    context = rclpy.Context()
+    rclpy.init(args=['controller_node', '--ros-args', *ros_arguments], context=context)
+    try:
+        node = ControllerNode(context=context)
+        try:
+            yield node
+        finally:
+            node.destroy_node()
+    finally:
+        context.try_shutdown()
