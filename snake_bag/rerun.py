@@ -30,11 +30,10 @@ class RerunError(ValueError):
 
 def build_controller(params_path):
     """``(ControllerParams, ControllerCore)`` from a controller params YAML."""
-    from snake_common.config import resolve_config
     from snake_control.controller_core import ControllerCore
     from snake_control.controller_params import load_params_file
     try:
-        params = load_params_file(params_path, resolve_config)
+        params = load_params_file(params_path)
         return params, ControllerCore(params.robot, params.gains, params.desired_trajectory,
                                       params.joint_names, params.limits)
     except ValueError as error:     # ControlError (the field and the value) or a config file

@@ -1,8 +1,15 @@
 """Where the package's configuration files are, and the one rule that turns a reference into a file.
 
-From a source checkout (or an editable install) the repository's ``config/`` is used, so that an
-edited YAML takes effect at once; from an installed package (colcon / ``ros2 run``) it is
-``<share>/redundant_snake/config`` found through the ament index.
+The configuration folder is the first of these that exists:
+
+1. the repository's ``config/`` beside the Python packages (a source checkout or an editable
+   install), so that an edited YAML takes effect at once;
+2. ``<prefix>/share/redundant_snake/config`` of the prefix this package is installed in (colcon's
+   ``install/redundant_snake``, or a venv): found from this file's own place
+   (``<prefix>/lib/pythonX.Y/site-packages/snake_common/config.py``), so no environment variable
+   is needed;
+3. ``<prefix>/share/redundant_snake/config`` for each prefix of ``AMENT_PREFIX_PATH`` (what the
+   ament index would answer), for an install whose Python files live elsewhere.
 
 Every "name or path" value of the project (a robot, a joint table, a scenario, an experiment, a
 trajectory file, a node's config file) is resolved by :func:`resolve_config`:
@@ -18,8 +25,7 @@ trajectory file, a node's config file) is resolved by :func:`resolve_config`:
 import os
 
 PACKAGE = 'redundant_snake'
-_SOURCE_CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                              'config')
+_PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _YAML_SUFFIXES = ('.yaml', '.yml')
 
 
@@ -27,12 +33,29 @@ class ConfigError(ValueError):
     """A configuration file that cannot be found or read; the message names it."""
 
 
+def config_candidates():
+    """The folders :func:`config_dir` looks in, in order (module docstring)."""
+    share = os.path.join('share', PACKAGE, 'config')
+    # <prefix>/lib/pythonX.Y/site-packages/ -> <prefix>
+    installed_prefix = os.path.dirname(os.path.dirname(os.path.dirname(_PACKAGE_ROOT)))
+    candidates = [os.path.join(_PACKAGE_ROOT, 'config'), os.path.join(installed_prefix, share)]
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix:
+            candidates.append(os.path.join(prefix, share))
+    return candidates
+
+
 def config_dir():
-    """The directory holding ``robots/``, ``scenarios/`` and the nodes' parameter files."""
-    if os.path.isdir(_SOURCE_CONFIG):
-        return _SOURCE_CONFIG
-    from ament_index_python.packages import get_package_share_directory
-    return os.path.join(get_package_share_directory(PACKAGE), 'config')
+    """The directory holding ``robots/``, ``scenarios/`` and the nodes' parameter files.
+
+    :class:`ConfigError` lists where it looked when none of the places exists.
+    """
+    candidates = config_candidates()
+    for candidate in candidates:
+        if os.path.isdir(os.path.join(candidate, 'robots')):
+            return candidate
+    raise ConfigError(f'the configuration of {PACKAGE} is not installed: none of '
+                      f'{", ".join(candidates)} exists')
 
 
 def config_path(*parts):

@@ -39,7 +39,6 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
-from snake_common.config import resolve_config
 from snake_common.node_runtime import run_node
 from snake_common.warning_throttle import WarningThrottle
 from snake_control.controller_core import ControllerCore, null_space_share, passive_reference_names
@@ -77,13 +76,11 @@ class ControllerNode(Node):
         reference = self.declare_parameter(first.name, first.default,
                                            parameter_descriptor(first)).value
         # The robot decides some defaults (K, joint_names, trajectory): declared from its table.
-        defaults = ControllerParams.from_mapping({first.name: reference},
-                                                 resolve_config).ros_parameters()
+        defaults = ControllerParams.from_mapping({first.name: reference}).ros_parameters()
         for spec in PARAMETERS[1:]:
             self.declare_parameter(spec.name, defaults[spec.name], parameter_descriptor(spec))
         self.params = ControllerParams.from_mapping(
-            {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS},
-            resolve_config)
+            {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS})
         params = self.params
         self.robot = params.robot
         rate = params.control_rate

@@ -13,13 +13,10 @@ Defaults that depend on the robot (``3 + s`` components of ``w``, ``s`` passive 
 - ``trajectory``: the paper's experiment ``w_d = [0.5, 1.0 - 0.01 t, pi/2]`` for
   ``x_h, y_h, theta_h`` and 0 (straight) for each passive joint angle.
 
-``robot_description`` and a trajectory file are references ("a name or a path"), resolved by the
-``resolve`` function the constructors are given: :func:`snake_common.config.resolve_config` in
-every caller.  It is passed in rather than imported because ``snake_common.config`` reaches the
-ament index (for an installed package), and this module stays free of ROS.
+``robot_description`` and a trajectory file are references ("a name or a path"), resolved by
+:func:`snake_common.config.resolve_config`.
 
-    >>> from snake_common.config import resolve_config
-    >>> params = ControllerParams.from_mapping({'robot_description': 'eight_link'}, resolve_config)
+    >>> params = ControllerParams.from_mapping({'robot_description': 'eight_link'})
     >>> params.K, params.joint_names[:2], len(params.desired_trajectory)
     ((2.0, 2.0, 2.0, 2.0), ('joint_1', 'joint_2'), 4)
     >>> params.with_changes({'alpha': -1.0})
@@ -33,6 +30,7 @@ import os
 
 import yaml
 
+from snake_common.config import resolve_config
 from snake_common.yaml_values import number, read_yaml
 from snake_control.controller_core import SafetyLimits
 from snake_control.errors import (ControllerParameterError, GainError, RobotDescriptionError,
@@ -175,14 +173,14 @@ def robot_defaults(robot):
             'trajectory': default_trajectory(robot)}
 
 
-def trajectory_document(text, resolve, relative_to=None, where=''):
+def trajectory_document(text, relative_to=None, where=''):
     """The component list that the ``trajectory`` text gives: YAML text of the list, or a
     reference to a YAML file holding that list (or a ``scenario:`` with a ``trajectory:``)."""
     label = where + 'trajectory'
     text = text.strip()
     if text.endswith(('.yaml', '.yml')) and '\n' not in text:
         try:
-            path = resolve(text, 'scenarios', relative_to, field=label)
+            path = resolve_config(text, 'scenarios', relative_to, field=label)
         except ValueError as error:
             raise TrajectoryError(str(error)) from None
         document = read_yaml(path, TrajectoryError, label)
@@ -195,12 +193,12 @@ def trajectory_document(text, resolve, relative_to=None, where=''):
         raise TrajectoryError(f'{label}: not valid YAML: {error}') from None
 
 
-def load_robot_reference(reference, resolve, relative_to=None, where=''):
+def load_robot_reference(reference, relative_to=None, where=''):
     """The robot a ``robot_description`` value names (empty: seven_link)."""
     reference = reference.strip() or DEFAULT_ROBOT
     try:
-        return load_robot(resolve(reference, 'robots', relative_to,
-                                  field=where + 'robot_description'))
+        return load_robot(resolve_config(reference, 'robots', relative_to,
+                                         field=where + 'robot_description'))
     except RobotDescriptionError:
         raise
     except ValueError as error:
@@ -232,7 +230,6 @@ class ControllerParams:
     autostart: bool
     tick_on_pose: bool
     robot: object = field(compare=False, repr=False)
-    resolve: object = field(compare=False, repr=False)
     relative_to: str = field(default=None, compare=False, repr=False)
     where: str = field(default='', compare=False, repr=False)
     desired_trajectory: object = field(init=False, compare=False, repr=False)
@@ -256,13 +253,13 @@ class ControllerParams:
             raise ControllerParameterError(
                 f'{where}joint_names: must name the {robot.links - 1} joints of {robot.name} '
                 f'once each, got {list(names)!r}')
-        document = trajectory_document(self.trajectory, self.resolve, self.relative_to, where)
+        document = trajectory_document(self.trajectory, self.relative_to, where)
         object.__setattr__(self, 'desired_trajectory', trajectory_from_config(
             document, robot.controlled_dim, where + 'trajectory'))
         object.__setattr__(self, 'trajectory_components', document)
 
     @classmethod
-    def from_mapping(cls, values, resolve, relative_to=None, where='', expressions=False):
+    def from_mapping(cls, values, relative_to=None, where='', expressions=False):
         """From ``{parameter name: value}`` (a ROS parameter mapping, a params YAML's
         ``ros__parameters``); missing parameters take their defaults.  ``expressions``: numbers
         may be strings with pi (experiment files).  Unknown names are an error."""
@@ -273,11 +270,11 @@ class ControllerParams:
         given = {name: _coerce(SPECS[name], value, where, expressions)
                  for name, value in values.items() if name in SPECS}
         reference = given.get('robot_description', DEFAULT_ROBOT)
-        robot = load_robot_reference(reference, resolve, relative_to, where)
+        robot = load_robot_reference(reference, relative_to, where)
         merged = {spec.name: spec.default for spec in PARAMETERS}
         merged.update(robot_defaults(robot))
         merged.update(given)
-        return cls(**merged, robot=robot, resolve=resolve, relative_to=relative_to, where=where)
+        return cls(**merged, robot=robot, relative_to=relative_to, where=where)
 
     def with_changes(self, changes, expressions=False):
         """A new :class:`ControllerParams` with ``{name: value}`` changed (validated as a whole).
@@ -291,8 +288,8 @@ class ControllerParams:
                    for name, value in changes.items()}
         robot = self.robot
         if coerced.get('robot_description', self.robot_description) != self.robot_description:
-            robot = load_robot_reference(coerced['robot_description'], self.resolve,
-                                         self.relative_to, self.where)
+            robot = load_robot_reference(coerced['robot_description'], self.relative_to,
+                                         self.where)
         return replace(self, robot=robot, **coerced)
 
     def ros_parameters(self):
@@ -332,9 +329,9 @@ def ros_parameters_of(document, source='params', node_name='controller_node'):
     return values
 
 
-def load_params_file(path, resolve):
+def load_params_file(path):
     """:class:`ControllerParams` from a params YAML (``config/controller.yaml``'s format);
     relative references are resolved against the file's folder."""
     document = read_yaml(path, ControllerParameterError, 'params')
     values = ros_parameters_of(document, f'params {path}')
-    return ControllerParams.from_mapping(values, resolve, os.path.dirname(os.path.abspath(path)))
+    return ControllerParams.from_mapping(values, os.path.dirname(os.path.abspath(path)))

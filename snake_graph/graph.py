@@ -200,15 +200,9 @@ class ExperimentGraph:
     def parameters(self):
         """name -> parameter dict of each node (written as ROS params YAML)."""
         experiment = self.experiment
-        gains = experiment.gains
-        controller = {
-            'robot_description': experiment.robot_path, 'K': [float(k) for k in gains.K],
-            'alpha': float(gains.alpha), 'a': float(gains.a), 'b': float(gains.b),
-            'trajectory': yaml.safe_dump(experiment.trajectory_config, default_flow_style=True,
-                                         width=10000).strip(),
-            'control_rate': 100.0, 'input_timeout': 0.1, 'autostart': False,
-        }
-        controller.update(self.controller_overrides)
+        # Every controller parameter, checked before any process starts.
+        controller = experiment.controller.with_changes(self.controller_overrides) \
+            .ros_parameters()
         parameters = {
             'sim': {'experiment': experiment.source, 'port_link': self.port_link},
             'driver': {'port': self.port_link, 'joint_table': experiment.joint_table_path,

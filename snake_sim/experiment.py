@@ -80,7 +80,7 @@ def load_experiment(name_or_path):
             raise ScenarioError(f'controller: unknown field {unknown[0]!r} (known: '
                                 f'{", ".join(CONTROLLER_FIELDS)})')
         controller = ControllerParams.from_mapping(
-            dict(block, robot_description=robot_path), resolve_config, folder,
+            dict(block, robot_description=robot_path), folder,
             where='controller.', expressions=True)
         robot = controller.robot
         simulation = dict(SIMULATION_DEFAULTS)

@@ -79,12 +79,16 @@ def test_every_snake_subcommand_answers_help(workspace):
         assert f'snake {name}' in completed.stdout, name
 
 
-def test_installed_package_finds_its_config_through_the_ament_index(workspace, tmp_path):
+@pytest.mark.parametrize('ament_prefix_path', ['set by setup.sh', 'unset'])
+def test_installed_package_finds_its_config(workspace, tmp_path, ament_prefix_path):
     share = workspace / 'install' / 'redundant_snake' / 'share'
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'redundant_snake').is_file()
     assert (share / 'redundant_snake' / 'package.xml').is_file()
     assert (share / 'redundant_snake' / 'config' / 'robots' / 'seven_link.yaml').is_file()
     environment = installed_env(workspace)
+    if ament_prefix_path == 'unset':
+        # The package knows its own prefix: no environment variable is needed.
+        del environment['AMENT_PREFIX_PATH']
     completed = subprocess.run(
         [sys.executable, '-c', 'import snake_common.config as p; print(p.config_dir())'],
         capture_output=True, text=True, env=environment, timeout=60, cwd=tmp_path)

@@ -29,7 +29,8 @@ ALLOWED = {
 #: the model, the law, the cost and the trajectories: numpy (and the YAML reading they share)
 PURE_MODULES = ('snake_control.robot', 'snake_control.kinematics', 'snake_control.cost',
                 'snake_control.law', 'snake_control.trajectory', 'snake_control.simulation',
-                'snake_control.controller_core', 'snake_control.controller_params')
+                'snake_control.scenario', 'snake_control.controller_core',
+                'snake_control.controller_params')
 #: what a pure module must not reach, directly or through the project's modules it imports
 IMPURE_ROOTS = ('rclpy', 'matplotlib', 'ament_index_python', 'rcl_interfaces', 'cv2')
 

@@ -10,7 +10,7 @@ import pytest
 from msg_schemas.contract import TOPICS
 from snake_control.law import ControlGains, control_input
 from snake_control.robot import load_robot
-from snake_common.config import config_path, resolve_config, shipped_names
+from snake_common.config import config_path, shipped_names
 from snake_control.controller_params import PARAMETERS, ControllerParams
 from test.snake_control.support import controller_node_in_process
 from test.support import RosTestNode, start_process, stop_process
@@ -114,7 +114,7 @@ def test_controller_node_end_to_end(controller):
 
 @pytest.mark.parametrize('robot_name', shipped_names('robots'))
 def test_the_declared_defaults_are_controller_params_defaults(robot_name):
-    expected = ControllerParams.from_mapping({'robot_description': robot_name}, resolve_config)
+    expected = ControllerParams.from_mapping({'robot_description': robot_name})
     with controller_node_in_process('-p', f'robot_description:={robot_name}') as node:
         declared = {spec.name: node.get_parameter(spec.name).value for spec in PARAMETERS}
         assert {name: (list(value) if isinstance(value, (list, tuple, array.array)) else value)

@@ -5,7 +5,7 @@ import os
 import numpy as np
 import pytest
 
-from snake_common.config import config_path, resolve_config, shipped_names
+from snake_common.config import config_path, shipped_names
 from snake_control.controller_params import (PARAMETERS, ControllerParams, load_params_file,
                                              ros_parameters_of)
 from snake_control.errors import (ControllerParameterError, ControlError, GainError,
@@ -14,7 +14,7 @@ from snake_control.robot import load_robot
 
 
 def defaults(robot_name):
-    return ControllerParams.from_mapping({'robot_description': robot_name}, resolve_config)
+    return ControllerParams.from_mapping({'robot_description': robot_name})
 
 
 @pytest.mark.parametrize('robot_name', shipped_names('robots'))
@@ -31,7 +31,7 @@ def test_robot_dependent_defaults_follow_the_rule(robot_name):
 
 
 def test_the_fixed_defaults_are_the_table_s():
-    params = ControllerParams.from_mapping({}, resolve_config)
+    params = ControllerParams.from_mapping({})
     assert params.robot_description == 'seven_link'
     for spec in PARAMETERS:
         if spec.default is not None:
@@ -39,7 +39,7 @@ def test_the_fixed_defaults_are_the_table_s():
 
 
 def test_the_shipped_controller_yaml_loads():
-    params = load_params_file(config_path('controller.yaml'), resolve_config)
+    params = load_params_file(config_path('controller.yaml'))
     assert (params.robot.name, params.K, params.alpha, params.autostart) == (
         'seven_link', (2.0, 2.0, 2.0), 0.005, False)
     assert params == defaults('seven_link').with_changes({'alpha': 0.005})
@@ -50,7 +50,7 @@ def test_ros_parameters_give_back_the_same_params():
     values = params.ros_parameters()
     assert [spec.name for spec in PARAMETERS] == list(values)
     assert values['K'] == [1.0, 2.0, 3.0, 4.0] and isinstance(values['joint_names'], list)
-    assert ControllerParams.from_mapping(values, resolve_config) == params
+    assert ControllerParams.from_mapping(values) == params
 
 
 @pytest.mark.parametrize('name, value, error, text', [
@@ -82,7 +82,7 @@ def test_ros_parameters_give_back_the_same_params():
 ])
 def test_each_bad_value_is_rejected_naming_the_field(name, value, error, text):
     with pytest.raises(error) as raised:
-        ControllerParams.from_mapping({name: value}, resolve_config)
+        ControllerParams.from_mapping({name: value})
     assert text in str(raised.value)
     assert isinstance(raised.value, ControlError) and isinstance(raised.value, ValueError)
     if name not in ('robot_description', 'kp'):
@@ -105,14 +105,14 @@ def test_experiment_blocks_may_write_numbers_as_expressions_and_the_trajectory_a
         {'K': ['pi', 2, 2], 'alpha': '0.001 * 5', 'trajectory': [
             {'type': 'constant', 'value': 0}, {'type': 'constant', 'value': 0},
             {'type': 'constant', 'value': 'pi/2'}]},
-        resolve_config, where='controller.', expressions=True)
+        where='controller.', expressions=True)
     assert params.K == (np.pi, 2.0, 2.0) and params.alpha == 0.005
     assert params.trajectory_components[2] == {'type': 'constant', 'value': 'pi/2'}
     with pytest.raises(GainError, match=r"controller.K\[0\]: 'pie' is not a number"):
-        ControllerParams.from_mapping({'K': ['pie', 2, 2]}, resolve_config, where='controller.',
+        ControllerParams.from_mapping({'K': ['pie', 2, 2]}, where='controller.',
                                       expressions=True)
     with pytest.raises(GainError, match="K: must be a list"):
-        ControllerParams.from_mapping({'K': 'pi'}, resolve_config)   # not without expressions
+        ControllerParams.from_mapping({'K': 'pi'})   # not without expressions
 
 
 def test_a_trajectory_file_is_resolved_against_the_params_file(tmp_path):
@@ -122,7 +122,7 @@ def test_a_trajectory_file_is_resolved_against_the_params_file(tmp_path):
     params_file = tmp_path / 'params.yaml'
     params_file.write_text("/**:\n  ros__parameters:\n    trajectory: ./my_path.yaml\n"
                            "controller_node:\n  ros__parameters:\n    alpha: 0.002\n")
-    params = load_params_file(str(params_file), resolve_config)
+    params = load_params_file(str(params_file))
     assert params.desired_trajectory.value(0.0).tolist() == [0.1, 0.2, 0.3]
     assert params.alpha == 0.002
     assert params.relative_to == str(tmp_path)
@@ -137,7 +137,7 @@ def test_params_file_entries_are_the_wildcard_and_the_controller_s():
     with pytest.raises(ControllerParameterError, match='no "/\\*\\*:" or "controller_node:"'):
         ros_parameters_of({'a_node': {'ros__parameters': {}}, 'b_node': {'ros__parameters': {}}})
     # every ROS node has use_sim_time: a params file may set it for the controller too
-    assert ControllerParams.from_mapping({'use_sim_time': False}, resolve_config) == \
+    assert ControllerParams.from_mapping({'use_sim_time': False}) == \
         defaults('seven_link')
 
 
@@ -145,7 +145,7 @@ def test_params_file_that_is_not_yaml_is_a_clear_error(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('/**: [\n')
     with pytest.raises(ControllerParameterError, match='params .*bad.yaml.* is not valid YAML'):
-        load_params_file(str(bad), resolve_config)
+        load_params_file(str(bad))
 
 
 def test_docs_control_md_lists_every_parameter_as_the_table_has_it(repo_root):

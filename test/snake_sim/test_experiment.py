@@ -1,7 +1,7 @@
 """Experiment files: the shipped ones load; the controller block is checked as the node does."""
 import pytest
 
-from snake_common.config import resolve_config, shipped_names
+from snake_common.config import shipped_names
 from snake_control.controller_params import ControllerParams
 from snake_control.errors import ScenarioError
 from snake_sim.experiment import load_experiment
@@ -16,7 +16,7 @@ def test_shipped_experiments_give_the_node_s_parameters(name):
     assert experiment.gains == controller.gains
     assert len(experiment.trajectory_config) == experiment.robot.controlled_dim
     # what the node would declare from these values is the same parameter set
-    assert ControllerParams.from_mapping(controller.ros_parameters(), resolve_config) == controller
+    assert ControllerParams.from_mapping(controller.ros_parameters()) == controller
 
 
 def test_case1_states_the_paper_s_experiment_gains():
