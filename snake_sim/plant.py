@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from snake_control.kinematics import plant_w_rate, state_indices
+from snake_sim.errors import SimulationConfigError
 
 
 @dataclass
@@ -35,11 +36,11 @@ class KinematicPlant:
 
     def __init__(self, robot, initial_q, lateral_slip=0.0, rng=None):
         if lateral_slip < 0:
-            raise ValueError(f'lateral_slip must be >= 0, got {lateral_slip!r}')
+            raise SimulationConfigError(f'lateral_slip must be >= 0, got {lateral_slip!r}')
         self.robot = robot
         self.state = PlantState(np.asarray(initial_q, dtype=float).copy())
         if self.state.q.shape != (robot.links + 2,):
-            raise ValueError(f'initial q must have {robot.links + 2} entries, got '
+            raise SimulationConfigError(f'initial q must have {robot.links + 2} entries, got '
                              f'{self.state.q.shape}')
         self.lateral_slip = float(lateral_slip)
         self.rng = rng if rng is not None else np.random.default_rng(0)

@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from snake_vision.blob_detection import FrameImage
-from snake_vision.marker_tracker import MarkerTracker, MeasurementError
+from snake_vision.errors import MeasurementError
+from snake_vision.marker_tracker import MarkerTracker
 from snake_vision.stereo_geometry import StereoGeometry
 
 

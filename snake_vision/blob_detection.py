@@ -20,15 +20,14 @@ import math
 import cv2
 import numpy as np
 
+from snake_vision.errors import DetectionError
+from snake_vision.marker_config import COLOUR
+
 _KERNEL = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3, 3))
 _PAD = 4            # refinement window margin around a blob's bounding box [px]
 _SUPPORT_GROW = 2   # dilation (iterations) of the blob mask the centroid integrates over
 _RING_GROW = 3      # pixels beyond this dilation are background
 _SIMD_BLOCK = 64    # pixels per row OpenCV's vectorized colour conversion handles at once
-
-
-class DetectionError(ValueError):
-    """The image cannot be searched with the given marker appearance (e.g. colour on mono8)."""
 
 
 @dataclass(frozen=True)
@@ -196,7 +195,6 @@ def _median(values):
 def search(frame, layout, marker_index, window=None):
     """Blobs of marker ``marker_index`` (colour mode) or of any marker (brightness mode) in
     ``window`` (``(x0, y0, x1, y1)``) or the full frame (``None``)."""
-    from snake_vision.marker_config import COLOUR
     if layout.detection == COLOUR:
         marker = layout.markers[marker_index]
         mask = colour_mask(frame, marker.hsv_low, marker.hsv_high, window)

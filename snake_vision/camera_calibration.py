@@ -31,9 +31,7 @@ import sys
 import numpy as np
 import yaml
 
-
-class CalibrationError(RuntimeError):
-    """The images or the targets do not allow a calibration; the message says why."""
+from snake_vision.errors import CalibrationError, CameraConfigError
 
 
 @dataclass(frozen=True)
@@ -347,8 +345,7 @@ def calibrate(left_image, right_image, intrinsics, targets, prior, max_associati
 def run(args):
     import cv2
 
-    from snake_vision.camera_model import (CameraConfigError, load_extrinsics,
-                                           load_stereo_intrinsics, write_extrinsics)
+    from snake_vision.camera_model import load_extrinsics, load_stereo_intrinsics, write_extrinsics
     try:
         intrinsics = load_stereo_intrinsics(args.cameras)
         prior = load_extrinsics(args.initial)

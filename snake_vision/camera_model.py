@@ -24,11 +24,9 @@ import os
 
 import numpy as np
 import yaml
+
 from snake_common.yaml_values import read_yaml_section
-
-
-class CameraConfigError(ValueError):
-    """A camera configuration (YAML or CameraInfo) that is malformed; the message names the field."""
+from snake_vision.errors import CameraConfigError
 
 
 @dataclass(frozen=True)
@@ -71,13 +69,6 @@ class StereoIntrinsics:
         p_right = p_left.copy()
         p_right[0, 3] = -self.fx * self.baseline
         return p_left, p_right
-
-    def scaled(self, width, height):
-        """The same field of view at another resolution (for benchmarks)."""
-        sx, sy = width / self.width, height / self.height
-        return StereoIntrinsics(width, height, self.fx * sx, self.fy * sy,
-                                (self.cx + 0.5) * sx - 0.5, (self.cy + 0.5) * sy - 0.5,
-                                self.baseline, self.left_frame_id, self.right_frame_id)
 
 
 @dataclass(frozen=True)
@@ -253,11 +244,6 @@ def write_extrinsics(path, extrinsics, comment=''):
         stream.write(header)
         yaml.safe_dump({'extrinsics': extrinsics_to_dict(extrinsics)}, stream,
                        default_flow_style=None, sort_keys=False)
-
-
-def look_down_rotation():
-    """``R_wc`` of a camera looking straight down: camera x = world +x, camera y = world -y."""
-    return np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
 
 
 def projection_matrices_from_camera_info(left_p, right_p, left_size, right_size):

@@ -10,24 +10,17 @@ Reason keys (counted separately): ``no_camera_info``, ``camera_info_invalid``, `
 ``unsupported_image``).
 """
 from collections import Counter, deque
-from dataclasses import dataclass
 import math
 
 import numpy as np
 
-from snake_vision.blob_detection import DetectionError, FrameImage
-from snake_vision.camera_model import CameraConfigError, projection_matrices_from_camera_info
-from snake_vision.image_conversion import ImageConversionError, image_to_array
-from snake_vision.marker_tracker import MarkerTracker, MeasurementError
+from snake_vision.blob_detection import FrameImage
+from snake_vision.camera_model import projection_matrices_from_camera_info
+from snake_vision.errors import (CameraConfigError, DetectionError, FrameRejected,
+                                 ImageConversionError, MeasurementError)
+from snake_vision.image_conversion import image_to_array
+from snake_vision.marker_tracker import MarkerTracker
 from snake_vision.stereo_geometry import StereoGeometry
-
-
-class FrameRejected(Exception):
-    """No pose for this pair; ``reason`` is a key (module docstring)."""
-
-    def __init__(self, reason, message):
-        super().__init__(message)
-        self.reason = reason
 
 
 def stamp_to_ns(stamp):
@@ -129,12 +122,6 @@ class StereoFrameProcessor:
             return self.tracker.measure(self._geometry, left, right)
         except MeasurementError as error:
             raise FrameRejected(error.reason, str(error)) from None
-
-
-@dataclass
-class _Window:
-    pairs: int = 0
-    poses: int = 0
 
 
 class VisionStatistics:

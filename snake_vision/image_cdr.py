@@ -24,12 +24,10 @@ import struct
 
 import numpy as np
 
+from snake_vision.errors import ImageCdrError
+
 _ENCAPSULATION_LE = b'\x00\x01\x00\x00'
 _CHANNELS = {'bgr8': 3, 'rgb8': 3, 'mono8': 1}
-
-
-class ImageCdrError(ValueError):
-    """Bytes that are not a little-endian CDR ``sensor_msgs/Image``."""
 
 
 @dataclass(frozen=True)

@@ -10,12 +10,10 @@ message class.
 """
 import numpy as np
 
+from snake_vision.errors import ImageConversionError
+
 #: encoding -> (channels, channel order as the detector understands it)
 ENCODINGS = {'bgr8': (3, 'bgr'), 'rgb8': (3, 'rgb'), 'mono8': (1, 'mono')}
-
-
-class ImageConversionError(ValueError):
-    """An Image message that cannot be read as a supported 8-bit image."""
 
 
 def image_to_array(message):

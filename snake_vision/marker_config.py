@@ -17,14 +17,12 @@ import math
 import os
 
 import numpy as np
+
 from snake_common.yaml_values import read_yaml_section
+from snake_vision.errors import MarkerConfigError
 
 COLOUR = 'colour'
 BRIGHTNESS = 'brightness'
-
-
-class MarkerConfigError(ValueError):
-    """A malformed marker configuration; the message names the field and the value."""
 
 
 @dataclass(frozen=True)

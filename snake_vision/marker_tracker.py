@@ -24,21 +24,14 @@ import math
 
 import numpy as np
 
-from snake_vision.blob_detection import DetectionError, search
+from snake_vision.blob_detection import search
+from snake_vision.errors import DetectionError, MeasurementError
 from snake_vision.marker_config import COLOUR
 from snake_vision.stereo_geometry import head_pose_from_markers
 
 #: reason keys of :class:`MeasurementError` (counted separately by the node)
 REASONS = ('marker_missing', 'no_stereo_match', 'bad_geometry', 'unsupported_image')
 _MAX_STEREO_POINTS = 8   # brightness mode: candidates kept for the assignment search
-
-
-class MeasurementError(Exception):
-    """No pose for this frame; ``reason`` is one of :data:`REASONS`."""
-
-    def __init__(self, reason, message):
-        super().__init__(message)
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -77,11 +70,6 @@ class MarkerTracker:
 
     def reset(self):
         self._tracks = [None] * len(self.layout.markers)
-
-    @property
-    def tracks(self):
-        """Last detection of each marker ``((u_l, v_l), (u_r, v_r))`` or ``None``."""
-        return [None if t is None else (t.left, t.right) for t in self._tracks]
 
     # -- the frame -----------------------------------------------------------------------------
     def measure(self, geometry, left, right):

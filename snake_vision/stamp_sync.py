@@ -7,15 +7,17 @@ full buffer.  Pure; stamps are integer nanoseconds.
 """
 from collections import deque
 
+from snake_vision.errors import StampSyncError
+
 LEFT, RIGHT = 0, 1
 
 
 class StampSynchronizer:
     def __init__(self, tolerance_ns, capacity=8):
         if tolerance_ns < 0:
-            raise ValueError(f'tolerance_ns must be >= 0, got {tolerance_ns}')
+            raise StampSyncError(f'tolerance_ns must be >= 0, got {tolerance_ns}')
         if capacity < 1:
-            raise ValueError(f'capacity must be >= 1, got {capacity}')
+            raise StampSyncError(f'capacity must be >= 1, got {capacity}')
         self.tolerance_ns = int(tolerance_ns)
         self._buffers = (deque(), deque())
         self._capacity = capacity
@@ -26,7 +28,7 @@ class StampSynchronizer:
         """Add ``item`` of ``side`` (:data:`LEFT`/:data:`RIGHT`); returns
         ``(left_stamp_ns, left_item, right_item)`` if it completes a pair, else ``None``."""
         if side not in (LEFT, RIGHT):
-            raise ValueError(f'side must be LEFT (0) or RIGHT (1), got {side!r}')
+            raise StampSyncError(f'side must be LEFT (0) or RIGHT (1), got {side!r}')
         other = self._buffers[1 - side]
         best = None
         for index, (other_stamp, _) in enumerate(other):
@@ -52,8 +54,3 @@ class StampSynchronizer:
         if side == LEFT:
             return stamp_ns, item, other_item
         return other_stamp, other_item, item
-
-    def clear(self):
-        self.dropped += len(self._buffers[0]) + len(self._buffers[1])
-        for buffer in self._buffers:
-            buffer.clear()

@@ -87,16 +87,6 @@ class StereoGeometry:
         return np.column_stack([(bb * ar - ab * br) / determinant,
                                 (aa * br - ab * ar) / determinant])
 
-    def project(self, world_points):
-        """World points (N, 3) -> ``(left (N, 2), right (N, 2))`` pixels."""
-        homogeneous = np.hstack([np.asarray(world_points, dtype=float),
-                                 np.ones((len(world_points), 1))])
-        out = []
-        for p in (self.world_p_left, self.world_p_right):
-            projected = homogeneous @ p.T
-            out.append(projected[:, :2] / projected[:, 2:3])
-        return out[0], out[1]
-
 
 def head_pose_from_markers(points_xy, distances):
     """Fit ``(x_h, y_h, theta_h)`` to marker positions ``points_xy`` (k, 2) at ``distances``

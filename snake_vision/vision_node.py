@@ -30,13 +30,14 @@ from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import yaw_quaternion
-from snake_vision.image_cdr import ImageCdrError, decode_image
 from snake_common.config import config_path
-from snake_vision.camera_model import CameraConfigError, load_extrinsics
 from snake_common.warning_throttle import WarningThrottle
-from snake_vision.frame_processor import (FrameRejected, StereoFrameProcessor, VisionStatistics,
-                                          stamp_to_ns)
-from snake_vision.marker_config import MarkerConfigError, load_marker_layout
+from snake_vision.camera_model import load_extrinsics
+from snake_vision.errors import (CameraConfigError, FrameRejected, ImageCdrError,
+                                 MarkerConfigError)
+from snake_vision.frame_processor import StereoFrameProcessor, VisionStatistics, stamp_to_ns
+from snake_vision.image_cdr import decode_image
+from snake_vision.marker_config import load_marker_layout
 from snake_vision.stamp_sync import LEFT, RIGHT, StampSynchronizer
 
 NODE_NAME = 'vision_node'

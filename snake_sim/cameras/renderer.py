@@ -35,16 +35,13 @@ import cv2
 import numpy as np
 import yaml
 
+from snake_sim.errors import SceneConfigError
 from snake_vision.floor_shapes import convex_polygon_test
 
 _SHIFT = 4                    # fixed-point bits for cv2 polygon vertices (1/16 px)
 _NOISE_MARGIN = 64            # pool is this much larger than the image in each direction
 _NOISE_POOL_SEED = 20240601
 _TILE = 64                    # largest patch [px] a floor polygon is supersampled in at once
-
-
-class SceneConfigError(ValueError):
-    """A malformed scene (appearance) configuration."""
 
 
 @dataclass(frozen=True)

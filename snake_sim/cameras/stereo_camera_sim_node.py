@@ -29,17 +29,32 @@ from msg_schemas.planar import fill_planar_pose
 from snake_common.config import config_path
 from snake_control.errors import RobotDescriptionError
 from snake_control.robot import load_robot
-from snake_vision.camera_model import CameraConfigError, load_stereo_rig
-from snake_vision.marker_config import MarkerConfigError, load_marker_layout
+from snake_sim.cameras.renderer import StereoRenderer, load_scene
 from snake_sim.cameras.stereo_publisher import StereoPairPublisher
-from snake_sim.cameras.renderer import SceneConfigError, StereoRenderer, load_scene
+from snake_sim.errors import SceneConfigError, ScriptedMotionError
+from snake_vision.camera_model import load_stereo_rig
+from snake_vision.errors import CameraConfigError, MarkerConfigError
+from snake_vision.marker_config import load_marker_layout
 
 NODE_NAME = 'stereo_camera_sim_node'
 MOTIONS = ('fixed', 'circle')
 
 
-class ConfigurationError(ValueError):
-    """A bad ``configuration`` / ``motion`` parameter."""
+def checked_configuration(values, links):
+    """``q`` (array) of the ``configuration`` parameter for a robot of ``links`` links."""
+    q = np.asarray(values, dtype=float)
+    if q.shape != (links + 2,) or not np.all(np.isfinite(q)):
+        raise ScriptedMotionError(
+            f'configuration must be {links + 2} finite numbers [x_h, y_h, theta_h, '
+            f'phi_1..phi_{links - 1}], got {list(values)}')
+    return q
+
+
+def checked_motion(value):
+    """The ``motion`` parameter, one of :data:`MOTIONS`."""
+    if value not in MOTIONS:
+        raise ScriptedMotionError(f'motion must be one of {MOTIONS}, got {value!r}')
+    return value
 
 
 def scripted_configuration(base_q, motion, t, radius, period):
@@ -50,13 +65,15 @@ def scripted_configuration(base_q, motion, t, radius, period):
     angle = 2.0 * math.pi * t / period
     q[0] = base_q[0] + radius * math.cos(angle)
     q[1] = base_q[1] + radius * math.sin(angle)
-    # Head-first motion is along -(cos theta_h, sin theta_h) (docs/conventions.md, section 1); the circle's
-    # counter-clockwise tangent is angle + pi/2, so theta_h = angle - pi/2.
+    # Head-first motion is along -(cos theta_h, sin theta_h) (conventions section 1); the
+    # circle's counter-clockwise tangent is angle + pi/2, so theta_h = angle - pi/2.
     q[2] = angle - math.pi / 2.0
     return q
 
 
 class StereoCameraSimNode(Node):
+    """The simulated cameras; ``configuration`` and ``motion`` may change while it runs."""
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         read_only = dict(read_only=True)
@@ -108,7 +125,9 @@ class StereoCameraSimNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.05, to_value=4.0)],
             **read_only))
         self.declare_parameter('seed', 0, ParameterDescriptor(
-            description='Noise generator seed.', **read_only))
+            description='Noise generator seed.',
+            integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)],
+            **read_only))
         self.declare_parameter('frame_count', 0, ParameterDescriptor(
             description='Stop after this many pairs (0 = never).',
             integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]))
@@ -119,9 +138,9 @@ class StereoCameraSimNode(Node):
             description='Also publish the true head pose on sim_true_head_pose.', **read_only))
 
         self._robot = robot
-        self._configuration = self._checked_configuration(
-            self.get_parameter('configuration').value)
-        self._motion = self._checked_motion(self.get_parameter('motion').value)
+        self._configuration = checked_configuration(self.get_parameter('configuration').value,
+                                                    robot.links)
+        self._motion = checked_motion(self.get_parameter('motion').value)
         self.renderer = StereoRenderer(rig, layout, robot, scene).with_scene(
             noise_sigma=self.get_parameter('noise_sigma').value,
             blur_sigma=self.get_parameter('blur_sigma').value,
@@ -142,28 +161,15 @@ class StereoCameraSimNode(Node):
         self.get_logger().info(f'rendering {rig.intrinsics.width}x{rig.intrinsics.height} stereo '
                                f'pairs at {1.0 / period:.1f} Hz, motion {self._motion}')
 
-    def _checked_configuration(self, values):
-        q = np.asarray(values, dtype=float)
-        if q.shape != (self._robot.links + 2,) or not np.all(np.isfinite(q)):
-            raise ConfigurationError(
-                f'configuration must be {self._robot.links + 2} finite numbers [x_h, y_h, '
-                f'theta_h, phi_1..phi_{self._robot.links - 1}], got {list(values)}')
-        return q
-
-    @staticmethod
-    def _checked_motion(value):
-        if value not in MOTIONS:
-            raise ConfigurationError(f'motion must be one of {MOTIONS}, got {value!r}')
-        return value
-
     def _on_set_parameters(self, parameters):
         for parameter in parameters:
             try:
                 if parameter.name == 'configuration':
-                    self._configuration = self._checked_configuration(parameter.value)
+                    self._configuration = checked_configuration(parameter.value,
+                                                                self._robot.links)
                 elif parameter.name == 'motion':
-                    self._motion = self._checked_motion(parameter.value)
-            except ConfigurationError as error:
+                    self._motion = checked_motion(parameter.value)
+            except ScriptedMotionError as error:
                 return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
@@ -203,7 +209,7 @@ def main(argv=None):
     from snake_common.node_runtime import run_node
     return run_node(StereoCameraSimNode, NODE_NAME, __doc__, argv,
                     startup_errors=(MarkerConfigError, CameraConfigError, SceneConfigError,
-                                    RobotDescriptionError, ConfigurationError, ParameterException))
+                                    RobotDescriptionError, ScriptedMotionError, ParameterException))
 
 
 if __name__ == '__main__':

@@ -1,4 +1,4 @@
-"""Shared set-up of the vision tests (imported by name: the test dirs have no __init__.py)."""
+"""Shared set-up of the vision and simulated-camera tests: config paths, the default renderer."""
 import functools
 import math
 import os
@@ -27,3 +27,8 @@ def configuration(x, y, theta, joints=(0.3, -0.2, 0.4, 0.1, -0.3, 0.2)):
 
 def angle_error(a, b):
     return abs(math.remainder(a - b, 2.0 * math.pi))
+
+
+def look_down_rotation():
+    """``R_wc`` of a camera looking straight down: camera x = world +x, camera y = world -y."""
+    return np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])

@@ -10,9 +10,10 @@ import pytest
 from snake_vision import camera_calibration
 from snake_vision.accuracy import evaluate, geometry_of
 from snake_vision.camera_model import (CameraPose, StereoExtrinsics, StereoRig, load_extrinsics,
-                                       load_stereo_intrinsics, look_down_rotation)
+                                       load_stereo_intrinsics)
 from snake_sim.cameras.renderer import StereoRenderer
-from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, TARGETS, default_renderer
+from test.snake_vision.support import (CAMERAS, CONFIG, EXTRINSICS, TARGETS, default_renderer,
+                                       look_down_rotation)
 
 CHECKERBOARD = CONFIG + '/vision/floor_checkerboard.yaml'
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from snake_vision.camera_model import load_extrinsics
-from snake_vision.frame_processor import FrameRejected, StereoFrameProcessor, VisionStatistics
+from snake_vision.errors import FrameRejected
+from snake_vision.frame_processor import StereoFrameProcessor, VisionStatistics
 from snake_vision.image_conversion import array_to_image
 from test.snake_vision.support import EXTRINSICS, configuration, default_renderer
 

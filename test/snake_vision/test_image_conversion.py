@@ -4,7 +4,8 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 
-from snake_vision.image_conversion import ImageConversionError, array_to_image, image_to_array
+from snake_vision.errors import ImageConversionError
+from snake_vision.image_conversion import array_to_image, image_to_array
 
 
 @pytest.mark.parametrize('encoding, shape, order', [('bgr8', (5, 7, 3), 'bgr'),

@@ -1,16 +1,15 @@
-"""Camera and marker YAML, and the CameraInfo P checks."""
+"""Camera YAML (intrinsics, extrinsics, the rig) and the CameraInfo P checks."""
 import math
 
 import numpy as np
 import pytest
 import yaml
 
-from snake_vision.camera_model import (CameraConfigError, CameraPose, StereoExtrinsics,
-                                       load_extrinsics, load_stereo_intrinsics, load_stereo_rig,
-                                       look_down_rotation, projection_matrices_from_camera_info,
-                                       write_extrinsics)
-from snake_vision.marker_config import MarkerConfigError, layout_from_dict, load_marker_layout
-from test.snake_vision.support import CAMERAS, EXTRINSICS, MARKERS
+from snake_vision.camera_model import (CameraPose, StereoExtrinsics, load_extrinsics,
+                                       load_stereo_intrinsics, load_stereo_rig,
+                                       projection_matrices_from_camera_info, write_extrinsics)
+from snake_vision.errors import CameraConfigError
+from test.snake_vision.support import CAMERAS, EXTRINSICS, look_down_rotation
 
 
 def test_default_rig_is_the_issue_rig():
@@ -68,47 +67,12 @@ def test_extrinsics_round_trip(tmp_path):
     assert loaded.consistency_error(0.3) == pytest.approx((0.0, 0.0), abs=1e-7)
 
 
-def _markers(**changes):
-    data = yaml.safe_load(open(MARKERS))['markers']
-    data.update(changes)
-    return data
-
-
-def test_marker_layout_defaults():
-    layout = load_marker_layout(MARKERS)
-    assert layout.names == ('front', 'rear')
-    assert layout.distances.tolist() == [0.016, 0.052]
-    assert layout.height == 0.03
-
-
-def test_marker_layout_errors_name_the_field():
-    items = _markers()['items']
-    with pytest.raises(MarkerConfigError, match='distance_along_link'):
-        layout_from_dict(_markers(items=[{'name': 'a'}, items[1]]))
-    with pytest.raises(MarkerConfigError, match='overlap'):
-        layout_from_dict(_markers(items=[dict(items[0], distance_along_link=0.05), items[1]]))
-    with pytest.raises(MarkerConfigError, match='hsv_low'):
-        layout_from_dict(_markers(items=[dict(items[0], hsv_low=[200, 0, 0]), items[1]]))
-    with pytest.raises(MarkerConfigError, match='at least two'):
-        layout_from_dict(_markers(items=items[:1]))
-
-
-def test_brightness_mode_needs_an_asymmetric_layout():
-    def item(name, s):
-        return {'name': name, 'distance_along_link': s}
-    with pytest.raises(MarkerConfigError, match='non-symmetric'):
-        layout_from_dict(_markers(detection='brightness', diameter=0.012,
-                                  items=[item('a', 0.01), item('b', 0.05)]))
-    with pytest.raises(MarkerConfigError, match='non-symmetric'):
-        layout_from_dict(_markers(detection='brightness', diameter=0.012,
-                                  items=[item('a', 0.01), item('b', 0.03), item('c', 0.05)]))
-    layout = layout_from_dict(_markers(detection='brightness', diameter=0.012,
-                                       items=[item('a', 0.008), item('b', 0.026), item('c', 0.058)]))
-    assert layout.detection == 'brightness'
-
-
 GOOD_LEFT = [500.0, 0, 320, 0, 0, 500.0, 240, 0, 0, 0, 1, 0]
+
+
 GOOD_RIGHT = [500.0, 0, 320, -150.0, 0, 500.0, 240, 0, 0, 0, 1, 0]
+
+
 SIZE = (640, 480)
 
 
