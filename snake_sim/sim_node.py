@@ -28,13 +28,24 @@ import threading
 import time
 
 import numpy as np
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose
 from snake_common.config import config_path
 from snake_control.errors import RobotDescriptionError, ScenarioError
+from snake_driver.joint_table import JointTableError, load_joint_table
+from snake_sim.boards.emulator import MotorBoardEmulator
+from snake_sim.cameras.renderer import StereoRenderer
+from snake_sim.cameras.stereo_publisher import StereoPairPublisher
+from snake_sim.errors import SimulationConfigError
+from snake_sim.experiment import load_experiment
+from snake_sim.plant import KinematicPlant
 
 NODE_NAME = 'snake_sim_node'
+#: the vision configuration files the simulated cameras read (config/vision/<name>.yaml)
+VISION_FILES = ('cameras', 'extrinsics', 'markers', 'scene')
 
 
 class PhysicsLoop:
@@ -58,12 +69,15 @@ class PhysicsLoop:
         self._thread = None
 
     def step(self, dt):
+        """Advance the servos and the plant by ``dt`` [s]; the passive joints' new angles and
+        velocities go back to their servos' potentiometers.  Returns the new ``q``."""
         self.emulator.step(dt)
         angles = self.emulator.joint_positions()
         velocities = self.emulator.actual_velocities()
         before = self.plant.state.q
         q = self.plant.step(dt, angles[self.active_columns], velocities[self.active_columns])
         for joint in self.passive:
+            # q holds joint j (1-based) at index 2 + j (conventions section 1).
             self.emulator.set_passive_angle(joint, q[2 + joint],
                                             (q[2 + joint] - before[2 + joint]) / dt)
         self.steps += 1
@@ -94,118 +108,139 @@ class PhysicsLoop:
             last = now
 
 
-def build_node():
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-    from rclpy.node import Node
+class SimulatedRobot:
+    """The stand-ins of one experiment, without ROS: motor boards, plant and cameras.
 
-    from snake_sim.boards.emulator import MotorBoardEmulator
-    from snake_driver.joint_table import load_joint_table
-    from snake_sim.experiment import load_experiment
-    from snake_sim.plant import KinematicPlant
-    from snake_sim.cameras.stereo_publisher import StereoPairPublisher
-    from snake_sim.cameras.renderer import StereoRenderer
+    ``vision_files``: {name: YAML path} for each of :data:`VISION_FILES`.  Nothing runs until
+    :meth:`start` (the pty opens and the physics thread starts); :meth:`stop` ends both.
+    """
 
-    def described(text, low=None, high=None, integer=False):
-        descriptor = ParameterDescriptor(description=text, read_only=True)
-        if low is not None and integer:
-            descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
-        elif low is not None:
-            descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-        return descriptor
+    def __init__(self, experiment, vision_files, *, seed=0, servo_time_constant=0.02,
+                 physics_rate=1000.0, port_link=None):
+        simulation = experiment.simulation
+        self.experiment = experiment
+        self.robot = experiment.robot
+        self.rng = np.random.default_rng(seed)
+        renderer = StereoRenderer.from_files(
+            vision_files['cameras'], vision_files['extrinsics'], vision_files['markers'],
+            experiment.robot_path, vision_files['scene'])
+        self.renderer = renderer.with_scene(noise_sigma=simulation['camera_noise_sigma'])
+        table = load_joint_table(experiment.joint_table_path)
+        if table.robot != self.robot:
+            raise SimulationConfigError(
+                f'joint table {experiment.joint_table_path!r} is for {table.robot.name}, the '
+                f'experiment for {self.robot.name}')
+        self.emulator = MotorBoardEmulator(
+            table, time_constant=servo_time_constant,
+            position_noise_ticks=simulation['potentiometer_noise_ticks'], seed=seed,
+            link_path=port_link)
+        q0 = experiment.initial_q
+        for joint in range(1, self.robot.links):
+            if joint in self.robot.passive_joints:
+                self.emulator.set_passive_angle(joint, q0[2 + joint], 0.0)
+            else:
+                self.emulator.set_position(joint, q0[2 + joint])
+        self.plant = KinematicPlant(self.robot, q0, simulation['lateral_slip'], self.rng)
+        self.physics = PhysicsLoop(self.emulator, self.plant, self.robot, physics_rate)
 
-    class SimulatedRobotNode(Node):
-        def __init__(self):
-            super().__init__(NODE_NAME)
-            parameter = self.declare_parameter
-            experiment = load_experiment(parameter('experiment', 'case2', described(
-                'experiment name in config/experiments or a YAML path')).value)
-            link = parameter('port_link', '/tmp/snake_motor_bus', described(
-                'symlink to the emulated motor bus pty (the driver opens it)')).value
-            physics_rate = parameter('physics_rate', 1000.0, described(
-                'plant and servo integration rate [Hz]', 50.0, 5000.0)).value
-            camera_rate = parameter('camera_rate', 60.0, described(
-                'stereo frame rate [Hz]', 1.0, 200.0)).value
-            truth_rate = parameter('truth_rate', TOPICS['sim_true_head_pose'].rate_hz, described(
-                'true head pose rate [Hz]', 1.0, 1000.0)).value
-            seed = parameter('seed', 0, described('random seed', 0, 2 ** 31 - 1, True)).value
-            time_constant = parameter('servo_time_constant', 0.02, described(
-                'servo velocity lag [s]', 0.0, 1.0)).value
-            files = {name: parameter(name, config_path('vision', f'{name}.yaml'), described(
-                f'vision {name} YAML')).value for name in ('cameras', 'extrinsics', 'markers',
-                                                           'scene')}
-            simulation = experiment.simulation
-            self.experiment = experiment
-            self.robot = experiment.robot
-            self.rng = np.random.default_rng(seed)
-            renderer = StereoRenderer.from_files(files['cameras'], files['extrinsics'],
-                                                 files['markers'], experiment.robot_path,
-                                                 files['scene'])
-            self.renderer = renderer.with_scene(noise_sigma=simulation['camera_noise_sigma'])
-            table = load_joint_table(experiment.joint_table_path)
-            if table.robot != self.robot:
-                raise ValueError(f'joint table {experiment.joint_table_path!r} is for '
-                                 f'{table.robot.name}, the experiment for {self.robot.name}')
-            self.emulator = MotorBoardEmulator(
-                table, time_constant=time_constant,
-                position_noise_ticks=simulation['potentiometer_noise_ticks'], seed=seed,
-                link_path=link)
-            q0 = experiment.initial_q
-            for joint in range(1, self.robot.links):
-                if joint in self.robot.passive_joints:
-                    self.emulator.set_passive_angle(joint, q0[2 + joint], 0.0)
-                else:
-                    self.emulator.set_position(joint, q0[2 + joint])
-            self.plant = KinematicPlant(self.robot, q0, simulation['lateral_slip'], self.rng)
-            self.physics = PhysicsLoop(self.emulator, self.plant, self.robot, physics_rate)
-            self.cameras = StereoPairPublisher(self, self.renderer)
-            truth = TOPICS['sim_true_head_pose']
-            self.truth_publisher = self.create_publisher(truth.message_class(), truth.name,
-                                                         truth.qos_profile())
-            self.create_timer(1.0 / camera_rate, self._publish_cameras)
-            self.create_timer(1.0 / truth_rate, self._publish_truth)
-            self.frames = 0
+    @property
+    def q(self):
+        """The plant's current generalized coordinates (conventions section 1)."""
+        return self.plant.state.q
 
-        def on_start(self):
-            self.emulator.start()
-            self.physics.start()
-            # The orchestrator reads this line to know where the motor bus is.
-            print(f'port: {self.emulator.port_path}', flush=True)
-            self.get_logger().info(
-                f'simulating {self.experiment.name} ({self.robot.name}); motor bus at '
-                f'{self.emulator.port_path} ({self.emulator.pts_path})')
+    def render(self):
+        """``(q, left_bgr, right_bgr)``: the stereo pair of the robot as it is now."""
+        q = self.q
+        left, right = self.renderer.render(q, self.rng)
+        return q, left, right
 
-        def on_shutdown(self):
-            self.physics.stop()
-            self.emulator.stop()
-            self.get_logger().info(
-                f'physics steps {self.physics.steps}, overruns {self.physics.overruns}, '
-                f'stereo frames {self.frames}')
+    def start(self):
+        self.emulator.start()
+        self.physics.start()
 
-        def _publish_truth(self):
-            q = self.plant.state.q
-            self.truth_publisher.publish(fill_planar_pose(
-                self.truth_publisher.msg_type(), q[0], q[1], q[2],
-                self.get_clock().now().to_msg()))
+    def stop(self):
+        self.physics.stop()
+        self.emulator.stop()
 
-        def _publish_cameras(self):
-            q = self.plant.state.q          # the state at exposure
-            left, right = self.renderer.render(q, self.rng)
-            # Stamped once the pair exists, as a camera that stamps at the end of readout: the
-            # render time (2.6 ms a pair here) is the simulator's cost, not a camera's, so it
-            # stays out of the latency figures; the head moves 0.03 mm in it at 10 mm/s.
-            stamp = self.get_clock().now().to_msg()
-            self.cameras.publish(left, right, stamp)
-            self.frames += 1
 
-    return SimulatedRobotNode()
+def _described(text, low=None, high=None, integer=False):
+    """A read-only descriptor, with a range when ``low`` is given."""
+    descriptor = ParameterDescriptor(description=text, read_only=True)
+    if low is not None and integer:
+        descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+    elif low is not None:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+    return descriptor
+
+
+class SimNode(Node):
+    """The simulated robot as one node; every parameter is read-only (fixed at start)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        parameter = self.declare_parameter
+        experiment = load_experiment(parameter('experiment', 'case2', _described(
+            'experiment name in config/experiments or a YAML path')).value)
+        link = parameter('port_link', '/tmp/snake_motor_bus', _described(
+            'symlink to the emulated motor bus pty (the driver opens it)')).value
+        physics_rate = parameter('physics_rate', 1000.0, _described(
+            'plant and servo integration rate [Hz]', 50.0, 5000.0)).value
+        camera_rate = parameter('camera_rate', 60.0, _described(
+            'stereo frame rate [Hz]', 1.0, 200.0)).value
+        truth_rate = parameter('truth_rate', TOPICS['sim_true_head_pose'].rate_hz, _described(
+            'true head pose rate [Hz]', 1.0, 1000.0)).value
+        seed = parameter('seed', 0, _described('random seed', 0, 2 ** 31 - 1, True)).value
+        time_constant = parameter('servo_time_constant', 0.02, _described(
+            'servo velocity lag [s]', 0.0, 1.0)).value
+        files = {name: parameter(name, config_path('vision', f'{name}.yaml'), _described(
+            f'vision {name} YAML')).value for name in VISION_FILES}
+        self.simulation = SimulatedRobot(experiment, files, seed=seed,
+                                         servo_time_constant=time_constant,
+                                         physics_rate=physics_rate, port_link=link)
+        self.cameras = StereoPairPublisher(self, self.simulation.renderer)
+        truth = TOPICS['sim_true_head_pose']
+        self.truth_publisher = self.create_publisher(truth.message_class(), truth.name,
+                                                     truth.qos_profile())
+        self.create_timer(1.0 / camera_rate, self._publish_cameras)
+        self.create_timer(1.0 / truth_rate, self._publish_truth)
+        self.frames = 0
+
+    def on_start(self):
+        simulation, emulator = self.simulation, self.simulation.emulator
+        simulation.start()
+        # The orchestrator reads this line to know where the motor bus is.
+        print(f'port: {emulator.port_path}', flush=True)
+        self.get_logger().info(
+            f'simulating {simulation.experiment.name} ({simulation.robot.name}); motor bus at '
+            f'{emulator.port_path} ({emulator.pts_path})')
+
+    def on_shutdown(self):
+        physics = self.simulation.physics
+        self.simulation.stop()
+        self.get_logger().info(f'physics steps {physics.steps}, overruns {physics.overruns}, '
+                               f'stereo frames {self.frames}')
+
+    def _publish_truth(self):
+        q = self.simulation.q
+        self.truth_publisher.publish(fill_planar_pose(
+            self.truth_publisher.msg_type(), q[0], q[1], q[2], self.get_clock().now().to_msg()))
+
+    def _publish_cameras(self):
+        _, left, right = self.simulation.render()        # the state at exposure
+        # Stamped once the pair exists, as a camera that stamps at the end of readout: the
+        # render time is the simulator's cost, not a camera's (measured: docs/vision.md).
+        stamp = self.get_clock().now().to_msg()
+        self.cameras.publish(left, right, stamp)
+        self.frames += 1
 
 
 def main(argv=None):
+    from rclpy.exceptions import ParameterException  # a bad -p override, e.g. rate:=20 (an int)
+
     from snake_common.node_runtime import run_node
-    from snake_driver.joint_table import JointTableError
-    return run_node(build_node, NODE_NAME, __doc__, argv,
+    return run_node(SimNode, NODE_NAME, __doc__, argv,
                     startup_errors=(ScenarioError, RobotDescriptionError, JointTableError,
-                                    ValueError, OSError))
+                                    ParameterException, ValueError, OSError))
 
 
 if __name__ == '__main__':
