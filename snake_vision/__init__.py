@@ -1,8 +1,10 @@
 """Head pose from stereo colour markers: what runs on the real robot's camera computer.
 
-Pure modules (no rclpy): :mod:`camera_model`, :mod:`marker_config`, :mod:`image_conversion`,
-:mod:`blob_detection`, :mod:`stereo_geometry`, :mod:`marker_tracker`, :mod:`stamp_sync`,
-:mod:`frame_processor`, :mod:`floor_shapes`, :mod:`accuracy`, :mod:`camera_calibration`
-(``snake calibrate-cameras``).  Node: :mod:`vision_node` (``vision_node``).  The simulated
-cameras are in :mod:`snake_sim.cameras`.
+Node: :mod:`vision_node` (``vision_node``), wiring ROS to :mod:`frame_processor`.  Pure modules
+(no rclpy) it runs on: :mod:`stamp_sync`, :mod:`image_cdr`, :mod:`image_conversion`,
+:mod:`blob_detection`, :mod:`marker_tracker`, :mod:`stereo_geometry`, :mod:`camera_model`,
+:mod:`marker_config`; errors: :mod:`errors` (base ``VisionError``).  Offline tools:
+:mod:`camera_calibration` (``snake calibrate-cameras``) with :mod:`floor_shapes`, and
+:mod:`accuracy` (pose error over rendered poses, for the tests and the benchmark).  The
+simulated cameras are in :mod:`snake_sim.cameras`.  Overview and measurements: docs/vision.md.
 """

@@ -64,9 +64,8 @@ class FrameImage:
                 self._hsv = cv2.cvtColor(self.array, code)
             return self._hsv
         x0, y0, x1, y1 = window
-        # OpenCV converts rows in 64-pixel SIMD blocks and the rest pixel by pixel: a 49 px wide
-        # tracking window costs 18 us, the same rows widened to 64 px 6 us.  Convert the widened
-        # region and return the window's part of it.
+        # OpenCV converts rows in 64-pixel SIMD blocks, the rest pixel by pixel: converting the
+        # widened region is 3x cheaper (measured: docs/vision.md, section 3).
         wide0, wide1 = _widened(x0, x1, self.width)
         return cv2.cvtColor(self.array[y0:y1, wide0:wide1], code)[:, x0 - wide0:x1 - wide0]
 
@@ -90,7 +89,7 @@ class FrameImage:
         region = self.array[y0:y1, x0:x1]
         if not colour:
             return self.grey(window).astype(np.float32)
-        # Chained two-operand ufuncs: 7x faster than max/min over the 3-long channel axis.
+        # Chained two-operand ufuncs: 7x faster than max/min over the channel axis.
         b, g, r = region[..., 0], region[..., 1], region[..., 2]
         return (np.maximum(np.maximum(b, g), r).astype(np.float32)
                 - np.minimum(np.minimum(b, g), r))

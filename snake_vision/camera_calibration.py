@@ -32,6 +32,7 @@ import numpy as np
 import yaml
 
 from snake_vision.errors import CalibrationError, CameraConfigError
+from snake_vision.floor_shapes import FloorDisc, FloorRegion
 
 
 @dataclass(frozen=True)
@@ -43,12 +44,12 @@ class FloorTargets:
     render_bgr: tuple
 
     def discs(self):
-        from snake_vision.floor_shapes import FloorDisc
         return [FloorDisc(float(x), float(y), self.diameter / 2.0, self.render_bgr)
                 for x, y, _ in self.points]
 
     def scene_items(self):
-        """Keyword arguments of ``StereoRenderer.render`` that draw these targets."""
+        """Keyword arguments of ``snake_sim.cameras.renderer.StereoRenderer.render`` that draw
+        these targets (the tests render what they calibrate against)."""
         return {'floor_discs': self.discs()}
 
     def find(self, image, predicted, max_association_px, name):
@@ -101,7 +102,6 @@ class FloorCheckerboard:
     def regions(self):
         """:class:`~snake_vision.floor_shapes.FloorRegion` s: the light board with its
         border, then all the dark squares as one pattern."""
-        from snake_vision.floor_shapes import FloorRegion
         columns, rows = self.inner_corners
 
         def outline(low, high_c, high_r):
@@ -122,7 +122,8 @@ class FloorCheckerboard:
                 FloorRegion(outline(-1, columns, rows), self.dark_bgr, dark)]
 
     def scene_items(self):
-        """Keyword arguments of ``StereoRenderer.render`` that draw the board."""
+        """Keyword arguments of ``snake_sim.cameras.renderer.StereoRenderer.render`` that draw
+        the board."""
         return {'floor_regions': self.regions()}
 
     def find(self, image, predicted, max_association_px, name):

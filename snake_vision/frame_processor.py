@@ -2,8 +2,9 @@
 
 :class:`StereoFrameProcessor` takes CameraInfo and Image messages (any objects with their
 fields), checks them, and turns a synchronized pair into a
-:class:`~snake_vision.marker_tracker.HeadMeasurement` or a :class:`FrameRejected` with a reason
-key.  :class:`VisionStatistics` holds what the node reports.
+:class:`~snake_vision.marker_tracker.HeadMeasurement` or a
+:class:`~snake_vision.errors.FrameRejected` with a reason key.  :class:`VisionStatistics` holds
+what the node reports, :func:`health` the level and message of its diagnostics.
 
 Reason keys (counted separately): ``no_camera_info``, ``camera_info_invalid``, ``bad_image``,
 ``size_mismatch`` and the tracker's (``marker_missing``, ``no_stereo_match``, ``bad_geometry``,
@@ -185,3 +186,25 @@ class VisionStatistics:
         ]
         items.extend((f'rejected_{reason}', str(count)) for reason, count in sorted(self.rejected.items()))
         return items
+
+
+def health(statistics, processor, silent_topics, images_received, min_detection_rate=0.9):
+    """``(level, message)`` of the node's diagnostics; ``level`` names a
+    ``diagnostic_msgs/DiagnosticStatus`` level: ``'OK'``, ``'WARN'`` or ``'ERROR'``.
+
+    ``silent_topics``: ``'<seconds> s on <topic>'`` for each image topic silent too long (the
+    node's clock decides); ``images_received``: ``(left, right)`` counts since start.  Without
+    both images no pair forms and the node publishes nothing: silence is the first thing said.
+    """
+    if silent_topics:
+        left, right = images_received
+        return 'WARN', (f'no image for {" and ".join(silent_topics)} (received since start: '
+                        f'{left} left, {right} right)')
+    if statistics.pairs == 0:
+        return 'WARN', 'no stereo pair received yet'
+    if processor.has_camera_info and processor.geometry is None:
+        return 'ERROR', 'CameraInfo unusable'
+    rate = statistics.detection_rate
+    if rate < min_detection_rate:
+        return 'WARN', f'detection rate {rate:.2f}'
+    return 'OK', f'detection rate {rate:.2f}'

@@ -1,12 +1,10 @@
 """``sensor_msgs/Image`` straight to and from its CDR bytes, without rclpy's message conversion.
 
-Why: for a 640x480 bgr8 image rclpy spends about 2.2 ms serializing a message object and 0.8 ms
-deserializing one (copies through Python ``array`` objects); at 60 Hz stereo that is most of
-the image-to-pose latency.  The simulated cameras publish the bytes built here with
-``publisher.publish(bytes)``; the vision node subscribes with ``raw=True`` and reads the pixels
-as a numpy view on the received buffer.  Same wire format: plain CDR, little endian
-(encapsulation ``00 01 00 00``), alignment counted from the end of the encapsulation header,
-padding bytes zero.
+rclpy's conversion costs more than measuring the pose (measured: docs/vision.md, section 3).
+The simulated cameras publish the bytes built here with ``publisher.publish(bytes)``; the vision
+node subscribes with ``raw=True`` and reads the pixels as a numpy view on the received buffer.
+Same wire format: plain CDR, little endian (encapsulation ``00 01 00 00``), alignment counted
+from the end of the encapsulation header, padding bytes zero.
 
 Layout of the body: ``header.stamp.sec`` int32, ``header.stamp.nanosec`` uint32,
 ``header.frame_id`` string, ``height`` uint32, ``width`` uint32, ``encoding`` string,

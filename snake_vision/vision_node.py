@@ -35,7 +35,8 @@ from snake_common.warning_throttle import WarningThrottle
 from snake_vision.camera_model import load_extrinsics
 from snake_vision.errors import (CameraConfigError, FrameRejected, ImageCdrError,
                                  MarkerConfigError)
-from snake_vision.frame_processor import StereoFrameProcessor, VisionStatistics, stamp_to_ns
+from snake_vision.frame_processor import (StereoFrameProcessor, VisionStatistics, health,
+                                          stamp_to_ns)
 from snake_vision.image_cdr import decode_image
 from snake_vision.marker_config import load_marker_layout
 from snake_vision.stamp_sync import LEFT, RIGHT, StampSynchronizer
@@ -103,8 +104,8 @@ class VisionNode(Node):
             DiagnosticArray, TOPICS['diagnostics'].name, qos('diagnostics'))
         image_class = TOPICS['left_image'].message_class()
         info_class = TOPICS['left_camera_info'].message_class()
-        # Raw CDR, read in place (snake_vision.image_cdr): rclpy's own conversion of a 921 KB
-        # image costs more than measuring the pose.
+        # Raw CDR, read in place (snake_vision.image_cdr): rclpy's own conversion of an image
+        # costs more than measuring the pose (measured: docs/vision.md, section 3).
         self.create_subscription(image_class, TOPICS['left_image'].name,
                                  lambda m: self._on_raw_image(LEFT, m), qos('left_image'),
                                  raw=True)
@@ -227,28 +228,16 @@ class VisionNode(Node):
         status = DiagnosticStatus()
         status.name = f'{NODE_NAME}: head pose'
         status.hardware_id = 'stereo_cameras'
-        rate = self.statistics.detection_rate
         now_ns = self.get_clock().now().nanoseconds
         limit = max(1.0, self.throttle.period)
         silent = [f'{(now_ns - self._last_image_ns[side]) * 1e-9:.1f} s on {TOPICS[key].name}'
                   for side, key in ((LEFT, 'left_image'), (RIGHT, 'right_image'))
                   if (now_ns - self._last_image_ns[side]) * 1e-9 > limit]
+        level, status.message = health(self.statistics, self.processor, silent,
+                                       (self._images_received[LEFT], self._images_received[RIGHT]))
+        status.level = getattr(DiagnosticStatus, level)
         if silent:
-            # Without both images no pair forms and the node publishes nothing: the only sign.
-            status.level = DiagnosticStatus.WARN
-            status.message = (f'no image for {" and ".join(silent)} (received since start: '
-                              f'{self._images_received[LEFT]} left, '
-                              f'{self._images_received[RIGHT]} right)')
             self.get_logger().warning(status.message, throttle_duration_sec=limit)
-        elif self.statistics.pairs == 0:
-            status.level, status.message = DiagnosticStatus.WARN, 'no stereo pair received yet'
-        elif self.processor.has_camera_info and self.processor.geometry is None:
-            status.level, status.message = DiagnosticStatus.ERROR, 'CameraInfo unusable'
-        elif rate < 0.9:
-            status.level = DiagnosticStatus.WARN
-            status.message = f'detection rate {rate:.2f}'
-        else:
-            status.level, status.message = DiagnosticStatus.OK, f'detection rate {rate:.2f}'
         values = self.statistics.summary() + [('unpaired_frames', str(self._sync.dropped))]
         status.values = [KeyValue(key=k, value=v) for k, v in values]
         array = DiagnosticArray()

@@ -6,8 +6,9 @@ Library API (embedded by the simulated robot, used by the tests and the benchmar
     left_bgr, right_bgr = renderer.render(q, rng)           # q = [x_h, y_h, theta_h, phi_1..]
     left_info, right_info = renderer.camera_info_messages(stamp)
 
-Model: pinhole cameras with the rig's rectified intrinsics and poses (:mod:`camera_model`), so
-the CameraInfo published is exactly the projection used to draw.  The scene:
+Model: pinhole cameras with the rig's rectified intrinsics and poses
+(:mod:`snake_vision.camera_model`), so the CameraInfo published is exactly the projection used
+to draw.  The scene:
 
 - the floor (``z = 0``): neutral grey with a gentle baked-in shading gradient;
 - each link of the body (:func:`snake_control.kinematics.forward_kinematics`): a dark box of
@@ -20,12 +21,11 @@ the CameraInfo published is exactly the projection used to draw.  The scene:
   with a pattern such as a checkerboard's squares), both with exact coverage as the markers;
 - optional Gaussian blur, a lighting gain / left-to-right gradient, and Gaussian pixel noise of
   ``noise_sigma`` grey levels (default from a pre-drawn pool at a random offset each image,
-  which is iid within an image and ~10x cheaper than drawing afresh; the offsets come from
-  ``rng``, so an image is a function of ``(q, rng)`` only; ``noise_pool: false`` draws afresh
-  from ``rng``), then rounding to uint8.
+  iid within an image; the offsets come from ``rng``, so an image is a function of ``(q, rng)``
+  only; ``noise_pool: false`` draws afresh from ``rng``), then rounding to uint8.
 
 Only what changes is drawn per frame (floor cached; links by polygon fill; supersampling only in
-small patches around the discs), so a 640x480 image takes a few milliseconds.
+small patches around the discs); render times: docs/vision.md, section 3.
 """
 from dataclasses import dataclass, replace
 import math
@@ -121,8 +121,9 @@ class StereoRenderer:
     # -- public --------------------------------------------------------------------------------
     def render(self, q, rng, floor_discs=(), floor_regions=()):
         """``(left_bgr, right_bgr)``, each (H, W, 3) uint8, of configuration ``q`` (``None``: no
-        robot) with optional calibration targets on the floor (:class:`FloorRegion` painted
-        first, in order, then :class:`FloorDisc`); ``rng``: ``numpy.random.Generator``."""
+        robot) with optional calibration targets on the floor
+        (:class:`~snake_vision.floor_shapes.FloorRegion` painted first, in order, then
+        :class:`~snake_vision.floor_shapes.FloorDisc`); ``rng``: ``numpy.random.Generator``."""
         body = None
         if q is not None:
             from snake_control.kinematics import forward_kinematics
@@ -194,7 +195,7 @@ class StereoRenderer:
         if scene.noise_sigma > 0:
             # Signed noise as two saturating uint8 operations: a pixel's noise is in one of the
             # two parts only, so this is exactly clip(image + noise, 0, 255), and 6x faster than
-            # OpenCV's mixed-type add of an int16 array (0.09 vs 0.56 ms at 640x480).
+            # an int16 add (measured: docs/vision.md, section 3).
             positive, negative = self._noise_for(rng)
             image = cv2.add(image, positive)
             cv2.subtract(image, negative, dst=image)
@@ -227,8 +228,9 @@ class StereoRenderer:
         return tuple(part[dy:dy + self.height, dx:dx + self.width] for part in self._noise)
 
     def _fill_floor_region(self, image, side, region):
-        """Blend a :class:`FloorRegion` into ``image`` with exact coverage (as the discs), in
-        tiles of at most ``_TILE`` pixels a side so that a large region stays cheap in memory."""
+        """Blend a :class:`~snake_vision.floor_shapes.FloorRegion` into ``image`` with exact
+        coverage (as the discs), in tiles of at most ``_TILE`` pixels a side so that a large
+        region stays cheap in memory."""
         corners = np.asarray(region.outline, dtype=float)
         pixels, depth = self._project(side, np.column_stack([corners, np.zeros(len(corners))]))
         if np.any(depth <= 0):

@@ -4,7 +4,7 @@ Shared by ``stereo_camera_sim_node`` and the simulated robot (``snake_sim.sim_no
 both publish the same messages in the same order:
 
 1. ``left_image``, then ``right_image``: bgr8, CDR built by :mod:`snake_vision.image_cdr`
-   (0.03 ms instead of rclpy's 2.2 ms per image), the left one published before the right one is
+   (measured: docs/vision.md, section 3), the left one published before the right one is
    encoded so that the receiver can take it meanwhile;
 2. ``left_camera_info``, ``right_camera_info``: built once, re-stamped per pair.
 

@@ -8,7 +8,7 @@ import pytest
 
 from snake_vision.camera_model import load_extrinsics
 from snake_vision.errors import FrameRejected
-from snake_vision.frame_processor import StereoFrameProcessor, VisionStatistics
+from snake_vision.frame_processor import StereoFrameProcessor, VisionStatistics, health
 from snake_vision.image_conversion import array_to_image
 from test.snake_vision.support import EXTRINSICS, configuration, default_renderer
 
@@ -166,3 +166,24 @@ def test_statistics_summary():
     assert statistics.detection_rate == 0.0
     values = dict(statistics.summary())
     assert values['rejected_marker_missing'] == '3' and values['poses'] == '0'
+
+
+def test_health_says_silence_first_then_calibration_then_detection_rate(setup):
+    renderer, processor, left, right = setup
+    statistics = VisionStatistics(window=10)
+    silent = ['2.5 s on /stereo/right/image_raw']
+    assert health(statistics, processor, silent, (7, 0)) == (
+        'WARN', 'no image for 2.5 s on /stereo/right/image_raw (received since start: 7 left, '
+                '0 right)')
+    assert health(statistics, processor, [], (7, 0)) == ('WARN', 'no stereo pair received yet')
+    statistics.record_rejection('no_camera_info')
+    bad = renderer.camera_info_messages()
+    bad[0].p = [0.0] * 12
+    _infos(renderer, processor, bad)
+    assert health(statistics, processor, [], (8, 8)) == ('ERROR', 'CameraInfo unusable')
+    _infos(renderer, processor)
+    assert health(statistics, processor, [], (8, 8)) == ('WARN', 'detection rate 0.00')
+    measurement = processor.process(array_to_image(left, 'bgr8'), array_to_image(right, 'bgr8'))
+    for _ in range(9):
+        statistics.record_pose(measurement, 0.004)
+    assert health(statistics, processor, [], (9, 9)) == ('OK', 'detection rate 0.90')

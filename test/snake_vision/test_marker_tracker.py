@@ -12,12 +12,7 @@ from snake_vision.blob_detection import FrameImage
 from snake_vision.errors import MeasurementError
 from snake_vision.marker_config import layout_from_dict
 from snake_vision.marker_tracker import MarkerTracker
-from test.snake_vision.support import MARKERS, angle_error, configuration, default_renderer
-
-
-@pytest.fixture(scope='module')
-def renderer():
-    return default_renderer()
+from test.snake_vision.support import MARKERS, angle_error, configuration
 
 
 def _measure(renderer, left, right, tracker=None, order='bgr'):

@@ -6,12 +6,6 @@ import pytest
 
 from snake_vision.accuracy import geometry_of
 from snake_vision.stereo_geometry import head_pose_from_markers
-from test.snake_vision.support import default_renderer
-
-
-@pytest.fixture(scope='module')
-def renderer():
-    return default_renderer()
 
 
 def test_points_on_the_marker_plane_are_recovered_from_their_projections(renderer):

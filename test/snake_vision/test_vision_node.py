@@ -2,15 +2,11 @@
 vision node's handling of bad input arriving over DDS."""
 import contextlib
 import math
-import signal
-import subprocess
 import sys
 import threading
 
 import cv2
 import numpy as np
-import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -19,35 +15,16 @@ from rclpy.parameter import Parameter
 from msg_schemas.contract import TOPICS
 from snake_vision.frame_processor import stamp_to_ns
 from snake_vision.image_conversion import array_to_image
-from test.support import wait_for
+from test.support import start_process, stop_process, wait_for
 from test.snake_vision.support import configuration, default_renderer
 
 CAMERA_KEYS = ('left_image', 'right_image', 'left_camera_info', 'right_camera_info')
-
-
-@pytest.fixture
-def ros_context():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    yield context
-    rclpy.try_shutdown(context=context)
 
 
 def _subscribe(node, key, sink):
     spec = TOPICS[key]
     return node.create_subscription(spec.message_class(), spec.name, sink.append,
                                     spec.qos_profile())
-
-
-def _stop(process):
-    if process.poll() is None:
-        process.send_signal(signal.SIGTERM)
-    try:
-        _, stderr = process.communicate(timeout=20)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        _, stderr = process.communicate()
-    return process.returncode, stderr
 
 
 def _spin_until(executor, stop):
@@ -85,15 +62,12 @@ def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env):
         _subscribe(node, key, sink)
     # Spin continuously (not between polls of wait_for): 6 topics at 30 Hz must not back up.
     with _spinning(ros_context, node):
-        vision = subprocess.Popen([sys.executable, '-m', 'snake_vision.vision_node'],
-                                  env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                  text=True)
-        camera = subprocess.Popen(
+        vision = start_process([sys.executable, '-m', 'snake_vision.vision_node'], ros_env)
+        camera = start_process(
             [sys.executable, '-m', 'snake_sim.cameras.stereo_camera_sim_node', '--ros-args',
              '-p', 'rate:=30.0', '-p', 'wait_for_subscribers:=2', '-p', 'motion:=circle',
              '-p', 'circle_radius:=0.3', '-p', 'circle_period:=3.0',
-             '-p', 'publish_true_pose:=true'],
-            env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+             '-p', 'publish_true_pose:=true'], ros_env)
 
         def stamps(key):
             return [stamp_to_ns(m.header.stamp) for m in list(received[key])]
@@ -120,8 +94,8 @@ def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env):
         try:
             wait_for(settled, timeout=60, what=f'poses for {frames} pairs')
         finally:
-            vision_rc, vision_err = _stop(vision)
-            camera_rc, camera_err = _stop(camera)
+            vision_rc, vision_err = stop_process(vision, timeout=20)
+            camera_rc, camera_err = stop_process(camera, timeout=20)
     assert (vision_rc, camera_rc) == (0, 0), vision_err + camera_err
     assert 'Traceback' not in vision_err + camera_err
     window = rendered_after_first_pose()
