@@ -12,6 +12,9 @@ One process with three parts:
   ``Image`` + ``CameraInfo`` at ``camera_rate`` (60 Hz) with identical stamps, so the real
   ``vision_node`` sees the robot.
 
+Everything but the ROS wiring (:class:`SimNode`) runs without ROS: :class:`SimulatedRobot`
+builds the three parts from an experiment, :class:`PhysicsLoop` steps them.
+
 It also publishes the true head pose on ``/sim/true_head_pose`` (``sim_true_head_pose`` in the
 contract) for evaluation only: no node of the loop subscribes to it.
 

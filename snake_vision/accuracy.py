@@ -19,6 +19,8 @@ from snake_vision.stereo_geometry import StereoGeometry
 
 @dataclass
 class AccuracyReport:
+    """Errors of the poses that were measured, and the poses that were not (with the reason)."""
+
     position_errors: list = field(default_factory=list)     # [m]
     attitude_errors: list = field(default_factory=list)     # [rad], absolute
     failures: list = field(default_factory=list)            # (pose, reason)
@@ -74,6 +76,8 @@ def common_view(renderer, height, margin):
 
 
 def pose_grid(region, nx, ny, ntheta):
+    """``(x_h, y_h, theta_h)`` on an ``nx x ny`` grid over ``region`` (as :func:`common_view`
+    gives it), ``ntheta`` headings each."""
     x_min, x_max, y_min, y_max = region
     return [(x, y, theta) for x in np.linspace(x_min, x_max, nx)
             for y in np.linspace(y_min, y_max, ny)

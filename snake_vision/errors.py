@@ -52,8 +52,8 @@ class NoPoseError(VisionError):
 
 
 class MeasurementError(NoPoseError):
-    """The tracker measured no pose in this frame; ``reason`` is one of
-    :data:`snake_vision.marker_tracker.REASONS`."""
+    """The tracker measured no pose in this frame; ``reason``: ``marker_missing``,
+    ``no_stereo_match``, ``bad_geometry`` or ``unsupported_image``."""
 
 
 class FrameRejected(NoPoseError):

@@ -15,8 +15,8 @@ assignment whose fitted residual is smallest; nearness to the tracks breaks near
 
 Then: ``cv2.triangulatePoints`` (published 3-D points, reprojection-error gate), the points on the
 known plane ``z = height`` (:mod:`snake_vision.stereo_geometry`), and the pose fit with the layout
-residual gate.  Any failure raises :class:`MeasurementError` with a reason key; the tracker never
-returns a pose it did not measure in this frame.
+residual gate.  Any failure raises :class:`~snake_vision.errors.MeasurementError` with a reason
+key; the tracker never returns a pose it did not measure in this frame.
 """
 from dataclasses import dataclass
 import itertools
@@ -29,8 +29,6 @@ from snake_vision.errors import DetectionError, MeasurementError
 from snake_vision.marker_config import COLOUR
 from snake_vision.stereo_geometry import head_pose_from_markers
 
-#: reason keys of :class:`MeasurementError` (counted separately by the node)
-REASONS = ('marker_missing', 'no_stereo_match', 'bad_geometry', 'unsupported_image')
 _MAX_STEREO_POINTS = 8   # brightness mode: candidates kept for the assignment search
 
 

@@ -157,7 +157,7 @@ class StereoCameraSimNode(Node):
         self.frames_published = 0
         self._start_ns = None
         period = 1.0 / self.get_parameter('rate').value
-        self._timer = self.create_timer(period, self._tick)
+        self.create_timer(period, self._tick)
         self.get_logger().info(f'rendering {rig.intrinsics.width}x{rig.intrinsics.height} stereo '
                                f'pairs at {1.0 / period:.1f} Hz, motion {self._motion}')
 
