@@ -25,6 +25,12 @@ from snake_vision.stereo_geometry import StereoGeometry
 
 
 def stamp_to_ns(stamp):
+    """Integer nanoseconds of a ``builtin_interfaces/Time`` (any object with ``sec``, ``nanosec``).
+
+    >>> from types import SimpleNamespace
+    >>> stamp_to_ns(SimpleNamespace(sec=5, nanosec=7))
+    5000000007
+    """
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
