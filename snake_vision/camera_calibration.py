@@ -43,14 +43,11 @@ class FloorTargets:
     hsv_high: tuple
     render_bgr: tuple
 
-    def discs(self):
+    def floor_shapes(self):
+        """The discs as :class:`~snake_vision.floor_shapes.FloorDisc` (what a simulated camera
+        draws, so that the tests render what they calibrate against)."""
         return [FloorDisc(float(x), float(y), self.diameter / 2.0, self.render_bgr)
                 for x, y, _ in self.points]
-
-    def scene_items(self):
-        """Keyword arguments of ``snake_sim.cameras.renderer.StereoRenderer.render`` that draw
-        these targets (the tests render what they calibrate against)."""
-        return {'floor_discs': self.discs()}
 
     def find(self, image, predicted, max_association_px, name):
         """``(indices into points, pixels (M, 2))`` of the discs seen in ``image``; ``predicted``:
@@ -99,9 +96,9 @@ class FloorCheckerboard:
         xy = self._world(c.reshape(-1).astype(float), r.reshape(-1).astype(float))
         return np.column_stack([xy, np.zeros(len(xy))])
 
-    def regions(self):
-        """:class:`~snake_vision.floor_shapes.FloorRegion` s: the light board with its
-        border, then all the dark squares as one pattern."""
+    def floor_shapes(self):
+        """The board as :class:`~snake_vision.floor_shapes.FloorRegion` s: the light board with
+        its border, then all the dark squares as one pattern."""
         columns, rows = self.inner_corners
 
         def outline(low, high_c, high_r):
@@ -120,11 +117,6 @@ class FloorCheckerboard:
         return [FloorRegion(outline(-1 - margin, columns + margin, rows + margin),
                             self.light_bgr),
                 FloorRegion(outline(-1, columns, rows), self.dark_bgr, dark)]
-
-    def scene_items(self):
-        """Keyword arguments of ``snake_sim.cameras.renderer.StereoRenderer.render`` that draw
-        the board."""
-        return {'floor_regions': self.regions()}
 
     def find(self, image, predicted, max_association_px, name):
         """``(indices into points, pixels (N, 2))`` of the inner corners in ``image``; the order

@@ -35,8 +35,12 @@ import cv2
 import numpy as np
 import yaml
 
+from snake_control.kinematics import forward_kinematics
+from snake_control.robot import load_robot
 from snake_sim.errors import SceneConfigError
-from snake_vision.floor_shapes import convex_polygon_test
+from snake_vision.camera_model import load_stereo_rig
+from snake_vision.floor_shapes import FloorDisc, FloorRegion, convex_polygon_test
+from snake_vision.marker_config import load_marker_layout, marker_points_world
 
 _SHIFT = 4                    # fixed-point bits for cv2 polygon vertices (1/16 px)
 _NOISE_MARGIN = 64            # pool is this much larger than the image in each direction
@@ -107,9 +111,6 @@ class StereoRenderer:
 
     @classmethod
     def from_files(cls, cameras_yaml, extrinsics_yaml, markers_yaml, robot_yaml, scene_yaml=None):
-        from snake_control.robot import load_robot
-        from snake_vision.camera_model import load_stereo_rig
-        from snake_vision.marker_config import load_marker_layout
         scene = load_scene(scene_yaml) if scene_yaml else None
         return cls(load_stereo_rig(cameras_yaml, extrinsics_yaml),
                    load_marker_layout(markers_yaml), load_robot(robot_yaml), scene)
@@ -119,21 +120,23 @@ class StereoRenderer:
         return StereoRenderer(self.rig, self.layout, self.robot, replace(self.scene, **changes))
 
     # -- public --------------------------------------------------------------------------------
-    def render(self, q, rng, floor_discs=(), floor_regions=()):
+    def render(self, q, rng, floor_shapes=()):
         """``(left_bgr, right_bgr)``, each (H, W, 3) uint8, of configuration ``q`` (``None``: no
-        robot) with optional calibration targets on the floor
-        (:class:`~snake_vision.floor_shapes.FloorRegion` painted first, in order, then
-        :class:`~snake_vision.floor_shapes.FloorDisc`); ``rng``: ``numpy.random.Generator``."""
+        robot) with optional calibration targets on the floor (``floor_shapes``: the
+        :class:`~snake_vision.floor_shapes.FloorRegion` s are painted first, in order, then the
+        :class:`~snake_vision.floor_shapes.FloorDisc` s); ``rng``: ``numpy.random.Generator``."""
         body = None
         if q is not None:
-            from snake_control.kinematics import forward_kinematics
             body = forward_kinematics(self.robot, q)
-        return tuple(self._render_camera(side, body, rng, floor_discs, floor_regions)
-                     for side in (0, 1))
+        regions = [shape for shape in floor_shapes if isinstance(shape, FloorRegion)]
+        discs = [shape for shape in floor_shapes if isinstance(shape, FloorDisc)]
+        if len(regions) + len(discs) != len(floor_shapes):
+            raise TypeError(f'floor_shapes must be FloorRegion or FloorDisc, got '
+                            f'{[type(s).__name__ for s in floor_shapes]}')
+        return tuple(self._render_camera(side, body, rng, discs, regions) for side in (0, 1))
 
     def marker_points_world(self, q):
         """True world centres (k, 3) of the markers for configuration ``q``."""
-        from snake_vision.marker_config import marker_points_world
         return marker_points_world(self.layout, float(q[0]), float(q[1]), float(q[2]))
 
     def project(self, world_points):
@@ -147,7 +150,7 @@ class StereoRenderer:
 
     def camera_info_messages(self, stamp=None):
         """``(left, right)`` ``sensor_msgs/CameraInfo`` of the rig (rectified: R = I, D = 0)."""
-        from sensor_msgs.msg import CameraInfo
+        from sensor_msgs.msg import CameraInfo     # the only ROS import: rendering needs none
         intr = self.rig.intrinsics
         p_left, p_right = intr.projection_matrices()
         messages = []
@@ -178,7 +181,7 @@ class StereoRenderer:
         projected = homogeneous @ self.world_projections[side].T
         return projected[:, :2] / projected[:, 2:3], projected[:, 2]
 
-    def _render_camera(self, side, body, rng, floor_discs, floor_regions=()):
+    def _render_camera(self, side, body, rng, floor_discs, floor_regions):
         image = self._backgrounds[side].copy()
         for region in floor_regions:
             self._fill_floor_region(image, side, region)

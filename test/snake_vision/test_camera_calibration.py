@@ -39,7 +39,7 @@ def _target_images(tmp_path, rig, targets_path=TARGETS):
     base = default_renderer()
     renderer = StereoRenderer(rig, base.layout, base.robot, base.scene)
     targets = camera_calibration.load_calibration_targets(targets_path)
-    left, right = renderer.render(None, np.random.default_rng(41), **targets.scene_items())
+    left, right = renderer.render(None, np.random.default_rng(41), targets.floor_shapes())
     paths = [str(tmp_path / 'left.png'), str(tmp_path / 'right.png')]
     for path, image in zip(paths, (left, right)):
         cv2.imwrite(path, image)

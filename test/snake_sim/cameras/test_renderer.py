@@ -64,3 +64,19 @@ def test_lighting_gain_scales_the_image(renderer):
     dim = renderer.with_scene(noise_sigma=0.0, lighting_gain=0.5).render(
         Q, np.random.default_rng(0))[0]
     assert np.mean(dim) == pytest.approx(0.5 * np.mean(clean), rel=0.02)
+
+
+def test_floor_shapes_are_regions_then_discs_and_nothing_else(renderer):
+    from snake_vision.floor_shapes import FloorDisc, FloorRegion
+    clean = renderer.with_scene(noise_sigma=0.0)
+    square = ((0.3, 0.6), (0.5, 0.6), (0.5, 0.8), (0.3, 0.8))
+    disc = FloorDisc(0.4, 0.7, 0.03, (200, 90, 20))
+    region = FloorRegion(square, (25, 25, 25))
+    # The disc lies inside the region: given in either order, it is painted over the region.
+    a = clean.render(None, np.random.default_rng(0), floor_shapes=[disc, region])
+    b = clean.render(None, np.random.default_rng(0), floor_shapes=[region, disc])
+    np.testing.assert_array_equal(a[0], b[0])
+    (u, v), = np.rint(renderer.project(np.array([[0.4, 0.7, 0.0]]))[0]).astype(int)
+    assert a[0][v, u] == pytest.approx(disc.bgr, abs=1)
+    with pytest.raises(TypeError, match='FloorRegion or FloorDisc'):
+        clean.render(None, np.random.default_rng(0), floor_shapes=[square])
