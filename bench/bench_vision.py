@@ -4,7 +4,8 @@ image-stamp-to-pose-publish latency through ROS between processes.
 
 Run: ``python bench/bench_vision.py``.  Prints ``name: value unit`` lines on stdout only
 (progress on stderr).  Targets (issue 4): >= 500 pairs/s at 640x480 with tracking, >= 150 full
-frame, median latency < 5 ms; accuracy RMS < 1 mm / 0.3 deg, max < 5 mm / 2 deg.
+frame, median latency < 5 ms; accuracy RMS < 1 mm / 0.3 deg, max < 5 mm / 2 deg.  Figures of a
+run: docs/vision.md, section 4.
 """
 import math
 import os

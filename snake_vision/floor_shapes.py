@@ -34,7 +34,12 @@ class FloorRegion:
 
 def convex_polygon_test(corners):
     """``inside(x, y)``: whether points (arrays broadcast) lie in the convex polygon ``corners``
-    ((k, 2), either orientation), edges included."""
+    ((k, 2), either orientation), edges included.
+
+    >>> inside = convex_polygon_test([(0, 0), (0, 1), (1, 1), (1, 0)])     # clockwise
+    >>> inside(np.array([0.5, 1.0, 1.5]), np.array([0.5, 0.5, 0.5])).tolist()
+    [True, True, False]
+    """
     corners = np.asarray(corners, dtype=float)
     edges = np.roll(corners, -1, axis=0) - corners
     # Signed area > 0: counter-clockwise, the inside is left of every edge.

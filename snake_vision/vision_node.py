@@ -45,6 +45,9 @@ NODE_NAME = 'vision_node'
 
 
 class VisionNode(Node):
+    """The vision node; ``stamp_tolerance``, ``tracking``, ``warning_period`` and
+    ``max_pending_pairs`` may change while it runs, the configuration files may not."""
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         read_only = dict(read_only=True)

@@ -22,10 +22,12 @@ def default_renderer():
 
 
 def configuration(x, y, theta, joints=(0.3, -0.2, 0.4, 0.1, -0.3, 0.2)):
+    """``q`` of the seven-link robot with head pose ``(x, y, theta)`` and a bent body."""
     return np.array([x, y, theta, *joints], dtype=float)
 
 
 def angle_error(a, b):
+    """``|a - b|`` wrapped to ``[0, pi]`` [rad]."""
     return abs(math.remainder(a - b, 2.0 * math.pi))
 
 
