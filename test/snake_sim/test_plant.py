@@ -1,7 +1,9 @@
 """The simulated floor contact: exact under law-consistent inputs, least squares otherwise."""
 import numpy as np
+import pytest
 
 from snake_control.kinematics import constraint_jacobian, constraint_matrices
+from snake_sim.errors import SimulationConfigError
 from snake_sim.experiment import load_experiment
 from snake_sim.plant import KinematicPlant
 
@@ -32,3 +34,12 @@ def test_inconsistent_inputs_slip_by_the_least_squares_residual_and_slip_noise_i
         q, u) for _ in range(2)]
     assert np.array_equal(slipping[0], slipping[1])
     assert not np.allclose(slipping[0], rate)
+
+
+def test_bad_slip_or_state_names_the_value():
+    experiment = load_experiment('case2')
+    robot, q = experiment.robot, experiment.initial_q
+    with pytest.raises(SimulationConfigError, match='lateral_slip.*-0.1'):
+        KinematicPlant(robot, q, lateral_slip=-0.1)
+    with pytest.raises(SimulationConfigError, match=r'9 entries, got \(8,\)'):
+        KinematicPlant(robot, q[:-1])
