@@ -2,35 +2,35 @@
 
 :class:`StereoFrameProcessor` takes CameraInfo and Image messages (any objects with their
 fields), checks them, and turns a synchronized pair into a
-:class:`~snake_vision.marker_tracker.HeadMeasurement` or a :class:`FrameRejected` with a reason
-key.  :class:`VisionStatistics` holds what the node reports.
+:class:`~snake_vision.marker_tracker.HeadMeasurement` or a
+:class:`~snake_vision.errors.FrameRejected` with a reason key.  :class:`VisionStatistics` holds
+what the node reports, :func:`health` the level and message of its diagnostics.
 
 Reason keys (counted separately): ``no_camera_info``, ``camera_info_invalid``, ``bad_image``,
 ``size_mismatch`` and the tracker's (``marker_missing``, ``no_stereo_match``, ``bad_geometry``,
 ``unsupported_image``).
 """
 from collections import Counter, deque
-from dataclasses import dataclass
 import math
 
 import numpy as np
 
-from snake_vision.blob_detection import DetectionError, FrameImage
-from snake_vision.camera_model import CameraConfigError, projection_matrices_from_camera_info
-from snake_vision.image_conversion import ImageConversionError, image_to_array
-from snake_vision.marker_tracker import MarkerTracker, MeasurementError
+from snake_vision.blob_detection import FrameImage
+from snake_vision.camera_model import projection_matrices_from_camera_info
+from snake_vision.errors import (CameraConfigError, DetectionError, FrameRejected,
+                                 ImageConversionError, MeasurementError)
+from snake_vision.image_conversion import image_to_array
+from snake_vision.marker_tracker import MarkerTracker
 from snake_vision.stereo_geometry import StereoGeometry
 
 
-class FrameRejected(Exception):
-    """No pose for this pair; ``reason`` is a key (module docstring)."""
-
-    def __init__(self, reason, message):
-        super().__init__(message)
-        self.reason = reason
-
-
 def stamp_to_ns(stamp):
+    """Integer nanoseconds of a ``builtin_interfaces/Time`` (any object with ``sec``, ``nanosec``).
+
+    >>> from types import SimpleNamespace
+    >>> stamp_to_ns(SimpleNamespace(sec=5, nanosec=7))
+    5000000007
+    """
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
@@ -131,12 +131,6 @@ class StereoFrameProcessor:
             raise FrameRejected(error.reason, str(error)) from None
 
 
-@dataclass
-class _Window:
-    pairs: int = 0
-    poses: int = 0
-
-
 class VisionStatistics:
     """Counters and recent samples for the node's diagnostics (all since start, plus a window of
     the last ``window`` frames for rates and medians)."""
@@ -198,3 +192,25 @@ class VisionStatistics:
         ]
         items.extend((f'rejected_{reason}', str(count)) for reason, count in sorted(self.rejected.items()))
         return items
+
+
+def health(statistics, processor, silent_topics, images_received, min_detection_rate=0.9):
+    """``(level, message)`` of the node's diagnostics; ``level`` names a
+    ``diagnostic_msgs/DiagnosticStatus`` level: ``'OK'``, ``'WARN'`` or ``'ERROR'``.
+
+    ``silent_topics``: ``'<seconds> s on <topic>'`` for each image topic silent too long (the
+    node's clock decides); ``images_received``: ``(left, right)`` counts since start.  Without
+    both images no pair forms and the node publishes nothing: silence is the first thing said.
+    """
+    if silent_topics:
+        left, right = images_received
+        return 'WARN', (f'no image for {" and ".join(silent_topics)} (received since start: '
+                        f'{left} left, {right} right)')
+    if statistics.pairs == 0:
+        return 'WARN', 'no stereo pair received yet'
+    if processor.has_camera_info and processor.geometry is None:
+        return 'ERROR', 'CameraInfo unusable'
+    rate = statistics.detection_rate
+    if rate < min_detection_rate:
+        return 'WARN', f'detection rate {rate:.2f}'
+    return 'OK', f'detection rate {rate:.2f}'
