@@ -1,4 +1,4 @@
-# Markers on the head link (DESIGN.md section 1): marker k is a flat disc on the link's top
+# Markers on the head link (docs/conventions.md, section 1): marker k is a flat disc on the link's top
 # surface, centred at distance_along_link s_k [m] from the head point P_0 toward P_1 (the head
 # link is 2 l = 0.067 m long), at `height` [m] above the floor.
 # HSV bounds on OpenCV's scale (H 0..179, S, V 0..255); hsv_low[0] > hsv_high[0] wraps the hue
