@@ -1,5 +1,5 @@
 # Paper section VI.A, case 1 (Fig. 5): 7-link robot, the redundancy unused (alpha = 0).
-# x_d = +0.02 t (head-first, DESIGN.md section 3); the paper prints -0.02 t: see case1_as_printed.
+# x_d = +0.02 t (head-first, docs/conventions.md, section 3); the paper prints -0.02 t: see case1_as_printed.
 scenario:
   name: case1
   description: "case 1: 7-link, alpha = 0 (redundancy unused), x_d = +0.02 t"

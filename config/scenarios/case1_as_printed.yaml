@@ -1,5 +1,5 @@
 # Paper section VI.A, case 1 exactly as printed: x_d = -0.02 t. Under the paper's own head-link
-# equation this drives the snake tail-first and the body folds onto itself (DESIGN.md section 3).
+# equation this drives the snake tail-first and the body folds onto itself (docs/conventions.md, section 3).
 scenario:
   name: case1_as_printed
   description: "case 1 as printed: 7-link, alpha = 0, x_d = -0.02 t (tail-first)"

@@ -1,5 +1,5 @@
 # Paper section VI.A, case 2 (Fig. 6): 7-link robot, the redundancy used (alpha = 0.005, a = 5, b = 1).
-# x_d = +0.02 t (head-first, DESIGN.md section 3).
+# x_d = +0.02 t (head-first, docs/conventions.md, section 3).
 scenario:
   name: case2
   description: "case 2: 7-link, alpha = 0.005, a = 5, b = 1 (redundancy used)"
