@@ -31,9 +31,8 @@ import sys
 import numpy as np
 import yaml
 
-
-class CalibrationError(RuntimeError):
-    """The images or the targets do not allow a calibration; the message says why."""
+from snake_vision.errors import CalibrationError, CameraConfigError
+from snake_vision.floor_shapes import FloorDisc, FloorRegion
 
 
 @dataclass(frozen=True)
@@ -44,14 +43,11 @@ class FloorTargets:
     hsv_high: tuple
     render_bgr: tuple
 
-    def discs(self):
-        from snake_vision.floor_shapes import FloorDisc
+    def floor_shapes(self):
+        """The discs as :class:`~snake_vision.floor_shapes.FloorDisc` (what a simulated camera
+        draws, so that the tests render what they calibrate against)."""
         return [FloorDisc(float(x), float(y), self.diameter / 2.0, self.render_bgr)
                 for x, y, _ in self.points]
-
-    def scene_items(self):
-        """Keyword arguments of ``StereoRenderer.render`` that draw these targets."""
-        return {'floor_discs': self.discs()}
 
     def find(self, image, predicted, max_association_px, name):
         """``(indices into points, pixels (M, 2))`` of the discs seen in ``image``; ``predicted``:
@@ -100,10 +96,9 @@ class FloorCheckerboard:
         xy = self._world(c.reshape(-1).astype(float), r.reshape(-1).astype(float))
         return np.column_stack([xy, np.zeros(len(xy))])
 
-    def regions(self):
-        """:class:`~snake_vision.floor_shapes.FloorRegion` s: the light board with its
-        border, then all the dark squares as one pattern."""
-        from snake_vision.floor_shapes import FloorRegion
+    def floor_shapes(self):
+        """The board as :class:`~snake_vision.floor_shapes.FloorRegion` s: the light board with
+        its border, then all the dark squares as one pattern."""
         columns, rows = self.inner_corners
 
         def outline(low, high_c, high_r):
@@ -122,10 +117,6 @@ class FloorCheckerboard:
         return [FloorRegion(outline(-1 - margin, columns + margin, rows + margin),
                             self.light_bgr),
                 FloorRegion(outline(-1, columns, rows), self.dark_bgr, dark)]
-
-    def scene_items(self):
-        """Keyword arguments of ``StereoRenderer.render`` that draw the board."""
-        return {'floor_regions': self.regions()}
 
     def find(self, image, predicted, max_association_px, name):
         """``(indices into points, pixels (N, 2))`` of the inner corners in ``image``; the order
@@ -347,8 +338,7 @@ def calibrate(left_image, right_image, intrinsics, targets, prior, max_associati
 def run(args):
     import cv2
 
-    from snake_vision.camera_model import (CameraConfigError, load_extrinsics,
-                                           load_stereo_intrinsics, write_extrinsics)
+    from snake_vision.camera_model import load_extrinsics, load_stereo_intrinsics, write_extrinsics
     try:
         intrinsics = load_stereo_intrinsics(args.cameras)
         prior = load_extrinsics(args.initial)

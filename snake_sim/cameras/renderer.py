@@ -6,8 +6,9 @@ Library API (embedded by the simulated robot, used by the tests and the benchmar
     left_bgr, right_bgr = renderer.render(q, rng)           # q = [x_h, y_h, theta_h, phi_1..]
     left_info, right_info = renderer.camera_info_messages(stamp)
 
-Model: pinhole cameras with the rig's rectified intrinsics and poses (:mod:`camera_model`), so
-the CameraInfo published is exactly the projection used to draw.  The scene:
+Model: pinhole cameras with the rig's rectified intrinsics and poses
+(:mod:`snake_vision.camera_model`), so the CameraInfo published is exactly the projection used
+to draw.  The scene:
 
 - the floor (``z = 0``): neutral grey with a gentle baked-in shading gradient;
 - each link of the body (:func:`snake_control.kinematics.forward_kinematics`): a dark box of
@@ -20,12 +21,11 @@ the CameraInfo published is exactly the projection used to draw.  The scene:
   with a pattern such as a checkerboard's squares), both with exact coverage as the markers;
 - optional Gaussian blur, a lighting gain / left-to-right gradient, and Gaussian pixel noise of
   ``noise_sigma`` grey levels (default from a pre-drawn pool at a random offset each image,
-  which is iid within an image and ~10x cheaper than drawing afresh; the offsets come from
-  ``rng``, so an image is a function of ``(q, rng)`` only; ``noise_pool: false`` draws afresh
-  from ``rng``), then rounding to uint8.
+  iid within an image; the offsets come from ``rng``, so an image is a function of ``(q, rng)``
+  only; ``noise_pool: false`` draws afresh from ``rng``), then rounding to uint8.
 
 Only what changes is drawn per frame (floor cached; links by polygon fill; supersampling only in
-small patches around the discs), so a 640x480 image takes a few milliseconds.
+small patches around the discs); render times: docs/vision.md, section 3.
 """
 from dataclasses import dataclass, replace
 import math
@@ -35,16 +35,17 @@ import cv2
 import numpy as np
 import yaml
 
-from snake_vision.floor_shapes import convex_polygon_test
+from snake_control.kinematics import forward_kinematics
+from snake_control.robot import load_robot
+from snake_sim.errors import SceneConfigError
+from snake_vision.camera_model import load_stereo_rig
+from snake_vision.floor_shapes import FloorDisc, FloorRegion, convex_polygon_test
+from snake_vision.marker_config import load_marker_layout, marker_points_world
 
 _SHIFT = 4                    # fixed-point bits for cv2 polygon vertices (1/16 px)
 _NOISE_MARGIN = 64            # pool is this much larger than the image in each direction
 _NOISE_POOL_SEED = 20240601
 _TILE = 64                    # largest patch [px] a floor polygon is supersampled in at once
-
-
-class SceneConfigError(ValueError):
-    """A malformed scene (appearance) configuration."""
 
 
 @dataclass(frozen=True)
@@ -110,9 +111,6 @@ class StereoRenderer:
 
     @classmethod
     def from_files(cls, cameras_yaml, extrinsics_yaml, markers_yaml, robot_yaml, scene_yaml=None):
-        from snake_control.robot import load_robot
-        from snake_vision.camera_model import load_stereo_rig
-        from snake_vision.marker_config import load_marker_layout
         scene = load_scene(scene_yaml) if scene_yaml else None
         return cls(load_stereo_rig(cameras_yaml, extrinsics_yaml),
                    load_marker_layout(markers_yaml), load_robot(robot_yaml), scene)
@@ -122,20 +120,23 @@ class StereoRenderer:
         return StereoRenderer(self.rig, self.layout, self.robot, replace(self.scene, **changes))
 
     # -- public --------------------------------------------------------------------------------
-    def render(self, q, rng, floor_discs=(), floor_regions=()):
+    def render(self, q, rng, floor_shapes=()):
         """``(left_bgr, right_bgr)``, each (H, W, 3) uint8, of configuration ``q`` (``None``: no
-        robot) with optional calibration targets on the floor (:class:`FloorRegion` painted
-        first, in order, then :class:`FloorDisc`); ``rng``: ``numpy.random.Generator``."""
+        robot) with optional calibration targets on the floor (``floor_shapes``: the
+        :class:`~snake_vision.floor_shapes.FloorRegion` s are painted first, in order, then the
+        :class:`~snake_vision.floor_shapes.FloorDisc` s); ``rng``: ``numpy.random.Generator``."""
         body = None
         if q is not None:
-            from snake_control.kinematics import forward_kinematics
             body = forward_kinematics(self.robot, q)
-        return tuple(self._render_camera(side, body, rng, floor_discs, floor_regions)
-                     for side in (0, 1))
+        regions = [shape for shape in floor_shapes if isinstance(shape, FloorRegion)]
+        discs = [shape for shape in floor_shapes if isinstance(shape, FloorDisc)]
+        if len(regions) + len(discs) != len(floor_shapes):
+            raise TypeError(f'floor_shapes must be FloorRegion or FloorDisc, got '
+                            f'{[type(s).__name__ for s in floor_shapes]}')
+        return tuple(self._render_camera(side, body, rng, discs, regions) for side in (0, 1))
 
     def marker_points_world(self, q):
         """True world centres (k, 3) of the markers for configuration ``q``."""
-        from snake_vision.marker_config import marker_points_world
         return marker_points_world(self.layout, float(q[0]), float(q[1]), float(q[2]))
 
     def project(self, world_points):
@@ -149,7 +150,7 @@ class StereoRenderer:
 
     def camera_info_messages(self, stamp=None):
         """``(left, right)`` ``sensor_msgs/CameraInfo`` of the rig (rectified: R = I, D = 0)."""
-        from sensor_msgs.msg import CameraInfo
+        from sensor_msgs.msg import CameraInfo     # the only ROS import: rendering needs none
         intr = self.rig.intrinsics
         p_left, p_right = intr.projection_matrices()
         messages = []
@@ -180,7 +181,7 @@ class StereoRenderer:
         projected = homogeneous @ self.world_projections[side].T
         return projected[:, :2] / projected[:, 2:3], projected[:, 2]
 
-    def _render_camera(self, side, body, rng, floor_discs, floor_regions=()):
+    def _render_camera(self, side, body, rng, floor_discs, floor_regions):
         image = self._backgrounds[side].copy()
         for region in floor_regions:
             self._fill_floor_region(image, side, region)
@@ -197,7 +198,7 @@ class StereoRenderer:
         if scene.noise_sigma > 0:
             # Signed noise as two saturating uint8 operations: a pixel's noise is in one of the
             # two parts only, so this is exactly clip(image + noise, 0, 255), and 6x faster than
-            # OpenCV's mixed-type add of an int16 array (0.09 vs 0.56 ms at 640x480).
+            # an int16 add (measured: docs/vision.md, section 3).
             positive, negative = self._noise_for(rng)
             image = cv2.add(image, positive)
             cv2.subtract(image, negative, dst=image)
@@ -230,8 +231,9 @@ class StereoRenderer:
         return tuple(part[dy:dy + self.height, dx:dx + self.width] for part in self._noise)
 
     def _fill_floor_region(self, image, side, region):
-        """Blend a :class:`FloorRegion` into ``image`` with exact coverage (as the discs), in
-        tiles of at most ``_TILE`` pixels a side so that a large region stays cheap in memory."""
+        """Blend a :class:`~snake_vision.floor_shapes.FloorRegion` into ``image`` with exact
+        coverage (as the discs), in tiles of at most ``_TILE`` pixels a side so that a large
+        region stays cheap in memory."""
         corners = np.asarray(region.outline, dtype=float)
         pixels, depth = self._project(side, np.column_stack([corners, np.zeros(len(corners))]))
         if np.any(depth <= 0):
