@@ -21,7 +21,8 @@ What is reproduced here, from ``rosbag2_storage`` (``yaml.hpp``, ``qos.cpp``,
 import os
 import re
 
-from msg_schemas.qos import QosError, qos_profile_dict, qos_profile_dict_from_yaml
+from msg_schemas.errors import QosError
+from msg_schemas.qos import qos_profile_dict, qos_profile_dict_from_yaml
 
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = 'mcap'

@@ -6,10 +6,10 @@ from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 
-from msg_schemas.errors import MsgSchemaError
-from msg_schemas.qos import (INFINITE_NSEC, INFINITE_SEC, QosError, depth_for_rate,
-                             duration_from_yaml, profile_from_dict, profile_to_dict,
-                             qos_profile_dict, qos_profile_dict_from_yaml)
+from msg_schemas.errors import MsgSchemaError, QosError
+from msg_schemas.qos import (INFINITE_NSEC, INFINITE_SEC, depth_for_rate, duration_from_yaml,
+                             profile_from_dict, profile_to_dict, qos_profile_dict,
+                             qos_profile_dict_from_yaml)
 
 
 #: Offers as rmw reports a publisher's QoS (``get_publishers_info_by_topic``): history and depth
