@@ -1,5 +1,7 @@
 """The player: same messages and order, recorded timing (scaled by --rate), topic filters and
-remapping, /clock for use_sim_time nodes; and clear errors of every tool on bad files."""
+remapping, /clock for use_sim_time nodes; clear errors of every tool on bad files; the timeline
+and the remap syntax."""
+import signal
 import subprocess
 import sys
 
@@ -8,6 +10,7 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
+from snake_bag.player import PlaybackError, Timeline, parse_remaps
 from test.snake_bag.support import write_sample_bag
 from test.support import spinning_node, wait_for
 
@@ -109,6 +112,44 @@ def test_clock_drives_a_use_sim_time_node(sample_bag, ros_env, subscriber_node):
     assert inside == sorted(inside)
 
 
+def test_pause_freezes_the_bag_clock_and_resume_moves_it_on(sample_bag, ros_env, subscriber_node):
+    from msg_schemas.contract import TOPICS
+    from std_srvs.srv import Trigger
+    folder, _ = sample_bag
+    clock = TOPICS['clock']
+    ticks = []
+    subscriber_node.create_subscription(
+        clock.message_class(), clock.name,
+        lambda message: ticks.append(message.clock.sec * 1_000_000_000 + message.clock.nanosec),
+        clock.qos_profile())
+    clients = {name: subscriber_node.create_client(Trigger, f'/player/{name}')
+               for name in ('pause', 'resume')}
+
+    def call(name):
+        wait_for(clients[name].service_is_ready, 20, what=f'the ~/{name} service')
+        future = clients[name].call_async(Trigger.Request())
+        return wait_for(lambda: future.done() and future.result(), 20, what=f'~/{name} reply')
+    process = subprocess.Popen([sys.executable, '-m', 'snake_cli.main', 'bag', 'play',
+                                str(folder), '--loop', '--clock', '100'],
+                               env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    try:
+        wait_for(lambda: len(ticks) > 5, 30, what='the bag clock')
+        assert call('pause').message == 'paused'
+        after_pause = len(ticks)
+        wait_for(lambda: len(ticks) >= after_pause + 10, 20, what='clock ticks while paused')
+        # the first ones may have been on their way when the reply came
+        assert len(set(ticks[after_pause + 2:])) == 1, ticks[after_pause:]
+        assert call('resume').message == 'playing'
+        after_resume = len(ticks)
+        wait_for(lambda: len(set(ticks[after_resume:])) > 2, 20, what='the clock moving again')
+    finally:
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=60)
+    assert process.returncode == 0, err
+    assert 'Traceback' not in err, err
+
+
 @pytest.mark.parametrize('tool', [
     ['info'], ['play'], ['plot'], ['rerun', '--params', 'config/controller.yaml'], ['recover'],
     ['reindex']])
@@ -131,3 +172,24 @@ def test_bad_files_give_one_line_errors(tmp_path, ros_env, repo_root, sample_bag
         assert result.returncode != 0, (tool, case, result.stdout)
         assert 'Traceback' not in result.stderr, result.stderr
         assert f'snake bag {tool[0]}: error:' in result.stderr
+
+
+def test_timeline_scales_by_rate_and_resumes_where_it_paused():
+    now = [100.0]
+    timeline = Timeline(2.0, clock=lambda: now[0])
+    timeline.start(1_000_000_000)
+    assert timeline.wall_time_of(3_000_000_000) == pytest.approx(101.0)
+    now[0] = 100.5
+    timeline.pause()
+    paused_at = timeline.bag_time_now()
+    assert paused_at == 2_000_000_000
+    now[0] = 110.0
+    assert timeline.bag_time_now() == paused_at
+    timeline.resume()
+    assert timeline.wall_time_of(3_000_000_000) == pytest.approx(110.5)
+
+
+def test_remap_syntax_errors_name_the_entry():
+    assert parse_remaps(['/a:=/b']) == {'/a': '/b'}
+    with pytest.raises(PlaybackError, match="'/a=/b'"):
+        parse_remaps(['/a=/b'])
