@@ -98,7 +98,6 @@ def _write_bag(bag, out_folder, params, run, rows):
     from msg_schemas.contract import TOPICS
     from msg_schemas.definitions import DefinitionCache
     from snake_control.controller_core import null_space_share, passive_reference_names
-    from snake_bag import rosbag2_format as fmt
     from snake_bag.reader import BagReader
     from snake_bag.writer import BagWriter, WriterOptions
 
@@ -118,7 +117,7 @@ def _write_bag(bag, out_folder, params, run, rows):
                 spec = TOPICS[key]
                 name = RERUN_PREFIX + spec.name
                 writer.add_topic(name, spec.type_name, definitions.definition(spec.type_name),
-                                 [fmt.qos_profile_dict(depth=spec.depth)],
+                                 [spec.qos_dict()],
                                  definitions.type_hash(spec.type_name))
                 outputs[key] = name
             generated = []
