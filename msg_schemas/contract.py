@@ -15,12 +15,12 @@ Example::
 from dataclasses import dataclass
 import importlib
 
+from msg_schemas.errors import UnknownMessageTypeError
 from msg_schemas.qos import depth_for_rate, profile_from_dict, qos_profile_dict
 
 RELIABLE = 'reliable'
 BEST_EFFORT = 'best_effort'
 VOLATILE = 'volatile'
-TRANSIENT_LOCAL = 'transient_local'
 
 
 @dataclass(frozen=True)
@@ -58,13 +58,17 @@ class TopicSpec:
 def message_class(type_name):
     """The installed message class of a ROS 2 type name ``pkg/msg/Type``.
 
-    ``LookupError`` names the type when it is malformed or not installed here.
+    :class:`msg_schemas.errors.UnknownMessageTypeError` (a ``LookupError``) names the type when
+    it is malformed or not installed here.
+
+    >>> message_class('std_msgs/msg/String').__name__
+    'String'
     """
     try:
         package, kind, short = type_name.split('/')
         return getattr(importlib.import_module(f'{package}.{kind}'), short)
     except (ValueError, ImportError, AttributeError):
-        raise LookupError(f'message type {type_name!r} is not installed here') from None
+        raise UnknownMessageTypeError(f'message type {type_name!r} is not installed here') from None
 
 
 # History depths: a second of messages.  A reliable publisher drops a sample that a subscriber has
@@ -78,8 +82,10 @@ _SPECS = [
               description='All joints (active and passive): position [rad], velocity [rad/s], '
                           'stamped at bus read time.'),
     TopicSpec('joint_velocity_command', '/snake/joint_velocity_command',
-              'sensor_msgs/msg/JointState', 'controller_node', 100.0, depth=depth_for_rate(100.0),
-              description='Active joints only: name + velocity [rad/s]; position and effort empty.'),
+              'sensor_msgs/msg/JointState', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
+              description='Active joints only: name + velocity [rad/s]; position and effort '
+                          'empty.'),
     TopicSpec('diagnostics', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', 'any node',
               1.0, description='Standard ROS diagnostics of every node.'),
     # vision
@@ -103,14 +109,17 @@ _SPECS = [
               description='Right camera calibration (P carries -f*baseline in P[0,3]).'),
     # controller: what a user watches and plots (labels in layout.dim[0].label, comma separated)
     TopicSpec('controller_reference', '/snake/controller/reference',
-              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0, depth=depth_for_rate(100.0),
+              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
               description='w_d: x_h [m], y_h [m], theta_h [rad], then the passive joints [rad]; '
                           'labels in layout.dim[0].label.'),
     TopicSpec('controller_error', '/snake/controller/tracking_error',
-              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0, depth=depth_for_rate(100.0),
+              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
               description='w - w_d, angles wrapped to (-pi, pi]; same labels as the reference.'),
     TopicSpec('controller_metrics', '/snake/controller/metrics',
-              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0, depth=depth_for_rate(100.0),
+              'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
               description='manipulability_a, manipulability_b, V, null_space_share, t [s] '
                           'since activation, head_pose_stamp [s] of the pose the command used, '
                           'head_pose_age [s] of it at the tick (labels in layout.dim[0].label).'),
@@ -128,11 +137,3 @@ _SPECS = [
 
 #: key -> TopicSpec
 TOPICS = {spec.key: spec for spec in _SPECS}
-
-
-def topic(key):
-    """The :class:`TopicSpec` for ``key``; ``KeyError`` names the unknown key and the known ones."""
-    try:
-        return TOPICS[key]
-    except KeyError:
-        raise KeyError(f'unknown topic key {key!r}; known: {sorted(TOPICS)}') from None

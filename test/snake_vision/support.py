@@ -1,4 +1,4 @@
-"""Shared set-up of the vision tests (imported by name: the test dirs have no __init__.py)."""
+"""Shared set-up of the vision and simulated-camera tests: config paths, the default renderer."""
 import functools
 import math
 import os
@@ -22,8 +22,15 @@ def default_renderer():
 
 
 def configuration(x, y, theta, joints=(0.3, -0.2, 0.4, 0.1, -0.3, 0.2)):
+    """``q`` of the seven-link robot with head pose ``(x, y, theta)`` and a bent body."""
     return np.array([x, y, theta, *joints], dtype=float)
 
 
 def angle_error(a, b):
+    """``|a - b|`` wrapped to ``[0, pi]`` [rad]."""
     return abs(math.remainder(a - b, 2.0 * math.pi))
+
+
+def look_down_rotation():
+    """``R_wc`` of a camera looking straight down: camera x = world +x, camera y = world -y."""
+    return np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])

@@ -10,9 +10,10 @@ import pytest
 from snake_vision import camera_calibration
 from snake_vision.accuracy import evaluate, geometry_of
 from snake_vision.camera_model import (CameraPose, StereoExtrinsics, StereoRig, load_extrinsics,
-                                       load_stereo_intrinsics, look_down_rotation)
+                                       load_stereo_intrinsics)
 from snake_sim.cameras.renderer import StereoRenderer
-from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, TARGETS, default_renderer
+from test.snake_vision.support import (CAMERAS, CONFIG, EXTRINSICS, TARGETS, default_renderer,
+                                       look_down_rotation)
 
 CHECKERBOARD = CONFIG + '/vision/floor_checkerboard.yaml'
 
@@ -38,7 +39,7 @@ def _target_images(tmp_path, rig, targets_path=TARGETS):
     base = default_renderer()
     renderer = StereoRenderer(rig, base.layout, base.robot, base.scene)
     targets = camera_calibration.load_calibration_targets(targets_path)
-    left, right = renderer.render(None, np.random.default_rng(41), **targets.scene_items())
+    left, right = renderer.render(None, np.random.default_rng(41), targets.floor_shapes())
     paths = [str(tmp_path / 'left.png'), str(tmp_path / 'right.png')]
     for path, image in zip(paths, (left, right)):
         cv2.imwrite(path, image)
