@@ -153,4 +153,5 @@ def test_a_startup_value_out_of_range_stops_the_node_with_the_reason(ros_env):
          '-p', 'robot_description:=eight_link', '-p', 'K:=[2.0, 2.0, 2.0]'],
         env=ros_env, capture_output=True, text=True, timeout=60)
     assert output.returncode == 2, output.stderr
-    assert 'cannot start: K: w of eight_link has 4 components' in output.stderr
+    assert 'controller_node: error: K: w of eight_link has 4 components' in output.stderr
+    assert 'Traceback' not in output.stderr
