@@ -26,13 +26,18 @@ ALLOWED = {
                   'snake_bag', 'snake_sim', 'snake_graph'},
 }
 
-#: the model, the law, the cost and the trajectories: numpy (and the YAML reading they share)
+#: modules that must stay free of ROS, plotting and hardware libraries: the model, the law, the
+#: cost, the trajectories and the controller's logic; the driver's protocol, units and checks
 PURE_MODULES = ('snake_control.robot', 'snake_control.kinematics', 'snake_control.cost',
                 'snake_control.law', 'snake_control.trajectory', 'snake_control.simulation',
                 'snake_control.scenario', 'snake_control.controller_core',
-                'snake_control.controller_params')
+                'snake_control.controller_params',
+                'snake_driver.errors', 'snake_driver.units', 'snake_driver.control_table',
+                'snake_driver.command', 'snake_driver.protocol', 'snake_driver.settings',
+                'snake_driver.diagnostics', 'snake_driver.joint_table')
 #: what a pure module must not reach, directly or through the project's modules it imports
-IMPURE_ROOTS = ('rclpy', 'matplotlib', 'ament_index_python', 'rcl_interfaces', 'cv2')
+IMPURE_ROOTS = ('rclpy', 'matplotlib', 'ament_index_python', 'rcl_interfaces', 'cv2',
+                'dynamixel_sdk', 'serial')
 
 
 def module_imports(path, module):
@@ -172,7 +177,7 @@ def test_the_rule_itself_has_no_cycle():
 
 
 @pytest.mark.parametrize('module', PURE_MODULES)
-def test_model_modules_reach_no_rclpy_matplotlib_or_ament(project_graph, module):
+def test_pure_modules_reach_no_ros_plotting_or_hardware_library(project_graph, module):
     internal, external = project_graph
     assert module in internal, f'{module} is not a module of the project'
     assert impure_reach(module, internal, external) == []
