@@ -299,6 +299,31 @@ class McapFileWriter:
             flush()
 
 
+class _LibraryMcapWriter:
+    """TEMPORARY (benchmark A/B of issue 10): ``mcap.writer.Writer`` behind McapFileWriter's API."""
+
+    def __init__(self, stream, options):
+        from mcap.writer import Writer
+        self._writer = Writer(stream, chunk_size=int(options.chunk_size),
+                              compression=COMPRESSIONS[options.compression],
+                              enable_crcs=bool(options.chunk_crc))
+        self.start = self._writer.start
+        self.register_schema = self._writer.register_schema
+        self.register_channel = self._writer.register_channel
+        self.add_message = self._writer.add_message
+        self.add_metadata = self._writer.add_metadata
+        self.finish_chunk = self._writer.flush
+        self.finish = self._writer.finish
+
+
+def _mcap_file_writer(stream, options):
+    """TEMPORARY: SNAKE_BAG_BENCH_MCAP_WRITER=library selects mcap.writer.Writer (benchmark only)."""
+    if os.environ.get('SNAKE_BAG_BENCH_MCAP_WRITER') == 'library':
+        return _LibraryMcapWriter(stream, options)
+    return McapFileWriter(stream, int(options.chunk_size), options.compression,
+                          bool(options.chunk_crc))
+
+
 class BagError(Exception):
     """Base of the bag errors; the message is meant for the user as is."""
 
@@ -498,8 +523,7 @@ class BagWriter:
     def _open_file(self):
         path = self._file_path(len(self._files))
         self._stream = self._opener(path)
-        self._mcap = McapFileWriter(self._stream, int(self.options.chunk_size),
-                                    self.options.compression, bool(self.options.chunk_crc))
+        self._mcap = _mcap_file_writer(self._stream, self.options)
         self._mcap.start(profile=fmt.MCAP_PROFILE, library=LIBRARY)
         self._files.append(_FileStats(os.path.basename(path)))
         self._schema_ids = {}
