@@ -11,7 +11,8 @@ import numpy as np
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import quaternion_yaw
-from snake_bag.reader import BagReader, BagReadError
+from snake_bag.errors import BagReadError
+from snake_bag.reader import BagReader
 
 
 @dataclass

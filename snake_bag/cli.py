@@ -17,7 +17,7 @@ def _error(tool, error, code=2):
 def run_info(args):
     from snake_bag.info import info_text
     from snake_bag.reader import BagReader
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
     try:
         with BagReader(args.bag) as reader:
             print(info_text(reader))
@@ -33,7 +33,7 @@ def run_play(args):
 
 def run_recover(args):
     from snake_bag.recover import recover_bag
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
     try:
         results, metadata = recover_bag(args.bag, keep_damaged=not args.discard_damaged)
     except (BagError, OSError) as error:
@@ -53,7 +53,7 @@ def run_recover(args):
 
 def run_reindex(args):
     from snake_bag.recover import reindex
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
     try:
         metadata = reindex(args.bag)
     except (BagError, OSError) as error:

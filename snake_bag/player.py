@@ -30,13 +30,10 @@ import time
 
 from msg_schemas.contract import message_class
 from snake_bag import rosbag2_format as fmt
+from snake_bag.errors import PlaybackError
 
 SPIN_WINDOW = 0.0003
 DEFAULT_CLOCK_HZ = 40.0
-
-
-class PlaybackError(ValueError):
-    """Bad playback options; the message names the option and the value."""
 
 
 def parse_remaps(items):
@@ -148,7 +145,7 @@ def _qos_for(info):
 
 def _reader_thread(reader, plan, out, stop, loop):
     """Feeds (BagMessage | ('loop',) | ('end',) | ('error', text)) into ``out``."""
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
     try:
         while True:
             for message in reader.messages(list(plan.topics), plan.start_ns, plan.end_ns):
@@ -171,7 +168,7 @@ def _reader_thread(reader, plan, out, stop, loop):
 def run_player(args):
     """Play per the parsed ``args`` (see :func:`add_arguments`); returns the exit code."""
     from snake_bag.reader import BagReader
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
     try:
         if args.clock is not None and not (args.clock > 0 and math.isfinite(args.clock)):
             raise PlaybackError(f'--clock {args.clock} must be a positive rate [Hz]')

@@ -74,7 +74,7 @@ def plot_run(path, out, robot_path=None):
     import matplotlib
     matplotlib.use('Agg')
     from snake_bag.bag_series import read_run, resample
-    from snake_bag.reader import BagReadError
+    from snake_bag.errors import BagReadError
     from snake_control.figures import plot_time_responses
 
     run = read_run(path)
@@ -117,7 +117,7 @@ def default_output(path, suffix):
 
 
 def run_plot(args):
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
     out = args.out or default_output(args.bag, 'responses')
     try:
         notes = plot_run(args.bag, out, args.robot)

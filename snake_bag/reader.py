@@ -12,17 +12,9 @@ import os
 import re
 
 from snake_bag import rosbag2_format as fmt
-from snake_bag.writer import BagError
+from snake_bag.errors import BagError, BagReadError, MetadataError, TruncatedBagError
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
-
-
-class BagReadError(BagError):
-    """The bag cannot be read; the message says which file and why."""
-
-
-class TruncatedBagError(BagReadError):
-    """An MCAP file has no valid summary/footer (recorder killed, power loss)."""
 
 
 @dataclass
@@ -86,7 +78,7 @@ def _bag_files(path):
     if os.path.exists(metadata_path):
         try:
             metadata = fmt.read_metadata_yaml(path)
-        except fmt.MetadataError as error:
+        except MetadataError as error:
             raise BagReadError(f'{error}; run `snake bag reindex {path}` to rebuild it') from None
         if metadata.get('storage_identifier') != fmt.STORAGE_IDENTIFIER:
             raise BagReadError(f'{metadata_path}: storage_identifier '
@@ -211,7 +203,7 @@ class BagReader:
                 if info is None:
                     try:
                         qos = fmt.parse_qos_profiles(channel.metadata.get(fmt.CHANNEL_QOS_KEY, ''))
-                    except fmt.MetadataError as error:
+                    except MetadataError as error:
                         raise BagReadError(f'{handle.path}: topic {channel.topic}: {error}') \
                             from None
                     info = TopicInfo(
@@ -320,5 +312,4 @@ def decode_cdr(type_name, data):
             from None
 
 
-__all__ = ['BagReader', 'BagReadError', 'TruncatedBagError', 'BagMessage', 'TopicInfo',
-           'decode_cdr', 'mcap_files_in_folder']
+__all__ = ['BagReader', 'BagMessage', 'TopicInfo', 'decode_cdr', 'mcap_files_in_folder']

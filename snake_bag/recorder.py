@@ -11,11 +11,8 @@ import datetime
 import re
 
 from msg_schemas.qos import depth_for_rate
-from snake_bag.writer import DEFAULT_CHUNK_SIZE, WriterOptions
-
-
-class RecorderConfigError(ValueError):
-    """A recorder option is invalid; the message names the option and the value."""
+from snake_bag.errors import RecorderConfigError
+from snake_bag.writer_options import DEFAULT_CHUNK_SIZE, WriterOptions
 
 
 @dataclass

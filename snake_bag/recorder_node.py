@@ -13,7 +13,7 @@ them are, so latched messages arrive) and whose depth is sized to the topic rate
 messages the middleware holds for the recorded topics (not through the executor: see
 ``TakenByTheRecorder``) and only queues the bytes with the middleware's receive time (log time)
 and source timestamp (publish time); a writer thread writes them
-(:class:`snake_bag.writer.QueuedBagWriter`).  The executor runs the discovery and diagnostics
+(:class:`snake_bag.queued_writer.QueuedBagWriter`).  The executor runs the discovery and diagnostics
 timers; QoS events of the recorded topics (message lost, incompatible QoS) are polled with the
 diagnostics.
 
@@ -32,8 +32,9 @@ import time
 from msg_schemas.contract import message_class
 from msg_schemas.qos import profile_from_dict, profile_to_dict, qos_profile_dict
 from snake_bag import rosbag2_format as fmt
-from snake_bag.recorder import (RecorderConfig, RecorderConfigError, TopicSelector,
-                                TopicStatistics, queue_depth_for, statistics_table)
+from snake_bag.errors import RecorderConfigError
+from snake_bag.recorder import (RecorderConfig, TopicSelector, TopicStatistics, queue_depth_for,
+                                statistics_table)
 
 #: Storage options are fixed once the bag is open.
 _FIXED_AFTER_START = ('output', 'compression', 'chunk_size', 'max_bag_size', 'max_bag_duration',
@@ -143,7 +144,8 @@ def _make_node_class():
 
             from msg_schemas.contract import TOPICS
             from msg_schemas.definitions import DefinitionCache
-            from snake_bag.writer import BagWriter, QueuedBagWriter
+            from snake_bag.bag_writer import BagWriter
+            from snake_bag.queued_writer import QueuedBagWriter
             self._contract = TOPICS
             self._definitions = DefinitionCache()
             self.folder = os.path.abspath(self.config.output_folder())
@@ -407,7 +409,7 @@ def main(argv=None):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
 
     from snake_common.node_runtime import keep_large_buffers_in_the_heap, parse_help
 

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import os
 
 from snake_bag import rosbag2_format as fmt
-from snake_bag.reader import (BagReadError, McapFile, TruncatedBagError, _check_magic,
-                              _describe, mcap_files_in_folder)
-from snake_bag.writer import COMPRESSIONS, LIBRARY
+from snake_bag.errors import BagReadError, MetadataError, TruncatedBagError
+from snake_bag.reader import McapFile, _check_magic, _describe, mcap_files_in_folder
+from snake_bag.writer_options import COMPRESSIONS, LIBRARY
 
 
 @dataclass
@@ -174,7 +174,7 @@ def _prefix_metadata(output_path, original_path, channels, schemas, items):
         schema = schemas.get(channel.schema_id)
         try:
             qos = fmt.parse_qos_profiles(channel.metadata.get(fmt.CHANNEL_QOS_KEY, ''))
-        except fmt.MetadataError:
+        except MetadataError:
             qos = []
         topics.append(fmt.topic_information(
             channel.topic, schema.name if schema is not None else '', qos,
@@ -226,7 +226,7 @@ def _file_summary(path):
             schema = summary.schemas.get(channel.schema_id)
             try:
                 qos = fmt.parse_qos_profiles(channel.metadata.get(fmt.CHANNEL_QOS_KEY, ''))
-            except fmt.MetadataError as error:
+            except MetadataError as error:
                 raise BagReadError(f'{path}: topic {channel.topic}: {error}') from None
             entry = topics.setdefault(channel.topic, {
                 'type': schema.name if schema is not None else '',

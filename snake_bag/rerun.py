@@ -22,11 +22,9 @@ import sys
 import numpy as np
 from snake_common.yaml_values import read_yaml
 
+from snake_bag.errors import RerunError
+
 RERUN_PREFIX = '/rerun'
-
-
-class RerunError(ValueError):
-    """Bad parameters or a bag the rerun cannot use; the message says which and why."""
 
 
 def load_params(path):
@@ -123,7 +121,8 @@ def _write_bag(bag, out_folder, robot, run, rows):
     from snake_control.controller_core import null_space_share
     from snake_bag import rosbag2_format as fmt
     from snake_bag.reader import BagReader
-    from snake_bag.writer import BagWriter, WriterOptions
+    from snake_bag.bag_writer import BagWriter
+    from snake_bag.writer_options import WriterOptions
 
     store = get_typestore(Stores.ROS2_JAZZY)
     types = store.types
@@ -240,7 +239,7 @@ def _write_figure(png, bag, params_path, robot, run, rows):
 
 
 def run_rerun(args):
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
     out = args.out or (os.path.normpath(args.bag)[:-5] if args.bag.endswith('.mcap')
                        else os.path.normpath(args.bag)) + '_rerun'
     try:

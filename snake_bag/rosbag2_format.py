@@ -26,6 +26,7 @@ import re
 from msg_schemas.qos import (DURABILITY_NAMES, HISTORY_NAMES, INFINITE_NSEC, INFINITE_SEC,
                              LIVELINESS_NAMES, RELIABILITY_NAMES, QosError, duration_from_yaml,
                              qos_profile_dict)
+from snake_bag.errors import MetadataError
 
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = 'mcap'
@@ -38,10 +39,6 @@ METADATA_RECORD_KEY = 'serialized_metadata'
 CHANNEL_QOS_KEY = 'offered_qos_profiles'
 CHANNEL_TYPE_HASH_KEY = 'topic_type_hash'
 ROS_DISTRO = os.environ.get('ROS_DISTRO', 'jazzy') or 'jazzy'
-
-class MetadataError(ValueError):
-    """metadata.yaml (or a QoS entry) is malformed; the message names the field."""
-
 
 # ---------------------------------------------------------------------------------------------
 # yaml-cpp style emitter

@@ -4,7 +4,8 @@ from rosbags.typesys import Stores, get_typestore
 
 from msg_schemas.definitions import message_definition, type_description_hash
 from snake_bag import rosbag2_format as fmt
-from snake_bag.writer import BagWriter, WriterOptions
+from snake_bag.bag_writer import BagWriter
+from snake_bag.writer_options import WriterOptions
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 T0 = 1_700_000_000_000_000_000

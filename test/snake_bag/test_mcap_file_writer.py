@@ -7,7 +7,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer as McapWriter
 
-from snake_bag.writer import McapFileWriter
+from snake_bag.mcap_file_writer import McapFileWriter
 
 _MCAP_COMPRESSION = {'lz4': CompressionType.LZ4, 'zstd': CompressionType.ZSTD,
                      'none': CompressionType.NONE}

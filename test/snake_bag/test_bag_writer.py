@@ -1,5 +1,5 @@
-"""Bags we write are read back identically by rosbags (AnyReader), mcap_ros2 and our reader."""
-import os
+"""Bags we write are read back identically by rosbags (AnyReader), mcap_ros2 and our reader;
+splits, the rosbag2 records, and the write errors."""
 from pathlib import Path
 
 import pytest
@@ -9,8 +9,10 @@ from rosbags.highlevel import AnyReader
 
 from test.snake_bag.support import STORE, write_sample_bag
 from snake_bag import rosbag2_format as fmt
-from snake_bag.reader import BagReader, BagReadError
-from snake_bag.writer import BagExistsError, BagWriteError, BagWriter, WriterOptions
+from snake_bag.bag_writer import BagWriter
+from snake_bag.errors import BagExistsError, BagWriteError
+from snake_bag.reader import BagReader
+from snake_bag.writer_options import WriterOptions
 
 _ = STORE
 
@@ -98,16 +100,3 @@ def test_existing_bag_and_unwritable_path_are_refused(tmp_path):
     (tmp_path / 'a_file').write_text('x')
     with pytest.raises(BagWriteError, match='cannot create bag'):
         BagWriter(str(tmp_path / 'a_file' / 'bag'))
-
-
-def test_reader_errors_name_the_problem(tmp_path):
-    with pytest.raises(BagReadError, match='does not exist'):
-        BagReader(str(tmp_path / 'missing'))
-    (tmp_path / 'text.mcap').write_text('hello')
-    with pytest.raises(BagReadError, match='not an MCAP file'):
-        BagReader(str(tmp_path / 'text.mcap'))
-    folder = tmp_path / 'bag'
-    write_sample_bag(str(folder), count=20)
-    (folder / 'metadata.yaml').write_text('rosbag2_bagfile_information: [1, 2')
-    with pytest.raises(BagReadError, match='metadata.yaml'):
-        BagReader(str(folder))
