@@ -22,7 +22,6 @@ class Series:
     times: np.ndarray
     values: np.ndarray
     labels: list = field(default_factory=list)
-    log_times_ns: np.ndarray = None
 
     def __len__(self):
         return len(self.times)
@@ -96,7 +95,7 @@ def read_run(path):
         if unwrap_column is not None and width > unwrap_column:
             values[:, unwrap_column] = unwrap_finite(values[:, unwrap_column])
         labels = list(names.get(key, ()))[:width]
-        return Series((log_ns - start) * 1e-9, values, labels, log_ns)
+        return Series((log_ns - start) * 1e-9, values, labels)
 
     run = RunSeries(start, series('head_pose', unwrap_column=2), series('joint_states'),
                     series('joint_velocity_command'), series('controller_metrics'),

@@ -57,7 +57,6 @@ class TopicRecord:
     type_hash: str
     serialization_format: str = fmt.MESSAGE_ENCODING
     message_count: int = 0
-    byte_count: int = 0
 
 
 @dataclass
@@ -203,7 +202,6 @@ class BagWriter:
         if self._chunk_opened_at is None:
             self._chunk_opened_at = time.monotonic()
         topic.message_count += 1
-        topic.byte_count += len(data)
         if stats.message_count == 0:
             stats.start_ns = stats.end_ns = log_time_ns
         elif log_time_ns < stats.start_ns:

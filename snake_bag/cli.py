@@ -1,9 +1,9 @@
 """``snake bag info|play|plot|rerun|recover|reindex``: the bag tools.
 
 Registered in ``snake_cli/main.py`` as ``'bag': 'snake_bag.cli'``.  Heavy imports (rclpy,
-matplotlib) happen inside the tools.  A bad input (missing, corrupt or truncated bag, bad option) prints one line
-``snake bag <tool>: error: ...`` to stderr and exits with code 2 (1 for a failure during
-playback or plotting); never a traceback.
+matplotlib) happen inside the tools, so registering them costs little.  A bad input (missing,
+corrupt or truncated bag, bad option) prints one line ``snake bag <tool>: error: ...`` to
+stderr and exits with code 2 (1 for a failure during playback or plotting); never a traceback.
 """
 import argparse
 import sys
@@ -24,11 +24,6 @@ def run_info(args):
     except BagError as error:
         return _error('info', error)
     return 0
-
-
-def run_play(args):
-    from snake_bag.player import run_player
-    return run_player(args)
 
 
 def run_recover(args):
@@ -63,18 +58,11 @@ def run_reindex(args):
     return 0
 
 
-def run_plot(args):
-    from snake_bag.plot import run_plot as run
-    return run(args)
-
-
-def run_rerun(args):
-    from snake_bag.rerun import run_rerun as run
-    return run(args)
-
-
 def add_parser(subparsers):
     """Register ``bag`` and its tools on ``subparsers`` (the ``snake`` command's)."""
+    from snake_bag.player import add_arguments, run_player
+    from snake_bag.plot import run_plot
+    from snake_bag.rerun import run_rerun
     parser = subparsers.add_parser('bag', help='record/play/inspect MCAP bags (rosbag2 format)',
                                    description=__doc__,
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -85,10 +73,9 @@ def add_parser(subparsers):
     info.add_argument('bag', help='bag folder or .mcap file')
     info.set_defaults(func=run_info)
 
-    from snake_bag.player import add_arguments
     play = tools.add_parser('play', help='publish a bag with the recorded timing')
     add_arguments(play)
-    play.set_defaults(func=run_play)
+    play.set_defaults(func=run_player)
 
     recover = tools.add_parser('recover', help='repair MCAP files of a killed recording and '
                                                'rebuild metadata.yaml')

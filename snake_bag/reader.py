@@ -143,13 +143,6 @@ class McapFile:
     def compressions(self):
         return sorted({c.compression or 'none' for c in self.summary.chunk_indexes})
 
-    def metadata_records(self):
-        try:
-            return list(self._reader.iter_metadata())
-        except Exception as error:
-            raise BagReadError(f'{self.path}: cannot read its metadata records: '
-                               f'{_describe(error)}') from None
-
     def messages(self, topics=None, start_ns=None, end_ns=None):
         """(schema, channel, message) in log-time order; ``end_ns`` exclusive."""
         try:

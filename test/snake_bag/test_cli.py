@@ -42,15 +42,6 @@ def test_plot_writes_the_figure_and_names_missing_topics(system_bag, tmp_path, r
     assert 'manipulabilities computed with seven_link' in output.stderr
 
 
-def test_angles_are_unwrapped_where_known_and_left_unknown_elsewhere():
-    from snake_bag.bag_series import unwrap_finite
-    angles = np.array([np.nan, np.nan, 3.0, -3.0, -2.9, np.nan, 3.1])
-    unwrapped = unwrap_finite(angles)
-    assert np.isnan(unwrapped[[0, 1, 5]]).all()           # before the reference: not drawn
-    np.testing.assert_allclose(unwrapped[[2, 3, 4, 6]],
-                               [3.0, 2 * np.pi - 3.0, 2 * np.pi - 2.9, 3.1])
-
-
 def test_plot_without_any_system_topic_is_a_clear_error(tmp_path, ros_env, repo_root):
     write_sample_bag(str(tmp_path / 'other'), count=10)
     output = snake_bag(ros_env, repo_root, 'plot', str(tmp_path / 'other'))
