@@ -12,11 +12,8 @@ The load generator's lateness (publish time - schedule) shows whether it keeps t
 Prints ``name: value unit`` lines on stdout; progress on stderr.
 
 Middleware: both processes run with the project's Fast DDS profile (``config/fastdds_profile.xml``:
-shared memory for images; writers send a heartbeat every
-50 ms (:data:`FASTDDS_PROFILE`) unless ``--stock-fastdds``.  Measured: with the stock 3 s
-heartbeat a sample lost in the shared-memory transport (a handful per minute at this load) is
-only repaired after a heartbeat, so once the publisher's history wraps (1 s of messages) it is
-lost, and the samples behind it wait that long; with 50 ms heartbeats it is resent in time.
+shared memory for images; writers send a heartbeat every 50 ms, :data:`FASTDDS_PROFILE`) unless
+``--stock-fastdds`` (why 50 ms, measured: docs/bag.md).
 """
 import argparse
 import os
@@ -134,8 +131,7 @@ def main():
     os.environ.update(env)
     recorder = subprocess.Popen(
         [sys.executable, '-m', 'snake_bag.recorder_node', '--ros-args', '-p', f'output:={bag}',
-         '-p', f'compression:={args.compression}', '-p', 'regex:=/(snake|stereo)/.*',
-],
+         '-p', f'compression:={args.compression}', '-p', 'regex:=/(snake|stereo)/.*'],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     log(f'recording {args.seconds:g} s of full load into {bag} ({args.compression})')
     publisher = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(args.seconds)], env=env,
@@ -171,6 +167,10 @@ def main():
         size = reader.size_bytes
         duration = reader.duration_ns * 1e-9
     dropped = sum(max(0, published[n] - recorded[n]) for n in published)
+    foreign = sorted(n for n in published if recorded[n] > published[n])
+    if foreign:  # the domain id is chosen from the pid: another graph may have the same
+        log(f'warning: more messages recorded than published on {", ".join(foreign)}: another '
+            f'graph uses ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}; this run\'s figures are invalid')
     print(f'recorder_messages_published: {sum(published.values())} messages')
     print(f'recorder_messages_recorded: {sum(recorded.values())} messages')
     print(f'recorder_messages_dropped: {dropped} messages')

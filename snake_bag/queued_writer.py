@@ -6,7 +6,7 @@ from snake_bag.errors import BagError
 
 
 class QueuedBagWriter:
-    """A :class:`BagWriter` fed through a queue by a writer thread.
+    """A :class:`snake_bag.bag_writer.BagWriter` fed through a queue by a writer thread.
 
     The subscription callbacks only append to the queue (cheap, never blocks on the disk); the
     thread writes, closes chunks on time and stops at the first write error, which

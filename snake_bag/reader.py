@@ -42,6 +42,8 @@ class TopicInfo:
 
 @dataclass
 class BagMessage:
+    """One message as recorded: ``data`` the CDR bytes, times in ns since the Unix epoch."""
+
     topic: str
     type_name: str
     log_time_ns: int
@@ -50,12 +52,15 @@ class BagMessage:
     sequence: int = 0
 
 
-def _describe(error):
+def describe_error(error):
+    """The text of ``error`` for a user: a :class:`BagError`'s message as is, else prefixed
+    with the exception's type (a library's message alone is often unclear)."""
     text = str(error) or type(error).__name__
     return f'{type(error).__name__}: {text}' if not isinstance(error, BagError) else text
 
 
-def _check_magic(path):
+def check_mcap_magic(path):
+    """:class:`BagReadError` unless ``path`` is a file that starts with the MCAP magic."""
     try:
         with open(path, 'rb') as handle:
             head = handle.read(len(MCAP_MAGIC))
@@ -109,7 +114,7 @@ class McapFile:
     def __init__(self, path):
         from mcap.reader import SeekingReader
         self.path = path
-        _check_magic(path)
+        check_mcap_magic(path)
         self._handle = open(path, 'rb')
         try:
             self.size = os.fstat(self._handle.fileno()).st_size
@@ -119,7 +124,7 @@ class McapFile:
                 self.summary = self._reader.get_summary()
             except Exception as error:
                 raise TruncatedBagError(
-                    f'{path} is truncated or its summary is damaged ({_describe(error)}); '
+                    f'{path} is truncated or its summary is damaged ({describe_error(error)}); '
                     f'recover it with `snake bag recover`') from None
             if self.summary is None or self.summary.statistics is None:
                 raise TruncatedBagError(f'{path} has no summary section; recover it with '
@@ -129,7 +134,7 @@ class McapFile:
             raise
         except Exception as error:
             self._handle.close()
-            raise BagReadError(f'{path} is not a readable MCAP file: {_describe(error)}') \
+            raise BagReadError(f'{path} is not a readable MCAP file: {describe_error(error)}') \
                 from None
 
     def close(self):
@@ -152,7 +157,7 @@ class McapFile:
         except (GeneratorExit, KeyboardInterrupt):
             raise
         except Exception as error:
-            raise BagReadError(f'{self.path} is corrupt: {_describe(error)}') from None
+            raise BagReadError(f'{self.path} is corrupt: {describe_error(error)}') from None
 
 
 class BagReader:
@@ -301,7 +306,7 @@ def decode_cdr(type_name, data):
     try:
         return deserialize_message(data, cls)
     except Exception as error:
-        raise BagReadError(f'a {type_name} message does not decode: {_describe(error)}') \
+        raise BagReadError(f'a {type_name} message does not decode: {describe_error(error)}') \
             from None
 
 

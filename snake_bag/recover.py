@@ -16,7 +16,7 @@ import os
 
 from snake_bag import rosbag2_format as fmt
 from snake_bag.errors import BagReadError, MetadataError, TruncatedBagError
-from snake_bag.reader import McapFile, _check_magic, _describe, mcap_files_in_folder
+from snake_bag.reader import McapFile, check_mcap_magic, describe_error, mcap_files_in_folder
 from snake_bag.writer_options import COMPRESSIONS, LIBRARY
 
 
@@ -46,7 +46,7 @@ def scan_complete_chunks(path):
                               Schema)
     from mcap.stream_reader import StreamReader, breakup_chunk
 
-    _check_magic(path)
+    check_mcap_magic(path)
     header, schemas, channels, items = None, {}, {}, []
     reason = 'the file ends without a summary (the writer was interrupted)'
     with open(path, 'rb') as handle:
@@ -87,7 +87,7 @@ def scan_complete_chunks(path):
                 reason = (f'the file ends inside a record after byte {end_offset} '
                           '(the writer was interrupted)')
             else:
-                reason = f'damaged after byte {end_offset}: {_describe(error)}'
+                reason = f'damaged after byte {end_offset}: {describe_error(error)}'
     if header is None:
         raise BagReadError(f'{path} has no readable MCAP header; nothing can be recovered')
     return header, schemas, channels, items, end_offset, reason
