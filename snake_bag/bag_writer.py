@@ -9,10 +9,12 @@ lz4 or none), and the ``rosbag2`` metadata record when the file is closed.
 
 Crash safety:
 
-- Every record leaves the process as soon as it is complete (no user-space buffer beyond the
-  open chunk) into a :class:`snake_bag.direct_file.DirectFile`, so after SIGKILL the page cache
-  holds every completed chunk; the file is fsync'ed at most every ``fsync_period`` seconds (and
-  at close).  :mod:`snake_bag.recover` turns such a file back into a complete one.
+- The MCAP files are written by ``mcap.writer.Writer``, which hands every record to the file
+  object as soon as it is complete (a chunk, then its message indexes; nothing buffered beyond
+  the open chunk), into a :class:`snake_bag.direct_file.DirectFile` (no user-space buffer), so
+  after SIGKILL the page cache holds every completed chunk; the file is fsync'ed at most every
+  ``fsync_period`` seconds (and at close).  :mod:`snake_bag.recover` turns such a file back
+  into a complete one.
 - A chunk is closed when it exceeds ``chunk_size`` bytes or holds messages older than
   ``max_chunk_duration`` seconds (:meth:`BagWriter.poll`), so slow topics reach the disk too.
 - ``metadata.yaml`` is written (atomically) when the bag is opened, at every split and at close.
@@ -30,21 +32,6 @@ from snake_bag import rosbag2_format as fmt
 from snake_bag.direct_file import DirectFile
 from snake_bag.errors import BagError, BagExistsError, BagWriteError
 from snake_bag.writer_options import COMPRESSIONS, LIBRARY, WriterOptions
-
-#: For bench/bench_recorder.py only: ``own`` writes the MCAP files with
-#: :class:`snake_bag.mcap_file_writer.McapFileWriter`, anything else with ``mcap.writer.Writer``.
-MCAP_WRITER_VARIABLE = 'SNAKE_BAG_BENCH_MCAP_WRITER'
-
-
-def _mcap_writer(stream, options):
-    if os.environ.get(MCAP_WRITER_VARIABLE, 'own') == 'own':
-        from snake_bag.mcap_file_writer import McapFileWriter
-        return McapFileWriter(stream, int(options.chunk_size), options.compression,
-                              bool(options.chunk_crc))
-    return McapWriter(stream, chunk_size=int(options.chunk_size),
-                      compression=COMPRESSIONS[options.compression],
-                      enable_crcs=bool(options.chunk_crc))
-
 
 @dataclass
 class TopicRecord:
@@ -117,7 +104,9 @@ class BagWriter:
     def _open_file(self):
         path = self._file_path(len(self._files))
         self._stream = self._opener(path)
-        self._mcap = _mcap_writer(self._stream, self.options)
+        self._mcap = McapWriter(self._stream, chunk_size=int(self.options.chunk_size),
+                                compression=COMPRESSIONS[self.options.compression],
+                                enable_crcs=bool(self.options.chunk_crc))
         self._mcap.start(profile=fmt.MCAP_PROFILE, library=LIBRARY)
         self._files.append(FileStatistics(os.path.basename(path)))
         self._schema_ids = {}
@@ -234,14 +223,8 @@ class BagWriter:
         """Close the open chunk if it holds messages older than ``max_chunk_duration``."""
         if (self._chunk_opened_at is not None and self._mcap is not None
                 and time.monotonic() - self._chunk_opened_at >= self.options.max_chunk_duration):
-            self._guard(self._finish_chunk)
+            self._guard(self._mcap.flush)  # finishes the chunk; DirectFile buffers nothing
             self._chunk_opened_at = None
-
-    def _finish_chunk(self):
-        if isinstance(self._mcap, McapWriter):
-            self._mcap.flush()
-        else:
-            self._mcap.finish_chunk()
 
     def close(self):
         """Finish the current file (summary, rosbag2 metadata record) and write metadata.yaml."""

@@ -1,6 +1,6 @@
 """The crash-safe file the bag writer writes to (no rclpy).
 
-Every ``write``/``writev`` goes to the kernel at once (no user-space buffer), so after SIGKILL
+Every ``write`` goes to the kernel at once (no user-space buffer), so after SIGKILL
 the page cache holds everything written; the file is fsync'ed at most every ``fsync_period``
 seconds (and at close), which bounds what a power loss can take.  After each fsync the synced
 pages are dropped from the page cache (``POSIX_FADV_DONTNEED``): a bag is written once and not
@@ -9,7 +9,7 @@ read back while recording (measured: docs/bag.md).
 >>> import os, tempfile
 >>> path = os.path.join(tempfile.mkdtemp(), 'example.mcap')
 >>> handle = DirectFile(path, fsync_period=1.0)
->>> handle.write(b'abc'), handle.writev([b'de', b'f']), handle.tell()
+>>> handle.write(b'abc'), handle.write(memoryview(b'def')), handle.tell()
 (3, 3, 6)
 >>> handle.close(); open(path, 'rb').read()
 b'abcdef'
@@ -20,8 +20,8 @@ import time
 
 
 class DirectFile:
-    """A write-only file object (``write``, ``writev``, ``tell``, ``flush``, ``sync``,
-    ``close``) over a new file ``path`` (``FileExistsError`` if it exists)."""
+    """A write-only file object (``write``, ``tell``, ``flush``, ``sync``, ``close``) over a
+    new file ``path`` (``FileExistsError`` if it exists)."""
 
     def __init__(self, path, fsync_period):
         self.path = path
@@ -41,27 +41,6 @@ class DirectFile:
             if count <= 0:
                 raise OSError(errno.EIO, 'write returned 0 bytes')
             written += count
-        self._position += total
-        self._maybe_sync()
-        return total
-
-    def writev(self, pieces):
-        """Write several buffers in one system call; returns their total length."""
-        total = sum(len(piece) for piece in pieces)
-        written = os.writev(self._fd, pieces)
-        if written < total:  # a short write (signal, nearly full disk): finish piece by piece
-            skip = written
-            for piece in pieces:
-                if skip >= len(piece):
-                    skip -= len(piece)
-                    continue
-                view = memoryview(piece)[skip:]
-                skip = 0
-                while len(view):
-                    count = os.write(self._fd, view)
-                    if count <= 0:
-                        raise OSError(errno.EIO, 'write returned 0 bytes')
-                    view = view[count:]
         self._position += total
         self._maybe_sync()
         return total
