@@ -33,6 +33,7 @@ from snake_bag.direct_file import DirectFile
 from snake_bag.errors import BagError, BagExistsError, BagWriteError
 from snake_bag.writer_options import COMPRESSIONS, LIBRARY, WriterOptions
 
+
 @dataclass
 class TopicRecord:
     """A topic of the bag: what metadata.yaml and the MCAP channel say about it."""
