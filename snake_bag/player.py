@@ -30,16 +30,13 @@ import threading
 import time
 
 from snake_bag import rosbag2_format as fmt
+from snake_bag.errors import PlaybackError
 
 #: How long before a message's wall time the player stops sleeping and spins [s] (a sleep can
 #: overshoot by a tenth of a millisecond).
 SPIN_WINDOW = 0.0003
 #: ``--clock`` without a rate [Hz]
 DEFAULT_CLOCK_HZ = 40.0
-
-
-class PlaybackError(ValueError):
-    """Bad playback options; the message names the option and the value."""
 
 
 def parse_remaps(items):
@@ -145,7 +142,7 @@ def feed_messages(reader, plan, out, stop, loop):
     """Put the plan's messages into the queue ``out``, then ``('end',)`` (``('loop',)`` before
     each repetition with ``loop``; ``('error', text)`` if the bag cannot be read); returns early
     once ``stop`` is set.  Runs in a thread of its own."""
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
 
     def put(item):
         while not stop.is_set():
@@ -176,7 +173,7 @@ def run_player(args):
     while playing, 2 for a bad option or file (before ROS starts).
     """
     from snake_bag.reader import BagReader
-    from snake_bag.writer import BagError
+    from snake_bag.errors import BagError
     try:
         if args.clock is not None and not (args.clock > 0 and math.isfinite(args.clock)):
             raise PlaybackError(f'--clock {args.clock} must be a positive rate [Hz]')

@@ -18,8 +18,8 @@ from std_srvs.srv import Trigger
 from msg_schemas.contract import TOPICS, message_class
 from msg_schemas.qos import depth_for_rate, profile_from_dict
 from snake_bag import rosbag2_format as fmt
-from snake_bag.player import (SPIN_WINDOW, KeyReader, PlaybackError, Timeline, feed_messages,
-                              progress_line)
+from snake_bag.errors import PlaybackError
+from snake_bag.player import SPIN_WINDOW, KeyReader, Timeline, feed_messages, progress_line
 
 NODE_NAME = 'player'
 #: Longest sleep of one step [s]: how late a signal, a pause or a subscriber is noticed.

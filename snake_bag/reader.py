@@ -12,17 +12,9 @@ import os
 import re
 
 from snake_bag import rosbag2_format as fmt
-from snake_bag.writer import BagError
+from snake_bag.errors import BagError, BagReadError, MetadataError, TruncatedBagError
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
-
-
-class BagReadError(BagError):
-    """The bag cannot be read; the message says which file and why."""
-
-
-class TruncatedBagError(BagReadError):
-    """An MCAP file has no valid summary/footer (recorder killed, power loss)."""
 
 
 @dataclass
@@ -50,6 +42,8 @@ class TopicInfo:
 
 @dataclass
 class BagMessage:
+    """One message as recorded: ``data`` the CDR bytes, times in ns since the Unix epoch."""
+
     topic: str
     type_name: str
     log_time_ns: int
@@ -58,12 +52,15 @@ class BagMessage:
     sequence: int = 0
 
 
-def _describe(error):
+def describe_error(error):
+    """The text of ``error`` for a user: a :class:`BagError`'s message as is, else prefixed
+    with the exception's type (a library's message alone is often unclear)."""
     text = str(error) or type(error).__name__
     return f'{type(error).__name__}: {text}' if not isinstance(error, BagError) else text
 
 
-def _check_magic(path):
+def check_mcap_magic(path):
+    """:class:`BagReadError` unless ``path`` is a file that starts with the MCAP magic."""
     try:
         with open(path, 'rb') as handle:
             head = handle.read(len(MCAP_MAGIC))
@@ -86,7 +83,7 @@ def _bag_files(path):
     if os.path.exists(metadata_path):
         try:
             metadata = fmt.read_metadata_yaml(path)
-        except fmt.MetadataError as error:
+        except MetadataError as error:
             raise BagReadError(f'{error}; run `snake bag reindex {path}` to rebuild it') from None
         if metadata.get('storage_identifier') != fmt.STORAGE_IDENTIFIER:
             raise BagReadError(f'{metadata_path}: storage_identifier '
@@ -117,7 +114,7 @@ class McapFile:
     def __init__(self, path):
         from mcap.reader import SeekingReader
         self.path = path
-        _check_magic(path)
+        check_mcap_magic(path)
         self._handle = open(path, 'rb')
         try:
             self.size = os.fstat(self._handle.fileno()).st_size
@@ -127,7 +124,7 @@ class McapFile:
                 self.summary = self._reader.get_summary()
             except Exception as error:
                 raise TruncatedBagError(
-                    f'{path} is truncated or its summary is damaged ({_describe(error)}); '
+                    f'{path} is truncated or its summary is damaged ({describe_error(error)}); '
                     f'recover it with `snake bag recover`') from None
             if self.summary is None or self.summary.statistics is None:
                 raise TruncatedBagError(f'{path} has no summary section; recover it with '
@@ -137,7 +134,7 @@ class McapFile:
             raise
         except Exception as error:
             self._handle.close()
-            raise BagReadError(f'{path} is not a readable MCAP file: {_describe(error)}') \
+            raise BagReadError(f'{path} is not a readable MCAP file: {describe_error(error)}') \
                 from None
 
     def close(self):
@@ -151,13 +148,6 @@ class McapFile:
     def compressions(self):
         return sorted({c.compression or 'none' for c in self.summary.chunk_indexes})
 
-    def metadata_records(self):
-        try:
-            return list(self._reader.iter_metadata())
-        except Exception as error:
-            raise BagReadError(f'{self.path}: cannot read its metadata records: '
-                               f'{_describe(error)}') from None
-
     def messages(self, topics=None, start_ns=None, end_ns=None):
         """(schema, channel, message) in log-time order; ``end_ns`` exclusive."""
         try:
@@ -167,7 +157,7 @@ class McapFile:
         except (GeneratorExit, KeyboardInterrupt):
             raise
         except Exception as error:
-            raise BagReadError(f'{self.path} is corrupt: {_describe(error)}') from None
+            raise BagReadError(f'{self.path} is corrupt: {describe_error(error)}') from None
 
 
 class BagReader:
@@ -211,7 +201,7 @@ class BagReader:
                 if info is None:
                     try:
                         qos = fmt.parse_qos_profiles(channel.metadata.get(fmt.CHANNEL_QOS_KEY, ''))
-                    except fmt.MetadataError as error:
+                    except MetadataError as error:
                         raise BagReadError(f'{handle.path}: topic {channel.topic}: {error}') \
                             from None
                     info = TopicInfo(
@@ -316,9 +306,8 @@ def decode_cdr(type_name, data):
     try:
         return deserialize_message(data, cls)
     except Exception as error:
-        raise BagReadError(f'a {type_name} message does not decode: {_describe(error)}') \
+        raise BagReadError(f'a {type_name} message does not decode: {describe_error(error)}') \
             from None
 
 
-__all__ = ['BagReader', 'BagReadError', 'TruncatedBagError', 'BagMessage', 'TopicInfo',
-           'decode_cdr', 'mcap_files_in_folder']
+__all__ = ['BagReader', 'BagMessage', 'TopicInfo', 'decode_cdr', 'mcap_files_in_folder']

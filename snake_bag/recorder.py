@@ -11,11 +11,8 @@ import datetime
 import re
 
 from msg_schemas.qos import depth_for_rate
-from snake_bag.writer import DEFAULT_CHUNK_SIZE, WriterOptions
-
-
-class RecorderConfigError(ValueError):
-    """A recorder option is invalid; the message names the option and the value."""
+from snake_bag.errors import RecorderConfigError
+from snake_bag.writer_options import DEFAULT_CHUNK_SIZE, WriterOptions
 
 
 @dataclass
@@ -142,7 +139,7 @@ def config_from_parameters(values):
     >>> config_from_parameters({'regex': '('})
     Traceback (most recent call last):
     ...
-    snake_bag.recorder.RecorderConfigError: regex '(' is not a valid regular expression: ...
+    snake_bag.errors.RecorderConfigError: regex '(' is not a valid regular expression: ...
     """
     values = dict(values)
     for name, kind, _, _ in PARAMETERS:

@@ -13,7 +13,7 @@ them are, so latched messages arrive) and whose depth is sized to the topic rate
 messages the middleware holds for the recorded topics (not through the executor: see
 ``TakenByTheRecorder``) and only queues the bytes with the middleware's receive time (log time)
 and source timestamp (publish time); a writer thread writes them
-(:class:`snake_bag.writer.QueuedBagWriter`).  The executor runs the discovery and diagnostics
+(:class:`snake_bag.queued_writer.QueuedBagWriter`).  The executor runs the discovery and diagnostics
 timers; QoS events of the recorded topics (message lost, incompatible QoS) are polled with the
 diagnostics.
 
@@ -45,7 +45,9 @@ from snake_bag import rosbag2_format as fmt
 from snake_bag.recorder import (FIXED_AFTER_START, PARAMETERS, RecorderConfig,
                                 RecorderConfigError, TopicSelector, TopicStatistics,
                                 config_from_parameters, queue_depth_for, statistics_table)
-from snake_bag.writer import BagError, BagWriter, QueuedBagWriter
+from snake_bag.bag_writer import BagWriter
+from snake_bag.errors import BagError
+from snake_bag.queued_writer import QueuedBagWriter
 
 NODE_NAME = 'recorder'
 _PARAMETER_TYPES = {'str': ParameterType.PARAMETER_STRING, 'int': ParameterType.PARAMETER_INTEGER,

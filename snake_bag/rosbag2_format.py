@@ -23,6 +23,7 @@ import re
 
 from msg_schemas.errors import QosError
 from msg_schemas.qos import qos_profile_dict, qos_profile_dict_from_yaml
+from snake_bag.errors import MetadataError
 
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = 'mcap'
@@ -34,10 +35,6 @@ METADATA_RECORD_KEY = 'serialized_metadata'
 CHANNEL_QOS_KEY = 'offered_qos_profiles'
 CHANNEL_TYPE_HASH_KEY = 'topic_type_hash'
 ROS_DISTRO = os.environ.get('ROS_DISTRO', 'jazzy') or 'jazzy'
-
-
-class MetadataError(ValueError):
-    """metadata.yaml (or a QoS entry) is malformed; the message names the field."""
 
 
 # ---------------------------------------------------------------------------------------------

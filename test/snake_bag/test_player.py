@@ -10,7 +10,8 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
-from snake_bag.player import PlaybackError, Timeline, parse_remaps
+from snake_bag.errors import PlaybackError
+from snake_bag.player import Timeline, parse_remaps
 from test.snake_bag.support import write_sample_bag
 from test.support import spinning_node, wait_for
 

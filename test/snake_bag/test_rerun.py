@@ -9,7 +9,8 @@ import yaml
 
 from msg_schemas.contract import TOPICS
 from snake_bag.reader import BagReader
-from snake_bag.rerun import RerunError, build_controller, rerun
+from snake_bag.errors import RerunError
+from snake_bag.rerun import build_controller, rerun
 from test.snake_bag.support import STORE, write_system_bag
 from test.snake_control.support import controller_node_in_process
 
