@@ -44,7 +44,7 @@ def duration_from_yaml(node, field):
     """Duration in ns from ``{sec, nsec}``; ``None`` for infinite (incl. the Foxy values)."""
     try:
         sec, nsec = int(node['sec']), int(node['nsec'])
-    except (KeyError, TypeError, ValueError):
+    except (KeyError, TypeError, ValueError, OverflowError):
         raise QosError(f'QoS field {field!r} must be a map with integer sec and nsec, '
                        f'got {node!r}') from None
     if (sec, nsec) in ((INFINITE_SEC, INFINITE_NSEC), (0x7FFFFFFF, 0xFFFFFFFF),
@@ -95,7 +95,7 @@ def qos_profile_dict_from_yaml(entry):
     infinite = {'sec': INFINITE_SEC, 'nsec': INFINITE_NSEC}
     try:
         depth = int(entry.get('depth', 0))
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise QosError(f'QoS depth {entry.get("depth")!r} is not an integer') from None
     return qos_profile_dict(
         history=_policy_name(entry.get('history', 'unknown'), HISTORY_NAMES, 'history'),

@@ -105,3 +105,25 @@ def add_parser(subparsers):
                        help='output bag folder (default <bag>_rerun); a PNG is written beside')
     rerun.set_defaults(func=run_rerun)
     return parser
+
+
+def main(argv=None):
+    """``python -m snake_bag.cli TOOL ...``: deprecated, the same as ``snake bag TOOL ...``.
+
+    Kept for scripts written against an earlier release; it says so on stderr once.  It builds
+    its own parser, so that this package does not import the ``snake`` command (the package
+    graph has no cycle).
+    """
+    print('python -m snake_bag.cli is deprecated and will be removed: use snake bag ...',
+          file=sys.stderr)
+    parser = argparse.ArgumentParser(prog='snake')
+    add_parser(parser.add_subparsers(dest='command', required=True))
+    args = parser.parse_args(['bag'] + list(sys.argv[1:] if argv is None else argv))
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

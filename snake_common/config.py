@@ -20,7 +20,9 @@ trajectory file, a node's config file) is resolved by :func:`resolve_config`:
   parameter: the current directory);
 - a bare reference (``seven_link``, ``seven_link_joints.yaml``, ``case2``) names a file in
   ``config/<folder>/``, with ``.yaml`` added when it has no YAML suffix; where no such file is
-  shipped but one of that name stands beside the referring file, that one is taken.
+  shipped but one of that name stands beside the referring file, that one is taken.  Where both
+  exist (a user's copy of a shipped file under the same name), the reference is ambiguous and is
+  refused: ``./name.yaml`` names the copy.
 """
 import os
 
@@ -98,9 +100,12 @@ def resolve_config(reference, folder, relative_to=None, field='reference'):
     else:
         name = reference if reference.endswith(_YAML_SUFFIXES) else reference + '.yaml'
         candidates = [config_path(folder, name), os.path.join(base, reference)]
-    for candidate in candidates:
-        if os.path.isfile(candidate):
-            return os.path.abspath(candidate)
+    found = [os.path.abspath(candidate) for candidate in candidates if os.path.isfile(candidate)]
+    if len(found) == 2 and not os.path.samefile(*found):
+        raise ConfigError(f'{field}: {reference!r} is ambiguous: both {found[0]} (shipped) and '
+                          f'{found[1]} exist; write ./{reference} for the second or a full path')
+    if found:
+        return found[0]
     shipped = ', '.join(shipped_names(folder)) or 'none'
     raise ConfigError(f'{field}: {reference!r} is not a file (looked for {candidates[0]}); '
                       f'shipped: {shipped}')

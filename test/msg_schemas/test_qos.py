@@ -83,6 +83,11 @@ def test_version_8_integers_and_bad_values_name_the_field():
         qos_profile_dict_from_yaml({'history': 9})
     with pytest.raises(QosError, match="depth 'deep'"):
         qos_profile_dict_from_yaml({'depth': 'deep'})
+    # YAML's .inf is a float that int() cannot take: an error naming the value, not a crash
+    with pytest.raises(QosError, match='depth inf'):
+        qos_profile_dict_from_yaml({'depth': float('inf')})
+    with pytest.raises(QosError, match="'deadline' must be a map with integer sec and nsec"):
+        qos_profile_dict_from_yaml({'deadline': {'sec': float('inf'), 'nsec': 0}})
     assert issubclass(QosError, MsgSchemaError) and issubclass(QosError, ValueError)
 
 

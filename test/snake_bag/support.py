@@ -3,7 +3,7 @@ import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
 from msg_schemas.definitions import message_definition, type_description_hash
-from snake_bag import rosbag2_format as fmt
+from msg_schemas.qos import qos_profile_dict
 from snake_bag.bag_writer import BagWriter
 from snake_bag.writer_options import WriterOptions
 
@@ -39,7 +39,7 @@ def pose_cdr(ns, x, y, yaw):
 
 def add_topic(writer, name, type_name, durability='volatile'):
     writer.add_topic(name, type_name, message_definition(type_name),
-                     [fmt.qos_profile_dict(history='unknown', depth=0, durability=durability)],
+                     [qos_profile_dict(history='unknown', depth=0, durability=durability)],
                      type_description_hash(type_name))
 
 

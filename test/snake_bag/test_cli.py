@@ -54,3 +54,13 @@ def test_reindex_rebuilds_a_lost_metadata_yaml(tmp_path, ros_env, repo_root):
     assert output.returncode == 0, output.stderr
     assert (folder / 'metadata.yaml').read_text() == original
     assert f'{len(written)} messages' in output.stdout
+
+
+def test_the_deprecated_module_entry_point_still_runs_a_tool_and_says_it_is_deprecated(
+        system_bag, ros_env, repo_root):
+    folder, _ = system_bag
+    old = subprocess.run([sys.executable, '-m', 'snake_bag.cli', 'info', str(folder)],
+                         env=ros_env, capture_output=True, text=True, timeout=120, cwd=repo_root)
+    assert old.returncode == 0, old.stderr
+    assert 'python -m snake_bag.cli is deprecated' in old.stderr
+    assert old.stdout == snake_bag(ros_env, repo_root, 'info', str(folder)).stdout
