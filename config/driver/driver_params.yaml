@@ -6,7 +6,7 @@ driver_node:
     port: /dev/ttyUSB0
     baud_rate: 1000000            # Dynamixel X-series Baud Rate (8) = 3
     cycle_rate: 200.0             # [Hz] one Sync Read + one Sync Write per cycle
-    joint_table: seven_link_joints.yaml   # relative to config/driver (or an absolute path)
+    joint_table: seven_link_joints.yaml   # a name in config/driver, or a path (docs: README, "Names or paths")
     command_timeout: 0.1          # [s] no valid command for this long -> zero velocity
     state_timeout: 0.05           # [s] no good Sync Read for this long -> zero velocity
     bus_watchdog_timeout: 0.1     # [s] servo Bus Watchdog (98): 5 x 20 ms
