@@ -32,7 +32,8 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from snake_sim.experiment import load_experiment  # noqa: E402
-from snake_graph.graph import ExperimentGraph, GraphError  # noqa: E402
+from snake_graph.errors import GraphError  # noqa: E402
+from snake_graph.graph import ExperimentGraph  # noqa: E402
 
 
 def mapped_ports(pid):

@@ -12,6 +12,8 @@ than ten).
 """
 import xml.etree.ElementTree as ElementTree
 
+from snake_graph.errors import ProfileError
+
 #: the namespace of Fast DDS XML profiles
 PROFILES_NAMESPACE = 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'
 # Written back with it as the default namespace (no ns0: prefixes).
@@ -23,10 +25,6 @@ PARTICIPANT_ID_LIMIT = 120
 #: participant IDs given to restarted processes: above the automatic IDs of the graph's
 #: processes, observer and test nodes.
 RESTART_PARTICIPANT_IDS = range(40, PARTICIPANT_ID_LIMIT)
-
-
-class ProfileError(ValueError):
-    """The base profile cannot be read or extended."""
 
 
 def _tag(name):

@@ -18,7 +18,8 @@ import time
 def run(args):
     from snake_control.errors import ScenarioError
     from snake_sim.experiment import load_experiment
-    from snake_graph.graph import ExperimentGraph, GraphError
+    from snake_graph.errors import GraphError
+    from snake_graph.graph import ExperimentGraph
     from snake_graph.report import build_series, summarize, write_figures, write_summary
 
     try:

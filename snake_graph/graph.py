@@ -29,6 +29,7 @@ from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
 from snake_common.config import config_path
 from snake_graph.dds_profile import RESTART_PARTICIPANT_IDS, write_profile_with_participant_id
+from snake_graph.errors import GraphError
 
 #: process name -> python module with main()
 NODE_MODULES = {
@@ -40,10 +41,6 @@ NODE_MODULES = {
 }
 #: the controller's node name (its ~/activate service)
 CONTROLLER_NODE = 'controller_node'
-
-
-class GraphError(RuntimeError):
-    """The graph could not be brought up (a process died or a condition timed out)."""
 
 
 def ros_environment(domain_id=None):

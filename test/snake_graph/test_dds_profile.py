@@ -5,8 +5,9 @@ import xml.etree.ElementTree as ElementTree
 import pytest
 
 from snake_common.config import config_path
-from snake_graph.dds_profile import (PROFILES_NAMESPACE, ProfileError, with_participant_id,
-                                   write_profile_with_participant_id)
+from snake_graph.dds_profile import (PROFILES_NAMESPACE, with_participant_id,
+                                     write_profile_with_participant_id)
+from snake_graph.errors import ProfileError
 
 NS = {'p': PROFILES_NAMESPACE}
 
