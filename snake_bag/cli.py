@@ -58,9 +58,15 @@ def run_reindex(args):
     return 0
 
 
+def run_play(args):
+    """``snake bag play``: the player node is imported only when playing (it imports rclpy)."""
+    from snake_bag.player_node import run_player
+    return run_player(args)
+
+
 def add_parser(subparsers):
     """Register ``bag`` and its tools on ``subparsers`` (the ``snake`` command's)."""
-    from snake_bag.player import add_arguments, run_player
+    from snake_bag.player import add_arguments
     from snake_bag.plot import run_plot
     from snake_bag.rerun import run_rerun
     parser = subparsers.add_parser('bag', help='record/play/inspect MCAP bags (rosbag2 format)',
@@ -75,7 +81,7 @@ def add_parser(subparsers):
 
     play = tools.add_parser('play', help='publish a bag with the recorded timing')
     add_arguments(play)
-    play.set_defaults(func=run_player)
+    play.set_defaults(func=run_play)
 
     recover = tools.add_parser('recover', help='repair MCAP files of a killed recording and '
                                                'rebuild metadata.yaml')

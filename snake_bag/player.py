@@ -18,8 +18,9 @@ time, so nodes with ``use_sim_time`` follow the bag.  Pause/resume: the space ke
 a terminal) or the services ``~/pause``, ``~/resume``, ``~/toggle_paused`` (std_srvs/Trigger).
 
 This module imports no rclpy (the ``snake`` command imports it for its options): the scheduling
-(:class:`Timeline`, :func:`parse_remaps`, :func:`plan_playback`) is here, the ROS node that
-publishes is :class:`snake_bag.player_node.PlayerNode`.
+(:class:`Timeline`, :func:`parse_remaps`, :func:`plan_playback`) is here; the ROS node that
+publishes, and :func:`~snake_bag.player_node.run_player` that starts it, are in
+:mod:`snake_bag.player_node`.
 """
 from dataclasses import dataclass
 import math
@@ -29,7 +30,6 @@ import sys
 import threading
 import time
 
-from snake_bag import rosbag2_format as fmt
 from snake_bag.errors import PlaybackError
 
 #: How long before a message's wall time the player stops sleeping and spins [s] (a sleep can
@@ -164,42 +164,6 @@ def feed_messages(reader, plan, out, stop, loop):
         put(('end',))
     except BagError as error:
         put(('error', str(error)))
-
-
-def run_player(args):
-    """Play per the parsed ``args`` (see :func:`add_arguments`); returns the exit code.
-
-    Exit codes: 0 at the end of the bag or after SIGINT/SIGTERM, 1 if the bag cannot be read
-    while playing, 2 for a bad option or file (before ROS starts).
-    """
-    from snake_bag.reader import BagReader
-    from snake_bag.errors import BagError
-    try:
-        if args.clock is not None and not (args.clock > 0 and math.isfinite(args.clock)):
-            raise PlaybackError(f'--clock {args.clock} must be a positive rate [Hz]')
-        remaps = parse_remaps(args.remap)
-        reader = BagReader(args.bag)
-    except (BagError, PlaybackError) as error:
-        print(f'snake bag play: error: {error}', file=sys.stderr)
-        return 2
-    with reader:
-        try:
-            plan = plan_playback(reader, args.topics, args.exclude, remaps, args.start_offset,
-                                 args.duration, args.rate)
-            for name, info in plan.topics.items():
-                if info.serialization_format != fmt.MESSAGE_ENCODING:
-                    raise PlaybackError(f'topic {name} is {info.serialization_format!r}, only '
-                                        'cdr can be published')
-        except PlaybackError as error:
-            print(f'snake bag play: error: {error}', file=sys.stderr)
-            return 2
-        from snake_bag.player_node import PlayerNode
-        from snake_common.node_runtime import run_node
-        # argv=[]: the options are parsed; rcl must not read --remap old:=new as ROS remaps.
-        # The classic executor: its thread serves the pause services and releases the GIL
-        # while it waits, which the publishing thread's timing relies on.
-        return run_node(lambda: PlayerNode(reader, plan, args), 'snake bag play', __doc__, [],
-                        startup_errors=(PlaybackError,), executor_kind='single')
 
 
 class KeyReader:

@@ -1,12 +1,13 @@
 """The ROS node of ``snake bag play``: publishes a plan's recorded bytes at their recorded times.
 
-Started by :func:`snake_bag.player.run_player` through :func:`snake_common.node_runtime.run_node`;
+Started by :func:`run_player` through :func:`snake_common.node_runtime.run_node`;
 the timing rule, the QoS offered and the pause controls are described in :mod:`snake_bag.player`.
 Threads: the main thread runs :meth:`PlayerNode.spin_step` (wait for subscribers, ``--delay``,
 then one message per step, sleeping at most 50 ms a step so that a signal is noticed); a feeder
 thread reads the bag (:func:`snake_bag.player.feed_messages`); a spinner thread serves the
 pause services; with a terminal, a key thread reads the space key.
 """
+import math
 import queue
 import sys
 import threading
@@ -18,8 +19,11 @@ from std_srvs.srv import Trigger
 from msg_schemas.contract import TOPICS, message_class
 from msg_schemas.qos import depth_for_rate, profile_from_dict
 from snake_bag import rosbag2_format as fmt
-from snake_bag.errors import PlaybackError
-from snake_bag.player import SPIN_WINDOW, KeyReader, Timeline, feed_messages, progress_line
+from snake_bag.errors import BagError, PlaybackError
+from snake_bag.player import (SPIN_WINDOW, KeyReader, Timeline, feed_messages, parse_remaps,
+                              plan_playback, progress_line)
+from snake_bag.reader import BagReader
+from snake_common.node_runtime import run_node
 
 NODE_NAME = 'player'
 #: Longest sleep of one step [s]: how late a signal, a pause or a subscriber is noticed.
@@ -208,3 +212,35 @@ class PlayerNode(Node):
         message.clock.sec = int(bag_ns // 1_000_000_000)
         message.clock.nanosec = int(bag_ns % 1_000_000_000)
         self.clock_publisher.publish(message)
+
+
+def run_player(args):
+    """Play per the parsed ``args`` (:func:`snake_bag.player.add_arguments`); returns the exit code.
+
+    Exit codes: 0 at the end of the bag or after SIGINT/SIGTERM, 1 if the bag cannot be read
+    while playing, 2 for a bad option or file (before ROS starts).
+    """
+    try:
+        if args.clock is not None and not (args.clock > 0 and math.isfinite(args.clock)):
+            raise PlaybackError(f'--clock {args.clock} must be a positive rate [Hz]')
+        remaps = parse_remaps(args.remap)
+        reader = BagReader(args.bag)
+    except (BagError, PlaybackError) as error:
+        print(f'snake bag play: error: {error}', file=sys.stderr)
+        return 2
+    with reader:
+        try:
+            plan = plan_playback(reader, args.topics, args.exclude, remaps, args.start_offset,
+                                 args.duration, args.rate)
+            for name, info in plan.topics.items():
+                if info.serialization_format != fmt.MESSAGE_ENCODING:
+                    raise PlaybackError(f'topic {name} is {info.serialization_format!r}, only '
+                                        'cdr can be published')
+        except PlaybackError as error:
+            print(f'snake bag play: error: {error}', file=sys.stderr)
+            return 2
+        # argv=[]: the options are parsed; rcl must not read --remap old:=new as ROS remaps.
+        # The classic executor: its thread serves the pause services and releases the GIL
+        # while it waits, which the publishing thread's timing relies on.
+        return run_node(lambda: PlayerNode(reader, plan, args), 'snake bag play', __doc__, [],
+                        startup_errors=(PlaybackError,), executor_kind='single')
