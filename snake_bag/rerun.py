@@ -80,15 +80,10 @@ def rerun(bag, params_path, out_folder):
         raise RerunError(f'{bag}: head pose and joint states do not overlap in time')
     png = out_folder.rstrip('/') + '.png'
     _write_bag(bag, out_folder, params, run, rows)
-    _write_figure(png, bag, params_path, active_joint_names(params), run, rows)
+    _write_figure(png, bag, params_path, params.active_joint_names, run, rows)
     ok = sum(1 for _, r in rows if r.ok)
     return out_folder, png, {'ticks': len(rows), 'ok_ticks': ok,
                              'zero_ticks': len(rows) - ok}
-
-
-def active_joint_names(params):
-    """The names of the commanded joints, in the command's order (as the node names them)."""
-    return [params.joint_names[j - 1] for j in params.robot.active_joints]
 
 
 def _write_bag(bag, out_folder, params, run, rows):
@@ -121,7 +116,7 @@ def _write_bag(bag, out_folder, params, run, rows):
                 outputs[key] = name
             generated = []
             labels = ','.join(passive_reference_names(params.robot, params.joint_names))
-            active_names = active_joint_names(params)
+            active_names = params.active_joint_names
             for now, result in rows:
                 t_ns = run.start_ns + int(round(now * 1e9))
                 stamp = types['builtin_interfaces/msg/Time'](sec=t_ns // 10**9,

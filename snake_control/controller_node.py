@@ -42,7 +42,8 @@ from msg_schemas.planar import planar_pose, stamp_seconds
 from snake_common.node_runtime import run_node
 from snake_common.warning_throttle import WarningThrottle
 from snake_control.controller_core import ControllerCore, null_space_share, passive_reference_names
-from snake_control.controller_params import PARAMETERS, SPECS, ControllerParams
+from snake_control.controller_params import (PARAMETERS, SPECS, ControllerParams,
+                                             load_robot_reference, robot_defaults)
 from snake_control.errors import ControlError
 from snake_control.kinematics import forward_kinematics
 
@@ -76,11 +77,15 @@ class ControllerNode(Node):
         reference = self.declare_parameter(first.name, first.default,
                                            parameter_descriptor(first)).value
         # The robot decides some defaults (K, joint_names, trajectory): declared from its table.
-        defaults = ControllerParams.from_mapping({first.name: reference}).ros_parameters()
+        robot = load_robot_reference(reference)
+        defaults = {spec.name: spec.default for spec in PARAMETERS}
+        defaults.update(robot_defaults(robot))
         for spec in PARAMETERS[1:]:
-            self.declare_parameter(spec.name, defaults[spec.name], parameter_descriptor(spec))
+            default = defaults[spec.name]
+            self.declare_parameter(spec.name, list(default) if isinstance(default, tuple)
+                                   else default, parameter_descriptor(spec))
         self.params = ControllerParams.from_mapping(
-            {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS})
+            {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}, robot=robot)
         params = self.params
         self.robot = params.robot
         rate = params.control_rate
@@ -90,7 +95,7 @@ class ControllerNode(Node):
         self.core = ControllerCore(self.robot, params.gains, params.desired_trajectory,
                                    params.joint_names, params.limits)
         self.labels = ','.join(passive_reference_names(self.robot, params.joint_names))
-        self.active_names = [params.joint_names[j - 1] for j in self.robot.active_joints]
+        self.active_names = params.active_joint_names
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         publishers = {}

@@ -185,7 +185,11 @@ def trajectory_document(text, relative_to=None, where=''):
             raise TrajectoryError(str(error)) from None
         document = read_yaml(path, TrajectoryError, label)
         if isinstance(document, dict):
-            document = (document.get('scenario', document) or {}).get('trajectory')
+            scenario = document.get('scenario', document) or {}
+            if not isinstance(scenario, dict):
+                raise TrajectoryError(f'{label}: {text}: scenario: must be a mapping with a '
+                                      f'trajectory: list, got {scenario!r}')
+            document = scenario.get('trajectory')
         return document
     try:
         return yaml.safe_load(text)
@@ -211,8 +215,11 @@ class ControllerParams:
 
     Build it with :meth:`from_mapping`; change it with :meth:`with_changes` (a new object).
     ``robot`` is the loaded ``robot_description``; ``desired_trajectory`` the parsed
-    ``trajectory``.  ``relative_to`` is the folder relative references are resolved against
-    (a params file's; ``None``: the current directory); ``where`` prefixes field names in errors.
+    ``trajectory`` (and ``trajectory_components`` its component list), parsed when the object is
+    built and again only when ``trajectory`` or the robot changes, so that a trajectory file
+    edited or deleted after start-up changes nothing until ``trajectory`` is set again.
+    ``relative_to`` is the folder relative references are resolved against (a params file's;
+    ``None``: the current directory); ``where`` prefixes field names in errors.
     """
 
     robot_description: str
@@ -232,8 +239,8 @@ class ControllerParams:
     robot: object = field(compare=False, repr=False)
     relative_to: str = field(default=None, compare=False, repr=False)
     where: str = field(default='', compare=False, repr=False)
-    desired_trajectory: object = field(init=False, compare=False, repr=False)
-    trajectory_components: list = field(init=False, compare=False, repr=False)
+    desired_trajectory: object = field(default=None, compare=False, repr=False)
+    trajectory_components: list = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         where = self.where
@@ -253,24 +260,27 @@ class ControllerParams:
             raise ControllerParameterError(
                 f'{where}joint_names: must name the {robot.links - 1} joints of {robot.name} '
                 f'once each, got {list(names)!r}')
-        document = trajectory_document(self.trajectory, self.relative_to, where)
-        object.__setattr__(self, 'desired_trajectory', trajectory_from_config(
-            document, robot.controlled_dim, where + 'trajectory'))
-        object.__setattr__(self, 'trajectory_components', document)
+        if self.desired_trajectory is None:
+            document = trajectory_document(self.trajectory, self.relative_to, where)
+            object.__setattr__(self, 'desired_trajectory', trajectory_from_config(
+                document, robot.controlled_dim, where + 'trajectory'))
+            object.__setattr__(self, 'trajectory_components', document)
 
     @classmethod
-    def from_mapping(cls, values, relative_to=None, where='', expressions=False):
+    def from_mapping(cls, values, relative_to=None, where='', expressions=False, robot=None):
         """From ``{parameter name: value}`` (a ROS parameter mapping, a params YAML's
         ``ros__parameters``); missing parameters take their defaults.  ``expressions``: numbers
-        may be strings with pi (experiment files).  Unknown names are an error."""
+        may be strings with pi (experiment files).  ``robot``: the robot ``robot_description``
+        names, when the caller loaded it already.  Unknown names are an error."""
         unknown = sorted(set(values) - set(SPECS) - set(ROS_COMMON_PARAMETERS))
         if unknown:
             raise ControllerParameterError(
                 f'{where}{unknown[0]}: not a controller parameter (known: {", ".join(SPECS)})')
         given = {name: _coerce(SPECS[name], value, where, expressions)
                  for name, value in values.items() if name in SPECS}
-        reference = given.get('robot_description', DEFAULT_ROBOT)
-        robot = load_robot_reference(reference, relative_to, where)
+        if robot is None:
+            reference = given.get('robot_description', DEFAULT_ROBOT)
+            robot = load_robot_reference(reference, relative_to, where)
         merged = {spec.name: spec.default for spec in PARAMETERS}
         merged.update(robot_defaults(robot))
         merged.update(given)
@@ -278,7 +288,8 @@ class ControllerParams:
 
     def with_changes(self, changes, expressions=False):
         """A new :class:`ControllerParams` with ``{name: value}`` changed (validated as a whole).
-        Changing ``robot_description`` reloads the robot (robot defaults are not re-derived)."""
+        Changing ``robot_description`` reloads the robot (robot defaults are not re-derived);
+        the trajectory is parsed again only when ``trajectory`` or the robot changes."""
         unknown = sorted(set(changes) - set(SPECS))
         if unknown:
             raise ControllerParameterError(
@@ -290,6 +301,8 @@ class ControllerParams:
         if coerced.get('robot_description', self.robot_description) != self.robot_description:
             robot = load_robot_reference(coerced['robot_description'], self.relative_to,
                                          self.where)
+        if 'trajectory' in coerced or robot is not self.robot:
+            coerced.update(desired_trajectory=None, trajectory_components=None)  # parse again
         return replace(self, robot=robot, **coerced)
 
     def ros_parameters(self):
@@ -297,6 +310,11 @@ class ControllerParams:
         floats / strings, floats, bools, strings): a params file's ``ros__parameters``."""
         return {spec.name: (list(getattr(self, spec.name)) if spec.kind.endswith('_array')
                             else getattr(self, spec.name)) for spec in PARAMETERS}
+
+    @property
+    def active_joint_names(self):
+        """The ``joint_names`` of the robot's active joints, in the order of ``u``."""
+        return [self.joint_names[j - 1] for j in self.robot.active_joints]
 
     @property
     def gains(self):

@@ -166,3 +166,28 @@ def test_docs_control_md_lists_every_parameter_as_the_table_has_it(repo_root):
         if spec.low is not None:
             assert bounds == f'[{spec.low:g}, {spec.high:g}]'.replace('e-09', 'e-9').replace(
                 'e+09', 'e9'), spec.name
+
+
+def test_a_live_change_keeps_the_trajectory_read_at_start_up(tmp_path):
+    path = tmp_path / 'path.yaml'
+    path.write_text('[{type: constant, value: 0.1}, {type: constant, value: 0.2}, '
+                    '{type: constant, value: 0.3}]\n')
+    params = ControllerParams.from_mapping({'trajectory': str(path)})
+    path.write_text('[{type: constant, value: 9}, {type: constant, value: 9}, '
+                    '{type: constant, value: 9}]\n')
+    changed = params.with_changes({'alpha': 0.01})
+    assert changed.alpha == 0.01
+    assert changed.desired_trajectory.value(0.0).tolist() == [0.1, 0.2, 0.3]
+    path.unlink()
+    assert params.with_changes({'alpha': 0.02}).desired_trajectory.value(0.0).tolist() == \
+        [0.1, 0.2, 0.3]
+    with pytest.raises(TrajectoryError, match='trajectory: .*path.yaml'):
+        params.with_changes({'trajectory': str(path)})   # setting it again reads the file
+
+
+def test_a_trajectory_file_whose_scenario_is_not_a_mapping_is_a_trajectory_error(tmp_path):
+    path = tmp_path / 'bad.yaml'
+    path.write_text('scenario: 5\n')
+    with pytest.raises(TrajectoryError, match=r'trajectory: .*bad.yaml: scenario: must be a '
+                                              r'mapping .*got 5'):
+        ControllerParams.from_mapping({}).with_changes({'trajectory': str(path)})
