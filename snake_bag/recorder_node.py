@@ -29,8 +29,7 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
 from rclpy.exceptions import InvalidHandle, ParameterUninitializedException
@@ -48,22 +47,13 @@ from snake_bag.recorder import (FIXED_AFTER_START, PARAMETERS, RecorderConfig,
 from snake_bag.bag_writer import BagWriter
 from snake_bag.errors import BagError
 from snake_bag.queued_writer import QueuedBagWriter
+from snake_common.node_runtime import run_node
+from snake_common.parameters import parameter_descriptor
 
 NODE_NAME = 'recorder'
-_PARAMETER_TYPES = {'str': ParameterType.PARAMETER_STRING, 'int': ParameterType.PARAMETER_INTEGER,
-                    'float': ParameterType.PARAMETER_DOUBLE, 'bool': ParameterType.PARAMETER_BOOL,
-                    'str[]': ParameterType.PARAMETER_STRING_ARRAY}
-
-
-def _descriptor(description, kind, value_range):
-    descriptor = ParameterDescriptor(description=description, type=_PARAMETER_TYPES[kind])
-    if value_range is not None and kind == 'int':
-        descriptor.integer_range = [IntegerRange(from_value=value_range[0],
-                                                 to_value=value_range[1], step=1)]
-    elif value_range is not None:
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=value_range[0], to_value=value_range[1], step=0.0)]
-    return descriptor
+#: recorder.PARAMETERS' kinds as snake_common.parameters names them
+_KINDS = {'str': 'string', 'int': 'integer', 'float': 'double', 'bool': 'bool',
+          'str[]': 'string_array'}
 
 
 class TakenByTheRecorder(CallbackGroup):
@@ -91,10 +81,10 @@ class RecorderNode(Node):
             value = getattr(defaults, name)
             if kind == 'str[]':
                 value = Parameter.Type.STRING_ARRAY
-            self.declare_parameter(name, value, _descriptor(description, kind, value_range))
+            self.declare_parameter(name, value, parameter_descriptor(
+                description, _KINDS[kind], *(value_range or (None, None))))
         self.config = self._read_config()
         self.selector = TopicSelector.from_config(self.config)
-        self._started = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._contract = TOPICS
@@ -102,7 +92,6 @@ class RecorderNode(Node):
         self.folder = os.path.abspath(self.config.output_folder())
         self.bag = QueuedBagWriter(BagWriter(self.folder, self.config.writer_options()),
                                    max_queue_bytes=self.config.max_queue_bytes)
-        self._started = True
         self.stats = {}
         self._recorded = {}
         self._publisher_counts = {}
@@ -144,7 +133,7 @@ class RecorderNode(Node):
     def _on_set_parameters(self, parameters):
         values = {name: self._value(name) for name, *_ in PARAMETERS}
         for parameter in parameters:
-            if self._started and parameter.name in FIXED_AFTER_START:
+            if parameter.name in FIXED_AFTER_START:
                 return SetParametersResult(
                     successful=False,
                     reason=f'{parameter.name} cannot change while recording to '
@@ -363,7 +352,6 @@ class RecorderNode(Node):
 
 def main(argv=None):
     """Console script ``recorder_node``; returns the exit code (0 ok, 1 failure, 2 bad input)."""
-    from snake_common.node_runtime import run_node
     # The classic executor: the EventsExecutor would take the recorded topics' messages itself,
     # ignoring TakenByTheRecorder.
     return run_node(RecorderNode, 'recorder_node', __doc__, argv,

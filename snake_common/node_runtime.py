@@ -10,8 +10,9 @@
   ``on_shutdown()`` runs (command zero, torque off, close the bag...) before the node is
   destroyed, so a stop never leaves a traceback or a moving robot; a second signal during
   ``on_shutdown()`` changes nothing;
-- a configuration error raised while building the node (``startup_errors``) is printed as one line
-  ``<name>: error: <message>`` and gives exit code 2;
+- a configuration error raised while building the node (``startup_errors``, and always rclpy's
+  ``ParameterException``, e.g. a ``-p`` override outside a descriptor's range or of the wrong
+  type) is printed as one line ``<name>: error: <message>`` and gives exit code 2;
 - the executor is rclpy's C++ ``EventsExecutor`` (measured: docs/runtime.md);
   ``SNAKE_ROS_EXECUTOR=single`` selects the classic one;
 - glibc's malloc keeps freed image-sized buffers (:func:`keep_large_buffers_in_the_heap`).
@@ -132,6 +133,7 @@ def run_node(build_node, name, description, argv=None, startup_errors=(ValueErro
     parse_help(name, description, argv)
     keep_large_buffers_in_the_heap()
     import rclpy
+    from rclpy.exceptions import ParameterException
     from rclpy.signals import SignalHandlerOptions
 
     try:
@@ -143,8 +145,8 @@ def run_node(build_node, name, description, argv=None, startup_errors=(ValueErro
     stop_on_signals(stop)
     try:
         node = build_node()
-    except startup_errors as error:
-        print(f'{name}: error: {error}', file=sys.stderr)
+    except (ParameterException,) + tuple(startup_errors) as error:
+        print(f'{name}: error: {" ".join(str(error).splitlines())}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     executor = make_executor(kind=executor_kind)

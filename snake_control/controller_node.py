@@ -29,8 +29,7 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point
 import numpy as np
-from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -40,6 +39,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
 from snake_common.node_runtime import run_node
+from snake_common.parameters import parameter_descriptor
 from snake_common.warning_throttle import WarningThrottle
 from snake_control.controller_core import ControllerCore, null_space_share, passive_reference_names
 from snake_control.controller_params import (PARAMETERS, SPECS, ControllerParams,
@@ -51,21 +51,11 @@ from snake_control.kinematics import forward_kinematics
 METRIC_LABELS = ('manipulability_a,manipulability_b,V,null_space_share,t,head_pose_stamp,'
                  'head_pose_age')
 
-_PARAMETER_TYPES = {'string': ParameterType.PARAMETER_STRING,
-                    'string_array': ParameterType.PARAMETER_STRING_ARRAY,
-                    'double': ParameterType.PARAMETER_DOUBLE,
-                    'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
-                    'bool': ParameterType.PARAMETER_BOOL}
 
-
-def parameter_descriptor(spec):
+def _descriptor(spec):
     """The ROS descriptor of a :class:`~snake_control.controller_params.ParameterSpec`."""
-    descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
-                                     type=_PARAMETER_TYPES[spec.kind])
-    if spec.kind == 'double' and spec.low is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=spec.low,
-                                                              to_value=spec.high)]
-    return descriptor
+    return parameter_descriptor(spec.description, spec.kind, spec.low, spec.high,
+                                read_only=spec.read_only)
 
 
 class ControllerNode(Node):
@@ -75,7 +65,7 @@ class ControllerNode(Node):
         super().__init__('controller_node', **node_options)
         first = PARAMETERS[0]
         reference = self.declare_parameter(first.name, first.default,
-                                           parameter_descriptor(first)).value
+                                           _descriptor(first)).value
         # The robot decides some defaults (K, joint_names, trajectory): declared from its table.
         robot = load_robot_reference(reference)
         defaults = {spec.name: spec.default for spec in PARAMETERS}
@@ -83,7 +73,7 @@ class ControllerNode(Node):
         for spec in PARAMETERS[1:]:
             default = defaults[spec.name]
             self.declare_parameter(spec.name, list(default) if isinstance(default, tuple)
-                                   else default, parameter_descriptor(spec))
+                                   else default, _descriptor(spec))
         self.params = ControllerParams.from_mapping(
             {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}, robot=robot)
         params = self.params

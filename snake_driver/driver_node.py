@@ -22,7 +22,6 @@ import sys
 import threading
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -30,6 +29,7 @@ from std_srvs.srv import Trigger
 from msg_schemas.contract import TOPICS
 from snake_common.config import resolve_config
 from snake_common.node_runtime import run_node
+from snake_common.parameters import diagnostic_level, parameter_descriptor
 from snake_driver.diagnostics import driver_statuses
 from snake_driver.driver_core import DriverCore
 from snake_driver.errors import DriverError, SettingsError
@@ -37,12 +37,6 @@ from snake_driver.joint_table import load_joint_table
 from snake_driver.settings import RUNTIME_SETTINGS, SUPPORTED_BAUD_RATES, DriverSettings
 
 NODE_NAME = 'driver_node'
-_LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
-           'ERROR': DiagnosticStatus.ERROR}
-
-
-def _float_range(low, high):
-    return [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
 
 
 class DriverNode(Node):
@@ -51,35 +45,34 @@ class DriverNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         declare = self.declare_parameter
-        declare('port', '/dev/ttyUSB0', ParameterDescriptor(
-            description='Serial device of the Dynamixel bus (e.g. a U2D2, or the emulator pty).',
+        declare('port', '/dev/ttyUSB0', parameter_descriptor(
+            'Serial device of the Dynamixel bus (e.g. a U2D2, or the emulator pty).',
             read_only=True))
-        declare('baud_rate', 1000000, ParameterDescriptor(
-            description=f'Bus baud rate; one of {list(SUPPORTED_BAUD_RATES)}.', read_only=True,
-            integer_range=[IntegerRange(from_value=9600, to_value=4000000, step=0)]))
-        declare('cycle_rate', 200.0, ParameterDescriptor(
-            description='Bus cycles per second [Hz] (one Sync Read + one Sync Write each).',
-            read_only=True, floating_point_range=_float_range(1.0, 1000.0)))
-        declare('joint_table', 'seven_link_joints.yaml', ParameterDescriptor(
-            description='Joint table YAML (absolute, or relative to config/driver).',
+        declare('baud_rate', 1000000, parameter_descriptor(
+            f'Bus baud rate; one of {list(SUPPORTED_BAUD_RATES)}.', 'integer', 9600, 4000000,
             read_only=True))
-        declare('command_timeout', 0.1, ParameterDescriptor(
-            description='Zero velocity when no valid command arrived for this long [s].',
-            floating_point_range=_float_range(0.001, 10.0)))
-        declare('state_timeout', 0.05, ParameterDescriptor(
-            description='Zero velocity when no good Sync Read for this long [s].',
-            floating_point_range=_float_range(0.001, 1.0)))
-        declare('bus_watchdog_timeout', 0.1, ParameterDescriptor(
-            description='Servo Bus Watchdog (register 98) time [s], multiple of 0.02, '
-                        '0.02..2.54: the motors stop by themselves if the driver goes silent.',
-            read_only=True, floating_point_range=_float_range(0.02, 2.54)))
-        declare('latency_timer_ms', 16.0, ParameterDescriptor(
-            description='USB-serial latency assumed in status timeouts [ms] (16 = FTDI default '
-                        'and dynamixel_sdk behaviour; 1..4 for a tuned adapter or the emulator).',
-            read_only=True, floating_point_range=_float_range(0.0, 100.0)))
-        declare('diagnostics_period', 1.0, ParameterDescriptor(
-            description='Diagnostics publication period [s].', read_only=True,
-            floating_point_range=_float_range(0.05, 60.0)))
+        declare('cycle_rate', 200.0, parameter_descriptor(
+            'Bus cycles per second [Hz] (one Sync Read + one Sync Write each).', 'double',
+            1.0, 1000.0, read_only=True))
+        declare('joint_table', 'seven_link_joints.yaml', parameter_descriptor(
+            'Joint table YAML: a name in config/driver (seven_link_joints), or a path (absolute, '
+            'or relative to the current directory); snake_common.config.resolve_config.',
+            read_only=True))
+        declare('command_timeout', 0.1, parameter_descriptor(
+            'Zero velocity when no valid command arrived for this long [s].', 'double',
+            0.001, 10.0))
+        declare('state_timeout', 0.05, parameter_descriptor(
+            'Zero velocity when no good Sync Read for this long [s].', 'double', 0.001, 1.0))
+        declare('bus_watchdog_timeout', 0.1, parameter_descriptor(
+            'Servo Bus Watchdog (register 98) time [s], multiple of 0.02, '
+            '0.02..2.54: the motors stop by themselves if the driver goes silent.', 'double',
+            0.02, 2.54, read_only=True))
+        declare('latency_timer_ms', 16.0, parameter_descriptor(
+            'USB-serial latency assumed in status timeouts [ms] (16 = FTDI default '
+            'and dynamixel_sdk behaviour; 1..4 for a tuned adapter or the emulator).', 'double',
+            0.0, 100.0, read_only=True))
+        declare('diagnostics_period', 1.0, parameter_descriptor(
+            'Diagnostics publication period [s].', 'double', 0.05, 60.0, read_only=True))
 
         get = self.get_parameter
         table_path = resolve_config(get('joint_table').value, 'driver', field='joint_table')
@@ -195,7 +188,7 @@ class DriverNode(Node):
         array.header.stamp = self.get_clock().now().to_msg()
         for status in driver_statuses(self.core.snapshot(), self.joint_table, NODE_NAME):
             array.status.append(DiagnosticStatus(
-                level=_LEVELS[status.level], name=status.name, message=status.message,
+                level=diagnostic_level(status.level), name=status.name, message=status.message,
                 hardware_id=status.hardware_id,
                 values=[KeyValue(key=key, value=value) for key, value in status.values.items()]))
         self._diagnostics_publisher.publish(array)

@@ -94,6 +94,40 @@ def test_a_signal_ends_the_node_cleanly(executable, signum, graph, motor_bus, sa
         assert text.format(**values) in output, output
 
 
+#: node executable (python -m module) -> a -p override outside its parameter's range
+OUT_OF_RANGE = {
+    'controller_node': ('snake_control.controller_node', 'control_rate', '20000.0'),
+    'driver_node': ('snake_driver.driver_node', 'cycle_rate', '5000.0'),
+    'vision_node': ('snake_vision.vision_node', 'stamp_tolerance', '5.0'),
+    'recorder_node': ('snake_bag.recorder_node', 'discovery_period', '100.0'),
+    'snake_sim_node': ('snake_sim.sim_node', 'physics_rate', '10.0'),
+    'stereo_camera_sim_node': ('snake_sim.cameras.stereo_camera_sim_node', 'rate', '1000.0'),
+}
+
+
+@pytest.mark.parametrize('executable', list(OUT_OF_RANGE))
+def test_an_override_outside_a_parameter_s_range_is_one_error_line_and_exit_2(executable,
+                                                                              ros_env):
+    module, name, value = OUT_OF_RANGE[executable]
+    result = subprocess.run([sys.executable, '-m', module, '--ros-args', '-p', f'{name}:={value}'],
+                            env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert 'Traceback' not in result.stderr, result.stderr
+    errors = [line for line in result.stderr.splitlines() if ': error: ' in line]
+    assert len(errors) == 1, result.stderr
+    assert errors[0].startswith(f'{executable}: error: ') and name in errors[0], result.stderr
+
+
+def test_an_override_of_the_wrong_type_is_one_error_line_and_exit_2(ros_env):
+    # control_rate is a double: rclpy refuses the integer 20000 before any range check
+    result = subprocess.run([sys.executable, '-m', 'snake_control.controller_node', '--ros-args',
+                             '-p', 'control_rate:=20000'],
+                            env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert 'Traceback' not in result.stderr, result.stderr
+    assert 'controller_node: error: ' in result.stderr and 'control_rate' in result.stderr
+
+
 def test_the_loop_ends_on_stop_or_when_the_node_is_finished_and_starts_it_first():
     calls = []
 
