@@ -31,12 +31,13 @@ import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose
-from snake_common.config import config_path
+from snake_common.config import resolve_config
+from snake_common.node_runtime import run_node
+from snake_common.parameters import parameter_descriptor
 from snake_control.errors import RobotDescriptionError, ScenarioError
 from snake_driver.joint_table import JointTableError, load_joint_table
 from snake_sim.boards.emulator import MotorBoardEmulator
@@ -166,37 +167,32 @@ class SimulatedRobot:
         self.emulator.stop()
 
 
-def _described(text, low=None, high=None, integer=False):
-    """A read-only descriptor, with a range when ``low`` is given."""
-    descriptor = ParameterDescriptor(description=text, read_only=True)
-    if low is not None and integer:
-        descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
-    elif low is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-    return descriptor
-
-
 class SimNode(Node):
     """The simulated robot as one node; every parameter is read-only (fixed at start)."""
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         parameter = self.declare_parameter
-        experiment = load_experiment(parameter('experiment', 'case2', _described(
-            'experiment name in config/experiments or a YAML path')).value)
-        link = parameter('port_link', '/tmp/snake_motor_bus', _described(
-            'symlink to the emulated motor bus pty (the driver opens it)')).value
-        physics_rate = parameter('physics_rate', 1000.0, _described(
-            'plant and servo integration rate [Hz]', 50.0, 5000.0)).value
-        camera_rate = parameter('camera_rate', 60.0, _described(
-            'stereo frame rate [Hz]', 1.0, 200.0)).value
-        truth_rate = parameter('truth_rate', TOPICS['sim_true_head_pose'].rate_hz, _described(
-            'true head pose rate [Hz]', 1.0, 1000.0)).value
-        seed = parameter('seed', 0, _described('random seed', 0, 2 ** 31 - 1, True)).value
-        time_constant = parameter('servo_time_constant', 0.02, _described(
-            'servo velocity lag [s]', 0.0, 1.0)).value
-        files = {name: parameter(name, config_path('vision', f'{name}.yaml'), _described(
-            f'vision {name} YAML')).value for name in VISION_FILES}
+        experiment = load_experiment(parameter('experiment', 'case2', parameter_descriptor(
+            'experiment name in config/experiments or a YAML path', read_only=True)).value)
+        link = parameter('port_link', '/tmp/snake_motor_bus', parameter_descriptor(
+            'symlink to the emulated motor bus pty (the driver opens it)', read_only=True)).value
+        physics_rate = parameter('physics_rate', 1000.0, parameter_descriptor(
+            'plant and servo integration rate [Hz]', 'double', 50.0, 5000.0,
+            read_only=True)).value
+        camera_rate = parameter('camera_rate', 60.0, parameter_descriptor(
+            'stereo frame rate [Hz]', 'double', 1.0, 200.0, read_only=True)).value
+        truth_rate = parameter('truth_rate', TOPICS['sim_true_head_pose'].rate_hz,
+                               parameter_descriptor('true head pose rate [Hz]', 'double',
+                                                    1.0, 1000.0, read_only=True)).value
+        seed = parameter('seed', 0, parameter_descriptor(
+            'random seed', 'integer', 0, 2 ** 31 - 1, read_only=True)).value
+        time_constant = parameter('servo_time_constant', 0.02, parameter_descriptor(
+            'servo velocity lag [s]', 'double', 0.0, 1.0, read_only=True)).value
+        files = {name: resolve_config(parameter(name, name, parameter_descriptor(
+            f'vision {name} YAML: a name in config/vision or a path '
+            '(snake_common.config.resolve_config)', read_only=True)).value, 'vision', field=name)
+            for name in VISION_FILES}
         self.simulation = SimulatedRobot(experiment, files, seed=seed,
                                          servo_time_constant=time_constant,
                                          physics_rate=physics_rate, port_link=link)
@@ -238,12 +234,9 @@ class SimNode(Node):
 
 
 def main(argv=None):
-    from rclpy.exceptions import ParameterException  # a bad -p override, e.g. rate:=20 (an int)
-
-    from snake_common.node_runtime import run_node
     return run_node(SimNode, NODE_NAME, __doc__, argv,
                     startup_errors=(ScenarioError, RobotDescriptionError, JointTableError,
-                                    ParameterException, ValueError, OSError))
+                                    ValueError, OSError))
 
 
 if __name__ == '__main__':

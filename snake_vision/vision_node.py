@@ -21,8 +21,7 @@ The work is in :mod:`snake_vision.frame_processor`; this file wires ROS to it.
 from collections import deque
 import sys
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
-    SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from builtin_interfaces.msg import Time
@@ -30,7 +29,9 @@ from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import yaw_quaternion
-from snake_common.config import config_path
+from snake_common.config import ConfigError, resolve_config
+from snake_common.node_runtime import run_node
+from snake_common.parameters import diagnostic_level, parameter_descriptor
 from snake_common.warning_throttle import WarningThrottle
 from snake_vision.camera_model import load_extrinsics
 from snake_vision.errors import (CameraConfigError, FrameRejected, ImageCdrError,
@@ -50,33 +51,28 @@ class VisionNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        read_only = dict(read_only=True)
-        self.declare_parameter('markers_config', config_path('vision', 'markers.yaml'),
-                               ParameterDescriptor(description='Marker layout and detector YAML '
-                                                               '(config/vision/markers.yaml).',
-                                                   **read_only))
-        self.declare_parameter('extrinsics_config', config_path('vision', 'extrinsics.yaml'),
-                               ParameterDescriptor(description='Camera poses in world YAML '
-                                                               '(config/vision/extrinsics.yaml).',
-                                                   **read_only))
-        self.declare_parameter('stamp_tolerance', 0.003, ParameterDescriptor(
-            description='Largest left/right header stamp difference of a stereo pair [s].',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.1)]))
-        self.declare_parameter('tracking', True, ParameterDescriptor(
-            description='Search a window around the last detection first (else full frames).'))
-        self.declare_parameter('warning_period', 2.0, ParameterDescriptor(
-            description='At most one warning per reason per this period [s].',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)]))
-        self.declare_parameter('diagnostics_period', 1.0, ParameterDescriptor(
-            description='Diagnostics publish period [s].',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=60.0)],
-            **read_only))
-        self.declare_parameter('max_pending_pairs', 30, ParameterDescriptor(
-            description='Pairs held while waiting for the first CameraInfo.',
-            integer_range=[IntegerRange(from_value=0, to_value=600, step=1)]))
+        self.declare_parameter('markers_config', 'markers', parameter_descriptor(
+            'Marker layout and detector YAML: a name in config/vision or a path '
+            '(snake_common.config.resolve_config).', read_only=True))
+        self.declare_parameter('extrinsics_config', 'extrinsics', parameter_descriptor(
+            'Camera poses in world YAML: a name in config/vision or a path '
+            '(snake_common.config.resolve_config).', read_only=True))
+        self.declare_parameter('stamp_tolerance', 0.003, parameter_descriptor(
+            'Largest left/right header stamp difference of a stereo pair [s].', 'double',
+            0.0, 0.1))
+        self.declare_parameter('tracking', True, parameter_descriptor(
+            'Search a window around the last detection first (else full frames).'))
+        self.declare_parameter('warning_period', 2.0, parameter_descriptor(
+            'At most one warning per reason per this period [s].', 'double', 0.0, 60.0))
+        self.declare_parameter('diagnostics_period', 1.0, parameter_descriptor(
+            'Diagnostics publish period [s].', 'double', 0.05, 60.0, read_only=True))
+        self.declare_parameter('max_pending_pairs', 30, parameter_descriptor(
+            'Pairs held while waiting for the first CameraInfo.', 'integer', 0, 600))
 
-        markers_path = self.get_parameter('markers_config').value
-        extrinsics_path = self.get_parameter('extrinsics_config').value
+        markers_path = resolve_config(self.get_parameter('markers_config').value, 'vision',
+                                      field='markers_config')
+        extrinsics_path = resolve_config(self.get_parameter('extrinsics_config').value, 'vision',
+                                         field='extrinsics_config')
         layout = load_marker_layout(markers_path)
         extrinsics = load_extrinsics(extrinsics_path)
         self.processor = StereoFrameProcessor(
@@ -238,7 +234,7 @@ class VisionNode(Node):
                   if (now_ns - self._last_image_ns[side]) * 1e-9 > limit]
         level, status.message = health(self.statistics, self.processor, silent,
                                        (self._images_received[LEFT], self._images_received[RIGHT]))
-        status.level = getattr(DiagnosticStatus, level)
+        status.level = diagnostic_level(level)
         if silent:
             self.get_logger().warning(status.message, throttle_duration_sec=limit)
         values = self.statistics.summary() + [('unpaired_frames', str(self._sync.dropped))]
@@ -250,11 +246,8 @@ class VisionNode(Node):
 
 
 def main(argv=None):
-    from rclpy.exceptions import ParameterException  # a bad -p override, e.g. rate:=20 (an int)
-
-    from snake_common.node_runtime import run_node
     return run_node(VisionNode, NODE_NAME, __doc__, argv,
-                    startup_errors=(MarkerConfigError, CameraConfigError, ParameterException))
+                    startup_errors=(MarkerConfigError, CameraConfigError, ConfigError))
 
 
 if __name__ == '__main__':

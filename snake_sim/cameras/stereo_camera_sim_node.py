@@ -20,13 +20,14 @@ import math
 import sys
 
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
-    SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose
-from snake_common.config import config_path
+from snake_common.config import ConfigError, resolve_config
+from snake_common.node_runtime import run_node
+from snake_common.parameters import parameter_descriptor
 from snake_control.errors import RobotDescriptionError
 from snake_control.robot import load_robot
 from snake_sim.cameras.renderer import StereoRenderer, load_scene
@@ -76,66 +77,50 @@ class StereoCameraSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        read_only = dict(read_only=True)
-
-        def path_parameter(name, default, what):
-            self.declare_parameter(name, default, ParameterDescriptor(description=what, **read_only))
-            return self.get_parameter(name).value
-        cameras = path_parameter('cameras_config', config_path('vision', 'cameras.yaml'),
-                                 'Stereo intrinsics YAML.')
-        extrinsics = path_parameter('extrinsics_config', config_path('vision', 'extrinsics.yaml'),
-                                    'Camera poses in world YAML.')
-        markers = path_parameter('markers_config', config_path('vision', 'markers.yaml'),
-                                 'Marker layout YAML.')
-        scene_path = path_parameter('scene_config', config_path('vision', 'scene.yaml'),
-                                    'Scene appearance YAML.')
-        robot_path = path_parameter('robot_config', config_path('robots', 'seven_link.yaml'),
-                                    'Robot description YAML.')
+        def config_parameter(name, default, folder, what):
+            self.declare_parameter(name, default, parameter_descriptor(
+                f'{what}: a name in config/{folder} or a path '
+                '(snake_common.config.resolve_config).', read_only=True))
+            return resolve_config(self.get_parameter(name).value, folder, field=name)
+        cameras = config_parameter('cameras_config', 'cameras', 'vision', 'Stereo intrinsics YAML')
+        extrinsics = config_parameter('extrinsics_config', 'extrinsics', 'vision',
+                                      'Camera poses in world YAML')
+        markers = config_parameter('markers_config', 'markers', 'vision', 'Marker layout YAML')
+        scene_path = config_parameter('scene_config', 'scene', 'vision', 'Scene appearance YAML')
+        robot_path = config_parameter('robot_config', 'seven_link', 'robots',
+                                      'Robot description YAML')
         robot = load_robot(robot_path).validate()
         scene = load_scene(scene_path)
         rig = load_stereo_rig(cameras, extrinsics)
         layout = load_marker_layout(markers)
 
         straight = [0.5, 0.6, math.pi / 2.0] + [0.0] * (robot.links - 1)
-        self.declare_parameter('configuration', straight, ParameterDescriptor(
-            description='q = [x_h, y_h, theta_h, phi_1 .. phi_{n-1}] [m, rad] (centre of the '
-                        'circle for motion=circle).'))
-        self.declare_parameter('motion', 'fixed', ParameterDescriptor(
-            description=f'Scripted motion: one of {MOTIONS}.'))
-        self.declare_parameter('circle_radius', 0.2, ParameterDescriptor(
-            description='Radius of the circle motion [m].',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
-        self.declare_parameter('circle_period', 10.0, ParameterDescriptor(
-            description='Period of the circle motion [s].',
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)]))
-        self.declare_parameter('rate', TOPICS['left_image'].rate_hz, ParameterDescriptor(
-            description='Pairs per second [Hz].',
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=500.0)],
-            **read_only))
-        self.declare_parameter('noise_sigma', scene.noise_sigma, ParameterDescriptor(
-            description='Gaussian pixel noise [grey levels].',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=50.0)],
-            **read_only))
-        self.declare_parameter('blur_sigma', scene.blur_sigma, ParameterDescriptor(
-            description='Gaussian blur [px], 0 = none.',
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
-            **read_only))
-        self.declare_parameter('lighting_gain', scene.lighting_gain, ParameterDescriptor(
-            description='Global lighting gain.',
-            floating_point_range=[FloatingPointRange(from_value=0.05, to_value=4.0)],
-            **read_only))
-        self.declare_parameter('seed', 0, ParameterDescriptor(
-            description='Noise generator seed.',
-            integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)],
-            **read_only))
-        self.declare_parameter('frame_count', 0, ParameterDescriptor(
-            description='Stop after this many pairs (0 = never).',
-            integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]))
-        self.declare_parameter('wait_for_subscribers', 0, ParameterDescriptor(
-            description='Publish only once every topic has at least this many subscribers.',
-            integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
-        self.declare_parameter('publish_true_pose', False, ParameterDescriptor(
-            description='Also publish the true head pose on sim_true_head_pose.', **read_only))
+        self.declare_parameter('configuration', straight, parameter_descriptor(
+            'q = [x_h, y_h, theta_h, phi_1 .. phi_{n-1}] [m, rad] (centre of the '
+            'circle for motion=circle).'))
+        self.declare_parameter('motion', 'fixed', parameter_descriptor(
+            f'Scripted motion: one of {MOTIONS}.'))
+        self.declare_parameter('circle_radius', 0.2, parameter_descriptor(
+            'Radius of the circle motion [m].', 'double', 0.0, 5.0))
+        self.declare_parameter('circle_period', 10.0, parameter_descriptor(
+            'Period of the circle motion [s].', 'double', 0.1, 3600.0))
+        self.declare_parameter('rate', TOPICS['left_image'].rate_hz, parameter_descriptor(
+            'Pairs per second [Hz].', 'double', 0.1, 500.0, read_only=True))
+        self.declare_parameter('noise_sigma', scene.noise_sigma, parameter_descriptor(
+            'Gaussian pixel noise [grey levels].', 'double', 0.0, 50.0, read_only=True))
+        self.declare_parameter('blur_sigma', scene.blur_sigma, parameter_descriptor(
+            'Gaussian blur [px], 0 = none.', 'double', 0.0, 10.0, read_only=True))
+        self.declare_parameter('lighting_gain', scene.lighting_gain, parameter_descriptor(
+            'Global lighting gain.', 'double', 0.05, 4.0, read_only=True))
+        self.declare_parameter('seed', 0, parameter_descriptor(
+            'Noise generator seed.', 'integer', 0, 2 ** 31 - 1, read_only=True))
+        self.declare_parameter('frame_count', 0, parameter_descriptor(
+            'Stop after this many pairs (0 = never).', 'integer', 0, 2 ** 31 - 1))
+        self.declare_parameter('wait_for_subscribers', 0, parameter_descriptor(
+            'Publish only once every topic has at least this many subscribers.', 'integer',
+            0, 100))
+        self.declare_parameter('publish_true_pose', False, parameter_descriptor(
+            'Also publish the true head pose on sim_true_head_pose.', read_only=True))
 
         self._robot = robot
         self._configuration = checked_configuration(self.get_parameter('configuration').value,
@@ -204,12 +189,9 @@ class StereoCameraSimNode(Node):
 
 
 def main(argv=None):
-    from rclpy.exceptions import ParameterException  # a bad -p override, e.g. rate:=20 (an int)
-
-    from snake_common.node_runtime import run_node
     return run_node(StereoCameraSimNode, NODE_NAME, __doc__, argv,
                     startup_errors=(MarkerConfigError, CameraConfigError, SceneConfigError,
-                                    RobotDescriptionError, ScriptedMotionError, ParameterException))
+                                    RobotDescriptionError, ScriptedMotionError, ConfigError))
 
 
 if __name__ == '__main__':
