@@ -13,17 +13,18 @@ import sys
 import numpy as np
 
 
-def _robot_for(joint_count, robot_path):
-    from snake_common.config import config_path
+def _robot_for(joint_count, robot_reference):
+    """The robot ``--robot`` names (a name or a path, resolved by
+    :func:`snake_common.config.resolve_config`), else the shipped robot with ``joint_count``
+    joints, else ``None``."""
+    from snake_common.config import resolve_config, shipped_names
     from snake_control.robot import load_robot
-    if robot_path:
-        return load_robot(robot_path)
-    for name in ('seven_link', 'eight_link'):
-        path = config_path('robots', f'{name}.yaml')
-        if os.path.exists(path):
-            robot = load_robot(path)
-            if robot.links - 1 == joint_count:
-                return robot
+    if robot_reference:
+        return load_robot(resolve_config(robot_reference, 'robots', field='--robot'))
+    for name in shipped_names('robots'):
+        robot = load_robot(resolve_config(name, 'robots'))
+        if robot.links - 1 == joint_count:
+            return robot
     return None
 
 
@@ -39,10 +40,11 @@ def manipulabilities(run, times, robot_path=None, notes=None):
     if run.head_pose is None or run.joints is None:
         return nan, nan.copy()
     from snake_control.cost import manipulabilities as measures
+    from snake_common.config import ConfigError
     from snake_control.errors import RobotDescriptionError
     try:
         robot = _robot_for(run.joints.values.shape[1], robot_path)
-    except (RobotDescriptionError, OSError) as error:
+    except (RobotDescriptionError, ConfigError, OSError) as error:
         if notes is not None:
             notes.append(f'no manipulabilities: {error}')
         return nan, nan.copy()

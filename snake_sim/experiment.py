@@ -21,7 +21,7 @@ import os
 from snake_common.config import ConfigError, resolve_config
 from snake_common.yaml_values import number, read_yaml_section
 from snake_control.controller_params import ControllerParams
-from snake_control.errors import ControlError, ScenarioError
+from snake_control.errors import ScenarioError
 from snake_control.scenario import parse_initial_state
 
 SIMULATION_DEFAULTS = {'lateral_slip': 0.0, 'potentiometer_noise_ticks': 0.0,
@@ -38,14 +38,22 @@ class Experiment:
 
     name: str
     description: str
-    robot: object
-    robot_path: str
     joint_table_path: str
     initial_q: object
     controller: ControllerParams
     simulation: dict
     duration: float
     source: str
+
+    @property
+    def robot(self):
+        """The robot (:class:`~snake_control.robot.RobotDescription`) of the experiment."""
+        return self.controller.robot
+
+    @property
+    def robot_path(self):
+        """The absolute path of the robot description file."""
+        return self.controller.robot_description
 
     @property
     def gains(self):
@@ -82,7 +90,6 @@ def load_experiment(name_or_path):
         controller = ControllerParams.from_mapping(
             dict(block, robot_description=robot_path), folder,
             where='controller.', expressions=True)
-        robot = controller.robot
         simulation = dict(SIMULATION_DEFAULTS)
         for key, value in (data.get('simulation') or {}).items():
             if key not in SIMULATION_DEFAULTS:
@@ -93,10 +100,10 @@ def load_experiment(name_or_path):
                 raise ScenarioError(f'simulation.{key} must be >= 0, got {value!r}')
         duration = number(data.get('duration', 30.0), 'duration')
         return Experiment(str(data.get('name', os.path.basename(path)[:-5])),
-                          str(data.get('description', '')), robot, robot_path, table_path,
-                          parse_initial_state(robot, data['initial']), controller, simulation,
-                          duration, path)
-    except (ValueError, ControlError) as error:
+                          str(data.get('description', '')), table_path,
+                          parse_initial_state(controller.robot, data['initial']), controller,
+                          simulation, duration, path)
+    except ValueError as error:   # ControlError and ConfigError are ValueErrors
         if path in str(error):
             raise
         raise ScenarioError(f'experiment {path!r}: {error}') from None

@@ -153,10 +153,8 @@ class SimulatedRobot:
         return self.plant.state.q
 
     def render(self):
-        """``(q, left_bgr, right_bgr)``: the stereo pair of the robot as it is now."""
-        q = self.q
-        left, right = self.renderer.render(q, self.rng)
-        return q, left, right
+        """``(left_bgr, right_bgr)``: the stereo pair of the robot as it is now (:attr:`q`)."""
+        return self.renderer.render(self.q, self.rng)
 
     def start(self):
         self.emulator.start()
@@ -225,7 +223,7 @@ class SimNode(Node):
             self.truth_publisher.msg_type(), q[0], q[1], q[2], self.get_clock().now().to_msg()))
 
     def _publish_cameras(self):
-        _, left, right = self.simulation.render()        # the state at exposure
+        left, right = self.simulation.render()        # the state at exposure
         # Stamped once the pair exists, as a camera that stamps at the end of readout: the
         # render time is the simulator's cost, not a camera's (measured: docs/vision.md).
         stamp = self.get_clock().now().to_msg()

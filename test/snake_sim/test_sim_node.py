@@ -46,10 +46,11 @@ def test_a_joint_table_of_another_robot_is_refused(simulated):
 
 def test_same_seed_same_images(simulated):
     experiment = load_experiment('case2')
-    first = simulated(experiment, seed=3).render()
+    first_robot = simulated(experiment, seed=3)
+    np.testing.assert_array_equal(first_robot.q, experiment.initial_q)   # the state rendered
+    first = first_robot.render()
     second = simulated(experiment, seed=3).render()
-    np.testing.assert_array_equal(first[0], experiment.initial_q)
-    for a, b in zip(first[1:], second[1:]):
+    for a, b in zip(first, second):
         np.testing.assert_array_equal(a, b)
 
 
