@@ -17,8 +17,9 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 
-from test.support import spinning_node, wait_for
+from snake_bag.errors import TruncatedBagError
 from snake_bag.reader import BagReader
+from test.support import spinning_node, wait_for
 
 
 @pytest.fixture
@@ -205,7 +206,7 @@ def test_sigkill_then_recover_keeps_every_completed_chunk(tmp_path, ros_env, ros
     expected = [data for topic, data in _messages_of_complete_chunks(mcap_path)
                 if topic == '/t/kill']
     assert len(expected) > 100
-    with pytest.raises(Exception):
+    with pytest.raises(TruncatedBagError, match='killed_0.mcap.*snake bag recover'):
         BagReader(str(bag))  # truncated: no summary yet
 
     result = subprocess.run([sys.executable, '-m', 'snake_cli.main', 'bag', 'recover', str(bag)],

@@ -1,6 +1,8 @@
 """The pseudo-terminal of the emulated bus (snake_sim.boards.pty_port): unplugging and plugging
 back keeps the port's name."""
+import errno
 import os
+import termios
 
 import dynamixel_sdk as sdk
 import pytest
@@ -11,15 +13,14 @@ from test.snake_sim.boards.support import PH
 
 
 def test_close_and_reopen_keeps_the_port_name(emulator, port):
-    old_pts = emulator.pts_path
+    assert PH.ping(port, 1)[1] == sdk.COMM_SUCCESS
     emulator.close_port()
     assert not os.path.exists(emulator.port_path)
-    with pytest.raises(Exception):
-        for _ in range(3):
-            PH.ping(port, 1)
-            port.is_using = False
-            if not os.path.exists(old_pts):
-                raise OSError('pty gone')
+    # the pty went with its master, as when unplugged: the SDK's port flushing it fails
+    with pytest.raises(termios.error) as caught:
+        PH.ping(port, 1)
+    assert caught.value.args[0] == errno.EIO
+    port.is_using = False
     emulator.reopen_port()
     assert os.path.realpath(emulator.port_path) == emulator.pts_path
     fresh = TunedPortHandler(emulator.port_path)
