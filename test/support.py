@@ -1,5 +1,4 @@
-"""Helpers shared by the tests (import as ``from support import wait_for``)."""
-import contextlib
+"""Helpers shared by the tests (import as ``from test.support import wait_for``)."""
 import time
 
 
@@ -23,16 +22,18 @@ class RosTestNode:
     """An rclpy node in its own context, spun by the test itself (no background threads).
 
     Use as a context manager; ``spin_until(predicate, timeout, what)`` spins the node's executor
-    until ``predicate()`` is true.  Its own context keeps it independent of other rclpy users in
-    the same pytest process.
+    until ``predicate()`` is true: subscriptions, service responses and a ``use_sim_time``
+    clock move only then (publishing and the graph queries do not need spinning).  Its own
+    context keeps it independent of other rclpy users in the same pytest process.
+    ``node_options`` go to ``rclpy.create_node`` (e.g. ``parameter_overrides``).
     """
 
-    def __init__(self, name):
+    def __init__(self, name, **node_options):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context)
+        self.node = rclpy.create_node(name, context=self.context, **node_options)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -44,10 +45,14 @@ class RosTestNode:
         self.node.destroy_node()
         self.context.try_shutdown()
 
-    def spin_until(self, predicate, timeout, what='condition'):
+    def spin_until(self, predicate, timeout, what='condition', publish=None):
+        """Spin until ``predicate()`` is truthy (returns its value); ``publish()``, if given,
+        runs before each spin step (about every 10 ms), e.g. to keep a command coming."""
         def spun_predicate():
             value = predicate()
             if not value:
+                if publish is not None:
+                    publish()
                 self.executor.spin_once(timeout_sec=0.01)
             return value
         return wait_for(spun_predicate, timeout, interval=0.0, what=what)
@@ -89,32 +94,3 @@ class FakeClock:
 
     def __call__(self):
         return self.now
-
-
-@contextlib.contextmanager
-def spinning_node(name, **node_options):
-    """An rclpy node in its own context, spun by a background thread until the block ends."""
-    import threading
-
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node(name, context=context, **node_options)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    stop = threading.Event()
-
-    def spin():
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.02)
-    thread = threading.Thread(target=spin, daemon=True)
-    thread.start()
-    try:
-        yield node
-    finally:
-        stop.set()
-        thread.join(2)
-        executor.shutdown(1)
-        node.destroy_node()
-        rclpy.shutdown(context=context)

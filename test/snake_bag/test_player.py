@@ -13,7 +13,7 @@ from rclpy.qos import QoSProfile
 from snake_bag.errors import PlaybackError
 from snake_bag.player import Timeline, parse_remaps
 from test.snake_bag.support import write_sample_bag
-from test.support import spinning_node, wait_for
+from test.support import RosTestNode
 
 
 @pytest.fixture(scope='module')
@@ -24,10 +24,11 @@ def sample_bag(tmp_path_factory):
 
 
 @pytest.fixture
-def subscriber_node():
-    with spinning_node('player_test_subscriber',
-                       parameter_overrides=[Parameter('use_sim_time', value=True)]) as node:
-        yield node
+def subscriber():
+    """The test's node (use_sim_time); its subscriptions fill only while it is spun."""
+    with RosTestNode('player_test_subscriber',
+                     parameter_overrides=[Parameter('use_sim_time', value=True)]) as ros:
+        yield ros
 
 
 def collect(node, topic, message_class):
@@ -52,15 +53,18 @@ def interval_errors(received, recorded_times, rate):
 
 
 @pytest.mark.parametrize('rate', [1.0, 2.0])
-def test_same_messages_same_order_recorded_timing(sample_bag, ros_env, subscriber_node, rate):
+def test_same_messages_same_order_recorded_timing(sample_bag, ros_env, subscriber, rate):
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
     folder, written = sample_bag
-    joints = collect(subscriber_node, '/js', JointState)
-    poses = collect(subscriber_node, '/pose', PoseStamped)
+    joints = collect(subscriber.node, '/js', JointState)
+    poses = collect(subscriber.node, '/pose', PoseStamped)
+    # The messages wait in the subscriptions' queues (depth 1000) until the node is spun; the
+    # timing is the DDS source timestamp, set by the player when it sent each one.
     result = play(folder, ros_env, '--rate', str(rate))
     assert result.returncode == 0, result.stderr
-    wait_for(lambda: len(joints) + len(poses) == len(written), 20, what='all messages')
+    subscriber.spin_until(lambda: len(joints) + len(poses) == len(written), 20,
+                          what='all messages')
     # Order across topics: by the time the player sent them (DDS source timestamp).
     merged = sorted([(t, d) for d, t in joints] + [(t, d) for d, t in poses])
     # Fast DDS pads payloads to 4 bytes on the wire; rosbags-made CDR is unpadded.
@@ -74,25 +78,28 @@ def test_same_messages_same_order_recorded_timing(sample_bag, ros_env, subscribe
     assert span == pytest.approx(recorded_span / rate, rel=0.05)
 
 
-def test_topic_filter_and_remap(sample_bag, ros_env, subscriber_node):
+def test_topic_filter_and_remap(sample_bag, ros_env, subscriber):
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import JointState
     folder, written = sample_bag
-    remapped = collect(subscriber_node, '/snake/replayed_joints', JointState)
-    original = collect(subscriber_node, '/js', JointState)
-    poses = collect(subscriber_node, '/pose', PoseStamped)
+    remapped = collect(subscriber.node, '/snake/replayed_joints', JointState)
+    original = collect(subscriber.node, '/js', JointState)
+    poses = collect(subscriber.node, '/pose', PoseStamped)
     result = play(folder, ros_env, '--topics', '/js', '--remap', '/js:=/snake/replayed_joints',
                   '--rate', '4')
     assert result.returncode == 0, result.stderr
     expected = sum(1 for w in written if w[0] == '/js')
-    wait_for(lambda: len(remapped) == expected, 20, what='remapped messages')
-    assert original == [] and poses == []  # the player has exited: nothing else will come
+    subscriber.spin_until(lambda: len(remapped) == expected, 20, what='remapped messages')
+    # the player has exited: anything else it sent is queued by now; take what is queued
+    for _ in range(100):
+        subscriber.executor.spin_once(timeout_sec=0.0)
+    assert original == [] and poses == []
 
 
-def test_clock_drives_a_use_sim_time_node(sample_bag, ros_env, subscriber_node):
+def test_clock_drives_a_use_sim_time_node(sample_bag, ros_env, subscriber):
     from sensor_msgs.msg import JointState
     folder, written = sample_bag
-    collect(subscriber_node, '/js', JointState)
+    collect(subscriber.node, '/js', JointState)
     seen = []
     process = subprocess.Popen([sys.executable, '-m', 'snake_cli.main', 'bag', 'play', str(folder),
                                 '--clock', '100', '--wait-for-subscribers', '20'],
@@ -100,11 +107,11 @@ def test_clock_drives_a_use_sim_time_node(sample_bag, ros_env, subscriber_node):
                                text=True)
 
     def bag_time_seen():
-        now = subscriber_node.get_clock().now().nanoseconds
+        now = subscriber.node.get_clock().now().nanoseconds
         seen.append(now)
         return now >= written[len(written) // 2][1]
     try:
-        wait_for(bag_time_seen, 30, what='sim time inside the bag')
+        subscriber.spin_until(bag_time_seen, 30, what='sim time inside the bag')
     finally:
         _, err = process.communicate(timeout=60)
     assert process.returncode == 0, err
@@ -113,37 +120,37 @@ def test_clock_drives_a_use_sim_time_node(sample_bag, ros_env, subscriber_node):
     assert inside == sorted(inside)
 
 
-def test_pause_freezes_the_bag_clock_and_resume_moves_it_on(sample_bag, ros_env, subscriber_node):
+def test_pause_freezes_the_bag_clock_and_resume_moves_it_on(sample_bag, ros_env, subscriber):
     from msg_schemas.contract import TOPICS
     from std_srvs.srv import Trigger
     folder, _ = sample_bag
     clock = TOPICS['clock']
     ticks = []
-    subscriber_node.create_subscription(
+    subscriber.node.create_subscription(
         clock.message_class(), clock.name,
         lambda message: ticks.append(message.clock.sec * 1_000_000_000 + message.clock.nanosec),
         clock.qos_profile())
-    clients = {name: subscriber_node.create_client(Trigger, f'/player/{name}')
+    clients = {name: subscriber.node.create_client(Trigger, f'/player/{name}')
                for name in ('pause', 'resume')}
 
     def call(name):
-        wait_for(clients[name].service_is_ready, 20, what=f'the ~/{name} service')
-        future = clients[name].call_async(Trigger.Request())
-        return wait_for(lambda: future.done() and future.result(), 20, what=f'~/{name} reply')
+        return subscriber.call(clients[name], Trigger.Request(), timeout=20)
     process = subprocess.Popen([sys.executable, '-m', 'snake_cli.main', 'bag', 'play',
                                 str(folder), '--loop', '--clock', '100'],
                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)
     try:
-        wait_for(lambda: len(ticks) > 5, 30, what='the bag clock')
+        subscriber.spin_until(lambda: len(ticks) > 5, 30, what='the bag clock')
         assert call('pause').message == 'paused'
         after_pause = len(ticks)
-        wait_for(lambda: len(ticks) >= after_pause + 10, 20, what='clock ticks while paused')
+        subscriber.spin_until(lambda: len(ticks) >= after_pause + 10, 20,
+                              what='clock ticks while paused')
         # the first ones may have been on their way when the reply came
         assert len(set(ticks[after_pause + 2:])) == 1, ticks[after_pause:]
         assert call('resume').message == 'playing'
         after_resume = len(ticks)
-        wait_for(lambda: len(set(ticks[after_resume:])) > 2, 20, what='the clock moving again')
+        subscriber.spin_until(lambda: len(set(ticks[after_resume:])) > 2, 20,
+                              what='the clock moving again')
     finally:
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=60)

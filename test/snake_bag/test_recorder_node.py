@@ -19,13 +19,15 @@ from rosbags.highlevel import AnyReader
 
 from snake_bag.errors import TruncatedBagError
 from snake_bag.reader import BagReader
-from test.support import spinning_node, wait_for
+from test.support import RosTestNode, wait_for
 
 
 @pytest.fixture
-def ros_node():
-    with spinning_node('recorder_test_publisher') as node:
-        yield node
+def ros():
+    """The test's node: publishing and graph counts need no spinning, its reference
+    subscriptions fill while it is spun (``ros.spin_until``)."""
+    with RosTestNode('recorder_test_publisher') as test_node:
+        yield test_node
 
 
 def start_recorder(bag, ros_env, *parameters):
@@ -68,12 +70,12 @@ def paced(count, rate_hz, action):
         action(index)
 
 
-def test_records_every_message_byte_identical(tmp_path, ros_env, ros_node):
+def test_records_every_message_byte_identical(tmp_path, ros_env, ros):
     from geometry_msgs.msg import PoseStamped
     from sensor_msgs.msg import Image, JointState
     from std_msgs.msg import String
 
-    node = ros_node
+    node = ros.node
     reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     topics = {'/t/joint_states': JointState, '/t/image': Image, '/t/pose': PoseStamped}
@@ -119,8 +121,9 @@ def test_records_every_message_byte_identical(tmp_path, ros_env, ros_node):
         expected['/t/late'] = late_ref.data
         counts = {'/t/joint_states': 1000, '/t/image': 59, '/t/pose': 59, '/t/latched': 1,
                   '/t/late': 50}
-        wait_for(lambda: all(len(expected[n]) == c for n, c in counts.items()), 20,
-                 what='reference subscriptions complete')
+        # the references' queues (depth 1000) hold every message until they are spun
+        ros.spin_until(lambda: all(len(expected[n]) == c for n, c in counts.items()), 20,
+                       what='reference subscriptions complete')
     finally:
         code, _, err = stop_recorder(recorder)
     assert code == 0, err
@@ -174,10 +177,10 @@ def _messages_of_complete_chunks(path):
     return messages
 
 
-def test_sigkill_then_recover_keeps_every_completed_chunk(tmp_path, ros_env, ros_node):
+def test_sigkill_then_recover_keeps_every_completed_chunk(tmp_path, ros_env, ros):
     from sensor_msgs.msg import JointState
 
-    node = ros_node
+    node = ros.node
     publisher = node.create_publisher(JointState, '/t/kill', QoSProfile(depth=1000))
     bag = tmp_path / 'killed'
     recorder = start_recorder(bag, ros_env, 'compression:=zstd', 'chunk_size:=4096',
@@ -231,10 +234,10 @@ def test_unwritable_output_is_a_clear_error(tmp_path, ros_env):
     assert 'Traceback' not in err
 
 
-def test_a_write_failure_ends_the_recording_with_exit_code_1(tmp_path, ros_env, ros_node):
+def test_a_write_failure_ends_the_recording_with_exit_code_1(tmp_path, ros_env, ros):
     from sensor_msgs.msg import JointState
 
-    publisher = ros_node.create_publisher(JointState, '/t/fail', QoSProfile(depth=1000))
+    publisher = ros.node.create_publisher(JointState, '/t/fail', QoSProfile(depth=1000))
     bag = tmp_path / 'failing'
     recorder = start_recorder(bag, ros_env, 'regex:=/t/fail', 'chunk_size:=4096',
                               'max_bag_size:=20000')

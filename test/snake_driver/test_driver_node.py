@@ -8,20 +8,16 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
+import rclpy
 
 from msg_schemas.contract import TOPICS
 from snake_common.config import config_path
 from snake_driver import units
 from snake_driver.joint_table import load_joint_table
 from snake_sim.boards.emulator import MotorBoardEmulator
-from test.support import wait_for
-
-rclpy = pytest.importorskip('rclpy')
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from test.support import RosTestNode, wait_for
 
 ACTIVE = ['joint_1', 'joint_3', 'joint_4', 'joint_5', 'joint_6', 'joint_7']
 VELOCITIES = [0.4, -0.2, 0.1, 0.05, 0.3, -0.5]
@@ -29,15 +25,12 @@ EXPECTED_RAW = [units.joint_velocity_to_raw(v) for v in VELOCITIES]
 ACTIVE_INDEX = [0, 2, 3, 4, 5, 6]
 
 
-class Probe:
-    """A ROS node of the test: publishes commands, collects joint states and diagnostics."""
+class Probe(RosTestNode):
+    """The test's ROS node: publishes commands, collects joint states and diagnostics
+    (``spin_until(..., publish=probe.command)`` keeps the command coming while it waits)."""
 
     def __init__(self):
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node('driver_test_probe', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__('driver_test_probe')
         self.JointState = TOPICS['joint_states'].message_class()
         self.states, self.diagnostics = [], []
         self.command_publisher = self.node.create_publisher(
@@ -55,19 +48,6 @@ class Probe:
         message.velocity = [float(v) for v in velocities]
         self.command_publisher.publish(message)
 
-    def spin_until(self, predicate, timeout, what, publish=None):
-        """Spin (publishing ``publish()`` every ~10 ms if given) until ``predicate()``."""
-        deadline = time.monotonic() + timeout
-        while True:
-            if publish is not None:
-                publish()
-            self.executor.spin_once(timeout_sec=0.01)
-            value = predicate()
-            if value:
-                return value
-            if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-
     def bus_status(self):
         """Key/values of the driver's latest 'motor bus' diagnostic status."""
         for array in reversed(self.diagnostics):
@@ -75,11 +55,6 @@ class Probe:
                 if status.name.endswith('motor bus'):
                     return {kv.key: kv.value for kv in status.values}
         return None
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 def start_driver(port, log_path, ros_env):
@@ -113,9 +88,8 @@ def rig(table, tmp_path_factory):
     directory = tmp_path_factory.mktemp('driver_rig')
     emulator = MotorBoardEmulator(table, link_path=str(directory / 'motor_bus'))
     emulator.start().start_physics(500.0)
-    probe = Probe()
-    yield emulator, probe, directory
-    probe.close()
+    with Probe() as probe:
+        yield emulator, probe, directory
     emulator.stop()
 
 
@@ -148,8 +122,9 @@ def test_commands_arrive_as_goals_and_joint_states_come_back(rig, driver):
     probe.states.clear()
 
     def settled():
-        # the active joints reach the commanded velocities once the servo lag has settled
-        return probe.states and all(
+        # the active joints reach the commanded velocities once the servo lag has settled;
+        # two states at least, for the stamp order below
+        return len(probe.states) >= 2 and all(
             abs(probe.states[-1].velocity[index] - velocity) <= 2 * units.RAD_PER_S_PER_LSB
             for index, velocity in zip(ACTIVE_INDEX, VELOCITIES))
 
@@ -239,11 +214,7 @@ def test_estop_service_latches_torque_off_until_reset(rig, driver):
                for name in ('estop', 'reset_estop')}
 
     def call(name):
-        client = clients[name]
-        probe.spin_until(lambda: client.service_is_ready(), 10, f'service {name}')
-        future = client.call_async(Trigger.Request())
-        probe.spin_until(future.done, 10, f'{name} response')
-        return future.result()
+        return probe.call(clients[name], Trigger.Request())
 
     assert call('estop').success
     assert not emulator.torque_enabled().any() and goals_are(emulator, [0] * 6)
