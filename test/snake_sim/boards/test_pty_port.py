@@ -1,11 +1,11 @@
 """The pseudo-terminal of the emulated bus (snake_sim.boards.pty_port): unplugging and plugging
 back keeps the port's name."""
-import errno
 import os
 import termios
 
 import dynamixel_sdk as sdk
 import pytest
+import serial
 
 from snake_driver.bus import TunedPortHandler
 from snake_sim.boards.pty_port import PtyPort
@@ -16,10 +16,11 @@ def test_close_and_reopen_keeps_the_port_name(emulator, port):
     assert PH.ping(port, 1)[1] == sdk.COMM_SUCCESS
     emulator.close_port()
     assert not os.path.exists(emulator.port_path)
-    # the pty went with its master, as when unplugged: the SDK's port flushing it fails
-    with pytest.raises(termios.error) as caught:
+    # the pty went with its master, as when unplugged: the SDK's port fails on it (flushing,
+    # writing or reading, whichever comes first) with the disconnection error
+    with pytest.raises((termios.error, serial.SerialException)) as caught:
         PH.ping(port, 1)
-    assert caught.value.args[0] == errno.EIO
+    assert 'Input/output error' in str(caught.value) or 'disconnected' in str(caught.value)
     port.is_using = False
     emulator.reopen_port()
     assert os.path.realpath(emulator.port_path) == emulator.pts_path
