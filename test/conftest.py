@@ -34,3 +34,11 @@ def ros_env():
 @pytest.fixture(scope='session')
 def repo_root():
     return REPO_ROOT
+
+
+@pytest.fixture(scope='module')
+def renderer():
+    """The rendered stereo rig of config/vision, for the vision and the simulated-camera tests
+    (:func:`test.snake_sim.cameras.support.default_renderer`)."""
+    from test.snake_sim.cameras.support import default_renderer
+    return default_renderer()

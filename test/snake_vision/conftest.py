@@ -1,13 +1,6 @@
-"""Fixtures of the vision tests: the default simulated rig, an rclpy context of a test's own."""
+"""Fixtures of the vision tests: an rclpy context of a test's own (the ``renderer`` fixture is
+test-wide: test/conftest.py)."""
 import pytest
-
-from test.snake_vision.support import default_renderer
-
-
-@pytest.fixture(scope='module')
-def renderer():
-    """The rendered stereo rig of config/vision (issue setup: 640x480, 60 deg, sigma 2)."""
-    return default_renderer()
 
 
 @pytest.fixture

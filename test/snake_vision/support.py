@@ -1,5 +1,5 @@
-"""Shared set-up of the vision and simulated-camera tests: config paths, the default renderer."""
-import functools
+"""Shared set-up of the vision tests: config paths, angles.  The renderer-building helpers are in
+:mod:`test.snake_sim.cameras.support`."""
 import math
 import os
 
@@ -10,20 +10,7 @@ CONFIG = os.path.join(REPO, 'config')
 CAMERAS = os.path.join(CONFIG, 'vision', 'cameras.yaml')
 EXTRINSICS = os.path.join(CONFIG, 'vision', 'extrinsics.yaml')
 MARKERS = os.path.join(CONFIG, 'vision', 'markers.yaml')
-SCENE = os.path.join(CONFIG, 'vision', 'scene.yaml')
 TARGETS = os.path.join(CONFIG, 'vision', 'floor_targets.yaml')
-ROBOT = os.path.join(CONFIG, 'robots', 'seven_link.yaml')
-
-
-@functools.lru_cache(maxsize=None)
-def default_renderer():
-    from snake_sim.cameras.renderer import StereoRenderer
-    return StereoRenderer.from_files(CAMERAS, EXTRINSICS, MARKERS, ROBOT, SCENE)
-
-
-def configuration(x, y, theta, joints=(0.3, -0.2, 0.4, 0.1, -0.3, 0.2)):
-    """``q`` of the seven-link robot with head pose ``(x, y, theta)`` and a bent body."""
-    return np.array([x, y, theta, *joints], dtype=float)
 
 
 def angle_error(a, b):

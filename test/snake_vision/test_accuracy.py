@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from snake_vision.accuracy import common_view, evaluate, pose_grid
-from test.snake_vision.support import default_renderer
+from test.snake_sim.cameras.support import default_renderer
 
 
 def _check(report, expected_poses):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from snake_vision.blob_detection import FrameImage, colour_mask, search
-from test.snake_vision.support import configuration
+from test.snake_sim.cameras.support import configuration
 
 
 def test_centroids_are_sub_pixel(renderer):

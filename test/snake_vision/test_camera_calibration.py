@@ -12,8 +12,8 @@ from snake_vision.accuracy import evaluate, geometry_of
 from snake_vision.camera_model import (CameraPose, StereoExtrinsics, StereoRig, load_extrinsics,
                                        load_stereo_intrinsics)
 from snake_sim.cameras.renderer import StereoRenderer
-from test.snake_vision.support import (CAMERAS, CONFIG, EXTRINSICS, TARGETS, default_renderer,
-                                       look_down_rotation)
+from test.snake_sim.cameras.support import default_renderer
+from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, TARGETS, look_down_rotation
 
 CHECKERBOARD = CONFIG + '/vision/floor_checkerboard.yaml'
 

@@ -10,7 +10,8 @@ from snake_vision.camera_model import load_extrinsics
 from snake_vision.errors import FrameRejected
 from snake_vision.frame_processor import StereoFrameProcessor, VisionStatistics, health
 from snake_vision.image_conversion import array_to_image
-from test.snake_vision.support import EXTRINSICS, configuration, default_renderer
+from test.snake_sim.cameras.support import configuration, default_renderer
+from test.snake_vision.support import EXTRINSICS
 
 Q = configuration(0.55, 0.75, 0.6)
 

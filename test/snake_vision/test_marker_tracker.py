@@ -12,7 +12,8 @@ from snake_vision.blob_detection import FrameImage
 from snake_vision.errors import MeasurementError
 from snake_vision.marker_config import layout_from_dict
 from snake_vision.marker_tracker import MarkerTracker
-from test.snake_vision.support import MARKERS, angle_error, configuration
+from test.snake_sim.cameras.support import configuration
+from test.snake_vision.support import MARKERS, angle_error
 
 
 def _measure(renderer, left, right, tracker=None, order='bgr'):

@@ -16,7 +16,7 @@ from msg_schemas.contract import TOPICS
 from snake_vision.frame_processor import stamp_to_ns
 from snake_vision.image_conversion import array_to_image
 from test.support import start_process, stop_process, wait_for
-from test.snake_vision.support import configuration, default_renderer
+from test.snake_sim.cameras.support import configuration, default_renderer
 
 CAMERA_KEYS = ('left_image', 'right_image', 'left_camera_info', 'right_camera_info')
 

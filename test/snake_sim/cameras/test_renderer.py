@@ -3,14 +3,9 @@ import numpy as np
 import pytest
 
 from snake_control.kinematics import forward_kinematics
-from test.snake_vision.support import configuration, default_renderer
+from test.snake_sim.cameras.support import configuration
 
 Q = configuration(0.5, 0.7, 0.4)
-
-
-@pytest.fixture(scope='module')
-def renderer():
-    return default_renderer()
 
 
 def test_camera_info_is_the_rig(renderer):

@@ -7,7 +7,7 @@ from msg_schemas.contract import TOPICS
 from snake_sim.cameras.stereo_publisher import CAMERA_TOPICS, StereoPairPublisher
 from snake_vision.image_cdr import decode_image
 from snake_vision.image_conversion import image_to_array
-from test.snake_vision.support import configuration, default_renderer
+from test.snake_sim.cameras.support import configuration, default_renderer
 
 
 class _RecordingNode:
