@@ -28,7 +28,7 @@ def _robot_for(joint_count, robot_reference):
     return None
 
 
-def manipulabilities(run, times, robot_path=None, notes=None):
+def manipulabilities(run, times, robot_reference=None, notes=None):
     """(A, B) normalized manipulabilities at ``times``: recorded metrics, else computed."""
     from snake_bag.bag_series import resample
     if run.metrics is not None and len(run.metrics.labels) >= 2:
@@ -43,7 +43,7 @@ def manipulabilities(run, times, robot_path=None, notes=None):
     from snake_common.config import ConfigError
     from snake_control.errors import RobotDescriptionError
     try:
-        robot = _robot_for(run.joints.values.shape[1], robot_path)
+        robot = _robot_for(run.joints.values.shape[1], robot_reference)
     except (RobotDescriptionError, ConfigError, OSError) as error:
         if notes is not None:
             notes.append(f'no manipulabilities: {error}')
@@ -71,7 +71,7 @@ def manipulabilities(run, times, robot_path=None, notes=None):
     return a, b
 
 
-def plot_run(path, out, robot_path=None):
+def plot_run(path, out, robot_reference=None):
     """Write the figure of bag ``path`` to ``out``; returns the list of notes (missing data)."""
     import matplotlib
     matplotlib.use('Agg')
@@ -90,7 +90,7 @@ def plot_run(path, out, robot_path=None):
         np.full((len(times), 3), np.nan)
     joints = resample(run.joints, times) if run.joints is not None else \
         np.full((len(times), 1), np.nan)
-    manip_a, manip_b = manipulabilities(run, times, robot_path, notes)
+    manip_a, manip_b = manipulabilities(run, times, robot_reference, notes)
     if run.command is not None:
         inputs = (run.command.times, run.command.values)
         input_labels = run.command.labels or None
