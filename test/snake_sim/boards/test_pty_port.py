@@ -1,9 +1,11 @@
 """The pseudo-terminal of the emulated bus (snake_sim.boards.pty_port): unplugging and plugging
 back keeps the port's name."""
 import os
+import termios
 
 import dynamixel_sdk as sdk
 import pytest
+import serial
 
 from snake_driver.bus import TunedPortHandler
 from snake_sim.boards.pty_port import PtyPort
@@ -11,15 +13,15 @@ from test.snake_sim.boards.support import PH
 
 
 def test_close_and_reopen_keeps_the_port_name(emulator, port):
-    old_pts = emulator.pts_path
+    assert PH.ping(port, 1)[1] == sdk.COMM_SUCCESS
     emulator.close_port()
     assert not os.path.exists(emulator.port_path)
-    with pytest.raises(Exception):
-        for _ in range(3):
-            PH.ping(port, 1)
-            port.is_using = False
-            if not os.path.exists(old_pts):
-                raise OSError('pty gone')
+    # the pty went with its master, as when unplugged: the SDK's port fails on it (flushing,
+    # writing or reading, whichever comes first) with the disconnection error
+    with pytest.raises((termios.error, serial.SerialException)) as caught:
+        PH.ping(port, 1)
+    assert 'Input/output error' in str(caught.value) or 'disconnected' in str(caught.value)
+    port.is_using = False
     emulator.reopen_port()
     assert os.path.realpath(emulator.port_path) == emulator.pts_path
     fresh = TunedPortHandler(emulator.port_path)
