@@ -98,8 +98,9 @@ def add_parser(subparsers):
     plot.add_argument('bag', help='bag folder or .mcap file')
     plot.add_argument('--out', default=None, help='PNG path (default <bag>_responses.png)')
     plot.add_argument('--robot', default=None,
-                      help='robot YAML for the manipulabilities if the bag has no controller '
-                           'diagnostics (default: from the joint count)')
+                      help='robot (a name in config/robots or a path) for the manipulabilities '
+                           'if the bag has no controller diagnostics (default: from the joint '
+                           'count)')
     plot.set_defaults(func=run_plot)
 
     rerun = tools.add_parser('rerun', help='what-if: replay recorded poses and joint states '
