@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import json
 import os
 import re
+import sys
 
 from msg_schemas.errors import DefinitionError, DefinitionNotFoundError
 
@@ -60,15 +61,20 @@ class MessageDefinition:
 
 
 def ament_prefixes(prefixes=None):
-    """The ament prefixes to search: ``prefixes`` if given, else ``AMENT_PREFIX_PATH``."""
+    """The ament prefixes to search: ``prefixes`` if given, else ``AMENT_PREFIX_PATH``, else the
+    prefix of this Python environment when it holds an ament index (a venv with the ROS 2
+    wheels: the message definitions are installed there, so nothing needs to be exported)."""
     if prefixes is not None:
         return [str(p) for p in prefixes]
     value = os.environ.get('AMENT_PREFIX_PATH', '')
     found = [p for p in value.split(os.pathsep) if p]
-    if not found:
-        raise DefinitionError('AMENT_PREFIX_PATH is not set or empty: cannot find message '
-                              'definitions through the ament index')
-    return found
+    if found:
+        return found
+    if os.path.isdir(os.path.join(sys.prefix, 'share', 'ament_index', 'resource_index')):
+        return [sys.prefix]
+    raise DefinitionError(f'no message definitions: AMENT_PREFIX_PATH is not set and {sys.prefix} '
+                          'has no ament index; source the ROS 2 setup file (. /opt/ros/jazzy/'
+                          'setup.sh or install/setup.sh) or set AMENT_PREFIX_PATH')
 
 
 def package_share_directory(package, prefixes=None):
