@@ -113,6 +113,16 @@ def spin_until_stopped(node, executor, stop, context_ok=lambda: True):
         step()
 
 
+def parameter_files(argv):
+    """The ``--params-file`` paths of a command line's ROS arguments, in order.
+
+    >>> parameter_files(['--ros-args', '--params-file', 'a.yaml', '-p', 'x:=1',
+    ...                  '--params-file', 'b.yaml'])
+    ['a.yaml', 'b.yaml']
+    """
+    return [argv[index + 1] for index, item in enumerate(argv[:-1]) if item == '--params-file']
+
+
 def run_node(build_node, name, description, argv=None, startup_errors=(ValueError,), *,
              executor_kind=None):
     """Build the node with ``build_node()`` (after ``rclpy.init``), spin it, return the exit code.
@@ -146,7 +156,12 @@ def run_node(build_node, name, description, argv=None, startup_errors=(ValueErro
     try:
         node = build_node()
     except (ParameterException,) + tuple(startup_errors) as error:
-        print(f'{name}: error: {" ".join(str(error).splitlines())}', file=sys.stderr)
+        text = ' '.join(str(error).splitlines())
+        files = parameter_files(argv)
+        if isinstance(error, ParameterException) and files:
+            # rclpy names the parameter and the types, not where the value came from
+            text += f' (parameter file{"s" if len(files) > 1 else ""}: {", ".join(files)})'
+        print(f'{name}: error: {text}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     executor = make_executor(kind=executor_kind)

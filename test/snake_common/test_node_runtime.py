@@ -128,6 +128,25 @@ def test_an_override_of_the_wrong_type_is_one_error_line_and_exit_2(ros_env):
     assert 'controller_node: error: ' in result.stderr and 'control_rate' in result.stderr
 
 
+@pytest.mark.parametrize('executable, module, parameters, expected', [
+    ('controller_node', 'snake_control.controller_node', 'K: "fast"', "expecting type 'DOUBLE_ARRAY'"),
+    ('driver_node', 'snake_driver.driver_node', 'cycle_rate: fast', "expecting type 'DOUBLE'"),
+])
+def test_a_wrong_type_in_a_parameter_file_names_the_parameter_the_type_and_the_file(
+        executable, module, parameters, expected, ros_env, tmp_path):
+    params = tmp_path / 'bad_params.yaml'
+    params.write_text(f'/**:\n  ros__parameters:\n    {parameters}\n')
+    result = subprocess.run([sys.executable, '-m', module, '--ros-args', '--params-file',
+                             str(params)], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert 'Traceback' not in result.stderr, result.stderr
+    errors = [line for line in result.stderr.splitlines() if ': error: ' in line]
+    assert len(errors) == 1, result.stderr
+    name = parameters.split(':')[0]
+    assert errors[0].startswith(f'{executable}: error: ') and f"'{name}'" in errors[0]
+    assert expected in errors[0] and errors[0].endswith(f'(parameter file: {params})')
+
+
 def test_the_loop_ends_on_stop_or_when_the_node_is_finished_and_starts_it_first():
     calls = []
 
