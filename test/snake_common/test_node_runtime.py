@@ -129,7 +129,8 @@ def test_an_override_of_the_wrong_type_is_one_error_line_and_exit_2(ros_env):
 
 
 @pytest.mark.parametrize('executable, module, parameters, expected', [
-    ('controller_node', 'snake_control.controller_node', 'K: "fast"', "expecting type 'DOUBLE_ARRAY'"),
+    ('controller_node', 'snake_control.controller_node', 'K: "fast"',
+     "expecting type 'DOUBLE_ARRAY'"),
     ('driver_node', 'snake_driver.driver_node', 'cycle_rate: fast', "expecting type 'DOUBLE'"),
 ])
 def test_a_wrong_type_in_a_parameter_file_names_the_parameter_the_type_and_the_file(
