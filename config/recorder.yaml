@@ -1,7 +1,7 @@
-# recorder_node parameters (ROS 2 params file):
+# recorder_node parameters (ROS 2 params file; "/**" matches the node whatever its name or namespace):
 #   recorder_node --ros-args --params-file config/recorder.yaml -p output:=runs/today
 # Floating-point parameters must be written as floats (1.0, not 1).
-recorder:
+/**:
   ros__parameters:
     output: ""                   # bag folder; "" = rosbag2_YYYY_MM_DD-HH_MM_SS in the cwd
     compression: lz4             # MCAP chunk compression: lz4 (cheap), zstd (smaller), none

@@ -1,7 +1,7 @@
 # Parameters of the driver node (python -m snake_driver.driver_node --ros-args --params-file <this>).
 # Override the port on the command line: -p port:=/dev/serial/by-id/usb-FTDI_..., or the emulator's
 # link printed by `snake emulator` (e.g. /tmp/snake_motor_bus).
-driver_node:
+/**:
   ros__parameters:
     port: /dev/ttyUSB0
     baud_rate: 1000000            # Dynamixel X-series Baud Rate (8) = 3

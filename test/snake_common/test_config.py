@@ -59,3 +59,22 @@ def test_a_missing_file_names_the_field_where_it_looked_and_what_is_shipped(tmp_
     assert text.startswith("robot: 'nine_link' is not a file (looked for ")
     assert os.path.join('robots', 'nine_link.yaml') in text
     assert text.endswith('shipped: eight_link, seven_link')
+
+
+def test_every_node_parameter_file_applies_to_the_node_whatever_its_name_or_namespace():
+    import yaml
+    found = []
+    for directory, _, files in os.walk(config_dir()):
+        for name in files:
+            if not name.endswith('.yaml'):
+                continue
+            path = os.path.join(directory, name)
+            with open(path, encoding='utf-8') as stream:
+                document = yaml.safe_load(stream)
+            if isinstance(document, dict) and any(
+                    isinstance(value, dict) and 'ros__parameters' in value
+                    for value in document.values()):
+                found.append(os.path.relpath(path, config_dir()))
+                assert list(document) == ['/**'], path
+    assert sorted(found) == ['controller.yaml', os.path.join('driver', 'driver_params.yaml'),
+                             'recorder.yaml']
