@@ -113,6 +113,12 @@ _SPECS = [
               depth=depth_for_rate(100.0),
               description='w_d: x_h [m], y_h [m], theta_h [rad], then the passive joints [rad]; '
                           'labels in layout.dim[0].label.'),
+    TopicSpec('controller_reference_pose', '/snake/controller/reference_pose',
+              'geometry_msgs/msg/PoseStamped', 'controller_node', 100.0,
+              depth=depth_for_rate(100.0),
+              description='The head pose of w_d (x_h, y_h, theta_h) as a pose in frame world, '
+                          'beside the measured head_pose, for generic plotting tools; stamp = '
+                          'the tick that used it.'),
     TopicSpec('controller_error', '/snake/controller/tracking_error',
               'std_msgs/msg/Float64MultiArray', 'controller_node', 100.0,
               depth=depth_for_rate(100.0),

@@ -27,7 +27,7 @@ import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point
+from geometry_msgs.msg import Point, PoseStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -37,7 +37,7 @@ from std_srvs.srv import SetBool
 from visualization_msgs.msg import Marker, MarkerArray
 
 from msg_schemas.contract import TOPICS
-from msg_schemas.planar import planar_pose, stamp_seconds
+from msg_schemas.planar import fill_planar_pose, planar_pose, stamp_seconds
 from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor
 from snake_common.warning_throttle import WarningThrottle
@@ -89,8 +89,8 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         publishers = {}
-        for key in ('joint_velocity_command', 'controller_reference', 'controller_error',
-                    'controller_metrics', 'body_markers', 'diagnostics'):
+        for key in ('joint_velocity_command', 'controller_reference', 'controller_reference_pose',
+                    'controller_error', 'controller_metrics', 'body_markers', 'diagnostics'):
             spec = TOPICS[key]
             publishers[key] = self.create_publisher(spec.message_class(), spec.name,
                                                     spec.qos_profile())
@@ -209,6 +209,9 @@ class ControllerNode(Node):
         law = result.law
         publishers = self.publishers_
         publishers['controller_reference'].publish(self._array(result.w_desired, self.labels))
+        x_d, y_d, theta_d = result.w_desired[:3]
+        publishers['controller_reference_pose'].publish(fill_planar_pose(
+            PoseStamped(), x_d, y_d, theta_d, self.get_clock().now().to_msg()))
         publishers['controller_error'].publish(self._array(result.error, self.labels))
         now = self._now()
         publishers['controller_metrics'].publish(self._array(

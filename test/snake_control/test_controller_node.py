@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from msg_schemas.contract import TOPICS
+from msg_schemas.planar import quaternion_yaw, stamp_seconds
 from snake_control.law import ControlGains, control_input
 from snake_control.robot import load_robot
 from snake_common.config import config_path, shipped_names
@@ -45,6 +46,10 @@ def test_controller_node_end_to_end(controller):
         commands = []
         spec = TOPICS['joint_velocity_command']
         node.create_subscription(JointState, spec.name, commands.append, spec.qos_profile())
+        reference_poses = []
+        spec = TOPICS['controller_reference_pose']
+        node.create_subscription(PoseStamped, spec.name, reference_poses.append,
+                                 spec.qos_profile())
         pose_pub = node.create_publisher(PoseStamped, TOPICS['head_pose'].name,
                                          TOPICS['head_pose'].qos_profile())
         joint_pub = node.create_publisher(JointState, TOPICS['joint_states'].name,
@@ -85,6 +90,13 @@ def test_controller_node_end_to_end(controller):
                                             atol=1e-12)
 
         ros.spin_until(lambda: latest_matches(law(2.0)), 10.0, 'the law (8) command')
+        # The reference head pose as a PoseStamped: w_d = [0, 0, pi] of the fixture's trajectory.
+        ros.spin_until(lambda: reference_poses, 10.0, 'a reference head pose')
+        reference = reference_poses[-1]
+        assert reference.header.frame_id == 'world'
+        assert (reference.pose.position.x, reference.pose.position.y) == (0.0, 0.0)
+        assert abs(abs(quaternion_yaw(reference.pose.orientation)) - np.pi) < 1e-12
+        assert stamp_seconds(reference.header.stamp) > 0.0
 
         # Stop the head pose: zero within the timeout, then control resumes by itself.
         feeding['pose'] = False
