@@ -3,7 +3,8 @@
 # Floating-point parameters must be written as floats (3.0, not 3).
 /**:
   ros__parameters:
-    robot_description: seven_link    # a name in config/robots, or a path to a robot YAML
+    robot: seven_link                # a name in config/robots, or a path to a robot YAML
+                                     # (was robot_description: still read, with a warning)
     control_rate: 100.0              # [Hz]
     K: [2.0, 2.0, 2.0]               # [1/s] for x_h, y_h, theta_h (then passive joints)
     alpha: 0.005                     # null-space gain; 0 = redundancy unused (case 1)

@@ -26,13 +26,21 @@ from snake_bag.errors import RerunError
 RERUN_PREFIX = '/rerun'
 
 
-def build_controller(params_path):
-    """``(ControllerParams, ControllerCore)`` from a controller params YAML."""
+def warn_on_stderr(text):
+    """A warning of ``snake bag rerun`` (e.g. a deprecated parameter name), on stderr."""
+    print(f'snake bag rerun: warning: {text}', file=sys.stderr)
+
+
+def build_controller(params_path, warn=warn_on_stderr):
+    """``(ControllerParams, ControllerCore)`` from a controller params YAML; ``warn(text)``
+    reports a deprecated parameter name."""
     from snake_control.controller_core import ControllerCore
     from snake_control.controller_params import load_params_file
     try:
-        params = load_params_file(params_path)
-        return params, ControllerCore(params.robot, params.gains, params.desired_trajectory,
+        params = load_params_file(params_path, warn=lambda text: warn(f'params {params_path}: '
+                                                                      f'{text}'))
+        return params, ControllerCore(params.robot_model, params.gains,
+                                      params.desired_trajectory,
                                       params.joint_names, params.limits)
     except ValueError as error:     # ControlError (the field and the value) or a config file
         raise RerunError(f'params {params_path}: {error}') from None
@@ -57,7 +65,7 @@ def rerun(bag, params_path, out_folder):
     missing = [n for n in params.joint_names if n not in run.joints.labels]
     if missing:
         raise RerunError(f'the recorded joint states lack joint {missing[0]!r} of '
-                         f'{params.robot.name}')
+                         f'{params.robot_model.name}')
     first = max(run.head_pose.times[0], run.joints.times[0])
     last = min(run.head_pose.times[-1], run.joints.times[-1])
     core.activate(_activation_time(run, first))
@@ -115,7 +123,7 @@ def _write_bag(bag, out_folder, params, run, rows):
                                  definitions.type_hash(spec.type_name))
                 outputs[key] = name
             generated = []
-            labels = ','.join(passive_reference_names(params.robot, params.joint_names))
+            labels = ','.join(passive_reference_names(params.robot_model, params.joint_names))
             active_names = params.active_joint_names
             for now, result in rows:
                 t_ns = run.start_ns + int(round(now * 1e9))

@@ -17,7 +17,8 @@ start or restart at t = 0, false = stop and command zero) or the ``autostart`` p
 
 Live parameters: ``K``, ``alpha``, ``a``, ``b``, ``trajectory``, ``input_timeout``,
 ``max_joint_velocity``, ``singular_threshold``, ``singular_velocity_limit``; read-only:
-``robot_description``, ``joint_names``, ``control_rate``, ``autostart``, ``tick_on_pose``.
+``robot``, ``joint_names``, ``control_rate``, ``autostart``, ``tick_on_pose``.  ``robot``'s old
+name ``robot_description`` is still read (one release): a warning naming both, and the value used.
 Defaults, ranges and descriptions: :mod:`snake_control.controller_params`, which also validates a
 change as a whole (a bad value is rejected with the reason).
 
@@ -42,8 +43,9 @@ from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor
 from snake_common.warning_throttle import WarningThrottle
 from snake_control.controller_core import ControllerCore, null_space_share, passive_reference_names
-from snake_control.controller_params import (PARAMETERS, SPECS, ControllerParams,
-                                             load_robot_reference, robot_defaults)
+from snake_control.controller_params import (DEPRECATED_NAMES, PARAMETERS, SPECS,
+                                             ControllerParams, load_robot_reference,
+                                             renamed_parameters, robot_defaults)
 from snake_control.errors import ControlError
 from snake_control.kinematics import forward_kinematics
 
@@ -64,8 +66,16 @@ class ControllerNode(Node):
     def __init__(self, **node_options):
         super().__init__('controller_node', **node_options)
         first = PARAMETERS[0]
-        reference = self.declare_parameter(first.name, first.default,
+        old_name, = (old for old, new in DEPRECATED_NAMES.items() if new == first.name)
+        old_value = self.declare_parameter(old_name, '', parameter_descriptor(
+            f'deprecated: the old name of {first.name}', 'string', read_only=True)).value
+        # The old name's value is the new name's default: the two then differ only when both
+        # were given (a conflict, refused by renamed_parameters).
+        reference = self.declare_parameter(first.name, old_value or first.default,
                                            _descriptor(first)).value
+        if old_value:
+            renamed_parameters({old_name: old_value, first.name: reference},
+                               warn=self.get_logger().warning)
         # The robot decides some defaults (K, joint_names, trajectory): declared from its table.
         robot = load_robot_reference(reference)
         defaults = {spec.name: spec.default for spec in PARAMETERS}
@@ -75,9 +85,10 @@ class ControllerNode(Node):
             self.declare_parameter(spec.name, list(default) if isinstance(default, tuple)
                                    else default, _descriptor(spec))
         self.params = ControllerParams.from_mapping(
-            {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS}, robot=robot)
+            {spec.name: self.get_parameter(spec.name).value for spec in PARAMETERS},
+            robot_model=robot)
         params = self.params
-        self.robot = params.robot
+        self.robot = params.robot_model
         rate = params.control_rate
         self._tick_on_pose = params.tick_on_pose
         self._period = 1.0 / rate

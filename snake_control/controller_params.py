@@ -13,10 +13,13 @@ Defaults that depend on the robot (``3 + s`` components of ``w``, ``s`` passive 
 - ``trajectory``: the paper's experiment ``w_d = [0.5, 1.0 - 0.01 t, pi/2]`` for
   ``x_h, y_h, theta_h`` and 0 (straight) for each passive joint angle.
 
-``robot_description`` and a trajectory file are references ("a name or a path"), resolved by
-:func:`snake_common.config.resolve_config`.
+``robot`` and a trajectory file are references ("a name or a path"), resolved by
+:func:`snake_common.config.resolve_config`.  ``robot`` was called ``robot_description`` before
+issue 11 (in ROS that name is by convention a URDF string); the old name is accepted for one
+release (:data:`DEPRECATED_NAMES`, :func:`renamed_parameters`): a warning naming both, and the
+value used; both given and different is an error.
 
-    >>> params = ControllerParams.from_mapping({'robot_description': 'eight_link'})
+    >>> params = ControllerParams.from_mapping({'robot': 'eight_link'})
     >>> params.K, params.joint_names[:2], len(params.desired_trajectory)
     ((2.0, 2.0, 2.0, 2.0), ('joint_1', 'joint_2'), 4)
     >>> params.with_changes({'alpha': -1.0})
@@ -27,6 +30,7 @@ Defaults that depend on the robot (``3 + s`` components of ``w``, ``s`` passive 
 from dataclasses import dataclass, field, replace
 import math
 import os
+import warnings
 
 import yaml
 
@@ -47,6 +51,8 @@ EXPERIMENT_HEAD_TRAJECTORY = ('{type: constant, value: 0.5}',
 DEFAULT_GAIN = 2.0
 #: ROS parameters every node has; accepted in a params file and ignored
 ROS_COMMON_PARAMETERS = ('use_sim_time',)
+#: old name -> new name of a renamed parameter, accepted (with a warning) for one release
+DEPRECATED_NAMES = {'robot_description': 'robot'}
 
 
 @dataclass(frozen=True)
@@ -67,7 +73,7 @@ class ParameterSpec:
 
 
 PARAMETERS = (
-    ParameterSpec('robot_description', 'string', DEFAULT_ROBOT,
+    ParameterSpec('robot', 'string', DEFAULT_ROBOT,
                   'robot: a name in config/robots (seven_link, eight_link) or a YAML path; '
                   'empty = seven_link', read_only=True),
     ParameterSpec('joint_names', 'string_array', None,
@@ -105,7 +111,7 @@ def _error_type(name):
         return GainError
     if name == 'trajectory':
         return TrajectoryError
-    if name == 'robot_description':
+    if name == 'robot':
         return RobotDescriptionError
     return ControllerParameterError
 
@@ -197,12 +203,41 @@ def trajectory_document(text, relative_to=None, where=''):
         raise TrajectoryError(f'{label}: not valid YAML: {error}') from None
 
 
+def deprecation_message(old, new, value, where=''):
+    """The warning for the deprecated parameter name ``old`` given ``value``: names both."""
+    return (f'{where}{old} is deprecated, use {where}{new} (the old name goes in the next '
+            f'release): using {where}{new} = {value!r}')
+
+
+def renamed_parameters(values, where='', warn=None):
+    """``values`` (``{name: value}``) with each deprecated name of :data:`DEPRECATED_NAMES`
+    replaced by its new name; ``warn(text)`` is called with :func:`deprecation_message` for
+    each (``None``: :func:`warnings.warn` with a ``FutureWarning``, shown by default).  Both
+    names given with different values: :class:`ControllerParameterError` naming both."""
+    values = dict(values)
+    for old, new in DEPRECATED_NAMES.items():
+        if old not in values:
+            continue
+        value = values.pop(old)
+        if new in values and values[new] != value:
+            raise ControllerParameterError(
+                f'{where}{new} {values[new]!r} and the deprecated {where}{old} {value!r} '
+                f'differ: give only {where}{new}')
+        values[new] = value
+        text = deprecation_message(old, new, value, where)
+        if warn is None:
+            warnings.warn(text, FutureWarning, stacklevel=3)
+        else:
+            warn(text)
+    return values
+
+
 def load_robot_reference(reference, relative_to=None, where=''):
-    """The robot a ``robot_description`` value names (empty: seven_link)."""
+    """The robot a ``robot`` value names (empty: seven_link)."""
     reference = reference.strip() or DEFAULT_ROBOT
     try:
         return load_robot(resolve_config(reference, 'robots', relative_to,
-                                         field=where + 'robot_description'))
+                                         field=where + 'robot'))
     except RobotDescriptionError:
         raise
     except ValueError as error:
@@ -214,7 +249,7 @@ class ControllerParams:
     """Every controller parameter, validated against each other and the robot.
 
     Build it with :meth:`from_mapping`; change it with :meth:`with_changes` (a new object).
-    ``robot`` is the loaded ``robot_description``; ``desired_trajectory`` the parsed
+    ``robot_model`` is the loaded ``robot``; ``desired_trajectory`` the parsed
     ``trajectory`` (and ``trajectory_components`` its component list), parsed when the object is
     built and again only when ``trajectory`` or the robot changes, so that a trajectory file
     edited or deleted after start-up changes nothing until ``trajectory`` is set again.
@@ -222,7 +257,7 @@ class ControllerParams:
     ``None``: the current directory); ``where`` prefixes field names in errors.
     """
 
-    robot_description: str
+    robot: str
     joint_names: tuple
     control_rate: float
     K: tuple
@@ -236,7 +271,7 @@ class ControllerParams:
     singular_velocity_limit: float
     autostart: bool
     tick_on_pose: bool
-    robot: object = field(compare=False, repr=False)
+    robot_model: object = field(compare=False, repr=False)
     relative_to: str = field(default=None, compare=False, repr=False)
     where: str = field(default='', compare=False, repr=False)
     desired_trajectory: object = field(default=None, compare=False, repr=False)
@@ -251,7 +286,7 @@ class ControllerParams:
             elif spec.kind == 'double_array':
                 for index, item in enumerate(value):
                     _check_range(spec, item, f'{where}{spec.name}[{index}]')
-        robot = self.robot
+        robot = self.robot_model
         if len(self.K) not in (1, robot.controlled_dim):
             raise GainError(f'{where}K: w of {robot.name} has {robot.controlled_dim} components '
                             f'(one gain each, or one for all), got {len(self.K)}: {list(self.K)}')
@@ -267,29 +302,34 @@ class ControllerParams:
             object.__setattr__(self, 'trajectory_components', document)
 
     @classmethod
-    def from_mapping(cls, values, relative_to=None, where='', expressions=False, robot=None):
+    def from_mapping(cls, values, relative_to=None, where='', expressions=False,
+                     robot_model=None, warn=None):
         """From ``{parameter name: value}`` (a ROS parameter mapping, a params YAML's
         ``ros__parameters``); missing parameters take their defaults.  ``expressions``: numbers
-        may be strings with pi (experiment files).  ``robot``: the robot ``robot_description``
-        names, when the caller loaded it already.  Unknown names are an error."""
+        may be strings with pi (experiment files).  ``robot_model``: the robot ``robot``
+        names, when the caller loaded it already.  Unknown names are an error; a deprecated
+        name is renamed and reported to ``warn`` (:func:`renamed_parameters`)."""
+        values = renamed_parameters(values, where, warn)
         unknown = sorted(set(values) - set(SPECS) - set(ROS_COMMON_PARAMETERS))
         if unknown:
             raise ControllerParameterError(
                 f'{where}{unknown[0]}: not a controller parameter (known: {", ".join(SPECS)})')
         given = {name: _coerce(SPECS[name], value, where, expressions)
                  for name, value in values.items() if name in SPECS}
-        if robot is None:
-            reference = given.get('robot_description', DEFAULT_ROBOT)
-            robot = load_robot_reference(reference, relative_to, where)
+        if robot_model is None:
+            robot_model = load_robot_reference(given.get('robot', DEFAULT_ROBOT), relative_to,
+                                               where)
         merged = {spec.name: spec.default for spec in PARAMETERS}
-        merged.update(robot_defaults(robot))
+        merged.update(robot_defaults(robot_model))
         merged.update(given)
-        return cls(**merged, robot=robot, relative_to=relative_to, where=where)
+        return cls(**merged, robot_model=robot_model, relative_to=relative_to, where=where)
 
-    def with_changes(self, changes, expressions=False):
+    def with_changes(self, changes, expressions=False, warn=None):
         """A new :class:`ControllerParams` with ``{name: value}`` changed (validated as a whole).
-        Changing ``robot_description`` reloads the robot (robot defaults are not re-derived);
-        the trajectory is parsed again only when ``trajectory`` or the robot changes."""
+        Changing ``robot`` reloads the robot (robot defaults are not re-derived); the
+        trajectory is parsed again only when ``trajectory`` or the robot changes.  A deprecated
+        name is renamed and reported to ``warn`` (:func:`renamed_parameters`)."""
+        changes = renamed_parameters(changes, self.where, warn)
         unknown = sorted(set(changes) - set(SPECS))
         if unknown:
             raise ControllerParameterError(
@@ -297,13 +337,12 @@ class ControllerParams:
                 f'{", ".join(SPECS)})')
         coerced = {name: _coerce(SPECS[name], value, self.where, expressions)
                    for name, value in changes.items()}
-        robot = self.robot
-        if coerced.get('robot_description', self.robot_description) != self.robot_description:
-            robot = load_robot_reference(coerced['robot_description'], self.relative_to,
-                                         self.where)
-        if 'trajectory' in coerced or robot is not self.robot:
+        robot_model = self.robot_model
+        if coerced.get('robot', self.robot) != self.robot:
+            robot_model = load_robot_reference(coerced['robot'], self.relative_to, self.where)
+        if 'trajectory' in coerced or robot_model is not self.robot_model:
             coerced.update(desired_trajectory=None, trajectory_components=None)  # parse again
-        return replace(self, robot=robot, **coerced)
+        return replace(self, robot_model=robot_model, **coerced)
 
     def ros_parameters(self):
         """``{name: value}`` of every parameter, in table order, as ROS takes them (lists of
@@ -314,7 +353,7 @@ class ControllerParams:
     @property
     def active_joint_names(self):
         """The ``joint_names`` of the robot's active joints, in the order of ``u``."""
-        return [self.joint_names[j - 1] for j in self.robot.active_joints]
+        return [self.joint_names[j - 1] for j in self.robot_model.active_joints]
 
     @property
     def gains(self):
@@ -347,9 +386,11 @@ def ros_parameters_of(document, source='params', node_name='controller_node'):
     return values
 
 
-def load_params_file(path):
+def load_params_file(path, warn=None):
     """:class:`ControllerParams` from a params YAML (``config/controller.yaml``'s format);
-    relative references are resolved against the file's folder."""
+    relative references are resolved against the file's folder; a deprecated name is reported
+    to ``warn`` (:func:`renamed_parameters`)."""
     document = read_yaml(path, ControllerParameterError, 'params')
     values = ros_parameters_of(document, f'params {path}')
-    return ControllerParams.from_mapping(values, os.path.dirname(os.path.abspath(path)))
+    return ControllerParams.from_mapping(values, os.path.dirname(os.path.abspath(path)),
+                                         warn=warn)

@@ -33,7 +33,7 @@ CONTROLLER_FIELDS = ('K', 'alpha', 'a', 'b', 'trajectory')
 @dataclass(frozen=True)
 class Experiment:
     """One experiment file, checked.  ``controller`` holds every controller parameter (its
-    ``robot_description`` is ``robot_path``); ``controller.ros_parameters()`` is the node's
+    ``robot`` parameter is ``robot_path``); ``controller.ros_parameters()`` is the node's
     parameter file."""
 
     name: str
@@ -48,12 +48,12 @@ class Experiment:
     @property
     def robot(self):
         """The robot (:class:`~snake_control.robot.RobotDescription`) of the experiment."""
-        return self.controller.robot
+        return self.controller.robot_model
 
     @property
     def robot_path(self):
         """The absolute path of the robot description file."""
-        return self.controller.robot_description
+        return self.controller.robot
 
     @property
     def gains(self):
@@ -88,7 +88,7 @@ def load_experiment(name_or_path):
             raise ScenarioError(f'controller: unknown field {unknown[0]!r} (known: '
                                 f'{", ".join(CONTROLLER_FIELDS)})')
         controller = ControllerParams.from_mapping(
-            dict(block, robot_description=robot_path), folder,
+            dict(block, robot=robot_path), folder,
             where='controller.', expressions=True)
         simulation = dict(SIMULATION_DEFAULTS)
         for key, value in (data.get('simulation') or {}).items():
@@ -101,7 +101,7 @@ def load_experiment(name_or_path):
         duration = number(data.get('duration', 30.0), 'duration')
         return Experiment(str(data.get('name', os.path.basename(path)[:-5])),
                           str(data.get('description', '')), table_path,
-                          parse_initial_state(controller.robot, data['initial']), controller,
+                          parse_initial_state(controller.robot_model, data['initial']), controller,
                           simulation, duration, path)
     except ValueError as error:   # ControlError and ConfigError are ValueErrors
         if path in str(error):

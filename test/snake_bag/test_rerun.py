@@ -32,7 +32,7 @@ def test_rerun_with_the_recorded_gains_reproduces_the_recorded_commands(tmp_path
     with open(f'{repo_root}/config/scenarios/case2.yaml') as handle:
         scenario = yaml.safe_load(handle)['scenario']
     params_path = write_params(tmp_path / 'same_gains.yaml', {
-        'robot_description': 'seven_link', 'control_rate': 100.0,
+        'robot': 'seven_link', 'control_rate': 100.0,
         'K': [3.0, 3.0, 3.0], 'alpha': 0.005, 'a': 5.0, 'b': 1.0,
         'trajectory': yaml.safe_dump(scenario['trajectory'], default_flow_style=True),
         'max_joint_velocity': 100.0, 'input_timeout': 1.0})
@@ -61,8 +61,8 @@ def test_rerun_with_the_recorded_gains_reproduces_the_recorded_commands(tmp_path
 
 
 @pytest.mark.parametrize('values', [
-    {'robot_description': 'eight_link'},
-    {'robot_description': 'eight_link', 'alpha': 0.01, 'K': [1.0, 2.0, 3.0, 4.0]},
+    {'robot': 'eight_link'},
+    {'robot': 'eight_link', 'alpha': 0.01, 'K': [1.0, 2.0, 3.0, 4.0]},
     {'K': [3.0], 'input_timeout': 0.25, 'autostart': True},
 ])
 def test_rerun_reads_a_params_file_as_the_node_does(tmp_path, values):
@@ -76,7 +76,7 @@ def test_rerun_reads_a_params_file_as_the_node_does(tmp_path, values):
 
 def test_without_gains_an_eight_link_rerun_takes_one_gain_per_component_of_w(tmp_path):
     params, _ = build_controller(str(write_params(tmp_path / 'p.yaml',
-                                                  {'robot_description': 'eight_link'})))
+                                                  {'robot': 'eight_link'})))
     assert params.K == (2.0, 2.0, 2.0, 2.0)
 
 

@@ -24,7 +24,7 @@ TRAJECTORY = '[{type: constant, value: 0.0}, {type: constant, value: 0.0}, {type
 def controller(ros_env):
     process = start_process(
         [sys.executable, '-m', 'snake_control.controller_node', '--ros-args',
-         '-p', 'robot_description:=seven_link', '-p', 'K:=[2.0, 2.0, 2.0]', '-p', 'alpha:=0.005',
+         '-p', 'robot:=seven_link', '-p', 'K:=[2.0, 2.0, 2.0]', '-p', 'alpha:=0.005',
          '-p', f"trajectory:='{TRAJECTORY}'", '-p', 'input_timeout:=0.3',
          '-p', 'control_rate:=50.0'], ros_env)
     yield process
@@ -126,8 +126,8 @@ def test_controller_node_end_to_end(controller):
 
 @pytest.mark.parametrize('robot_name', shipped_names('robots'))
 def test_the_declared_defaults_are_controller_params_defaults(robot_name):
-    expected = ControllerParams.from_mapping({'robot_description': robot_name})
-    with controller_node_in_process('-p', f'robot_description:={robot_name}') as node:
+    expected = ControllerParams.from_mapping({'robot': robot_name})
+    with controller_node_in_process('-p', f'robot:={robot_name}') as node:
         declared = {spec.name: node.get_parameter(spec.name).value for spec in PARAMETERS}
         assert {name: (list(value) if isinstance(value, (list, tuple, array.array)) else value)
                 for name, value in declared.items()} == expected.ros_parameters()
@@ -162,7 +162,7 @@ def test_a_bad_change_is_rejected_with_the_field_named_and_changes_nothing():
 def test_a_startup_value_out_of_range_stops_the_node_with_the_reason(ros_env):
     output = subprocess.run(
         [sys.executable, '-m', 'snake_control.controller_node', '--ros-args',
-         '-p', 'robot_description:=eight_link', '-p', 'K:=[2.0, 2.0, 2.0]'],
+         '-p', 'robot:=eight_link', '-p', 'K:=[2.0, 2.0, 2.0]'],
         env=ros_env, capture_output=True, text=True, timeout=60)
     assert output.returncode == 2, output.stderr
     assert 'controller_node: error: K: w of eight_link has 4 components' in output.stderr

@@ -14,7 +14,7 @@ from snake_control.robot import load_robot
 
 
 def defaults(robot_name):
-    return ControllerParams.from_mapping({'robot_description': robot_name})
+    return ControllerParams.from_mapping({'robot': robot_name})
 
 
 @pytest.mark.parametrize('robot_name', shipped_names('robots'))
@@ -32,7 +32,7 @@ def test_robot_dependent_defaults_follow_the_rule(robot_name):
 
 def test_the_fixed_defaults_are_the_table_s():
     params = ControllerParams.from_mapping({})
-    assert params.robot_description == 'seven_link'
+    assert params.robot == 'seven_link'
     for spec in PARAMETERS:
         if spec.default is not None:
             assert getattr(params, spec.name) == spec.default, spec.name
@@ -40,7 +40,7 @@ def test_the_fixed_defaults_are_the_table_s():
 
 def test_the_shipped_controller_yaml_loads():
     params = load_params_file(config_path('controller.yaml'))
-    assert (params.robot.name, params.K, params.alpha, params.autostart) == (
+    assert (params.robot_model.name, params.K, params.alpha, params.autostart) == (
         'seven_link', (2.0, 2.0, 2.0), 0.005, False)
     assert params == defaults('seven_link').with_changes({'alpha': 0.005})
 
@@ -76,8 +76,8 @@ def test_ros_parameters_give_back_the_same_params():
      'joint_names: must name the 6 joints of seven_link once each'),
     ('joint_names', 'joint_1', ControllerParameterError, 'joint_names: must be a list'),
     ('autostart', 'yes', ControllerParameterError, "autostart: must be true or false, got 'yes'"),
-    ('robot_description', 'no_such_robot', RobotDescriptionError,
-     "robot_description: 'no_such_robot' is not a file"),
+    ('robot', 'no_such_robot', RobotDescriptionError,
+     "robot: 'no_such_robot' is not a file"),
     ('kp', 1.0, ControllerParameterError, 'kp: not a controller parameter'),
 ])
 def test_each_bad_value_is_rejected_naming_the_field(name, value, error, text):
@@ -85,7 +85,7 @@ def test_each_bad_value_is_rejected_naming_the_field(name, value, error, text):
         ControllerParams.from_mapping({name: value})
     assert text in str(raised.value)
     assert isinstance(raised.value, ControlError) and isinstance(raised.value, ValueError)
-    if name not in ('robot_description', 'kp'):
+    if name not in ('robot', 'kp'):
         with pytest.raises(error, match=text.replace('[', r'\[').replace('(', r'\(')
                            .replace('+', r'\+')):
             defaults('seven_link').with_changes({name: value})
@@ -96,7 +96,7 @@ def test_a_change_is_checked_against_the_robot_and_returns_a_new_object():
     with pytest.raises(GainError, match='K: w of eight_link has 4 components'):
         eight.with_changes({'K': [2.0, 2.0, 2.0]})
     single = eight.with_changes({'K': [3.0]})     # one gain for every component of w
-    assert single.gains.gain_vector(single.robot).tolist() == [3.0] * 4
+    assert single.gains.gain_vector(single.robot_model).tolist() == [3.0] * 4
     assert eight.K == (2.0,) * 4
 
 

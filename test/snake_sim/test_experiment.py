@@ -11,8 +11,8 @@ from snake_sim.experiment import load_experiment
 def test_shipped_experiments_give_the_node_s_parameters(name):
     experiment = load_experiment(name)
     controller = experiment.controller
-    assert controller.robot_description == experiment.robot_path
-    assert controller.robot == experiment.robot
+    assert controller.robot == experiment.robot_path
+    assert controller.robot_model == experiment.robot
     assert experiment.gains == controller.gains
     assert len(experiment.trajectory_config) == experiment.robot.controlled_dim
     # what the node would declare from these values is the same parameter set
