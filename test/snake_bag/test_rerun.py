@@ -64,6 +64,7 @@ def test_rerun_with_the_recorded_gains_reproduces_the_recorded_commands(tmp_path
     {'robot': 'eight_link'},
     {'robot': 'eight_link', 'alpha': 0.01, 'K': [1.0, 2.0, 3.0, 4.0]},
     {'K': [3.0], 'input_timeout': 0.25, 'autostart': True},
+    {'robot_description': 'eight_link', 'alpha': 0.01},     # the old name of robot
 ])
 def test_rerun_reads_a_params_file_as_the_node_does(tmp_path, values):
     path = write_params(tmp_path / 'params.yaml', values)
@@ -84,3 +85,24 @@ def test_a_bad_value_is_an_error_naming_the_file_and_the_field(tmp_path):
     path = write_params(tmp_path / 'bad.yaml', {'alpha': -1.0})
     with pytest.raises(RerunError, match=r'params .*bad.yaml: alpha: must be in \[0, 100\]'):
         rerun('unused_bag', str(path), str(tmp_path / 'out'))
+
+
+def test_the_old_name_robot_description_warns_and_gives_the_same_controller(tmp_path, capsys):
+    old = write_params(tmp_path / 'old.yaml', {'robot_description': 'eight_link'})
+    new = write_params(tmp_path / 'new.yaml', {'robot': 'eight_link'})
+    params, core = build_controller(str(old))
+    new_params, new_core = build_controller(str(new))
+    assert (params, core.gains, core.joint_names) == (new_params, new_core.gains,
+                                                      new_core.joint_names)
+    assert params.robot_model.name == 'eight_link'
+    assert (f"snake bag rerun: warning: params {old}: robot_description is deprecated, use robot "
+            "(the old name goes in the next release): using robot = 'eight_link'") in \
+        capsys.readouterr().err
+
+
+def test_both_names_with_different_values_are_a_rerun_error_naming_both(tmp_path):
+    path = write_params(tmp_path / 'both.yaml', {'robot': 'seven_link',
+                                                 'robot_description': 'eight_link'})
+    with pytest.raises(RerunError, match=r"params .*both.yaml: robot 'seven_link' and the "
+                                         r"deprecated robot_description 'eight_link' differ"):
+        build_controller(str(path))

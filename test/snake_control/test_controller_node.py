@@ -167,3 +167,39 @@ def test_a_startup_value_out_of_range_stops_the_node_with_the_reason(ros_env):
     assert output.returncode == 2, output.stderr
     assert 'controller_node: error: K: w of eight_link has 4 components' in output.stderr
     assert 'Traceback' not in output.stderr
+
+
+OLD_NAME_WARNING = ("robot_description is deprecated, use robot (the old name goes in the next "
+                    "release): using robot = 'eight_link'")
+
+
+@pytest.mark.parametrize('how', ['-p', 'params file'])
+def test_the_old_name_robot_description_warns_and_gives_the_same_node(how, tmp_path, capfd):
+    if how == '-p':
+        arguments = ('-p', 'robot_description:=eight_link')
+    else:
+        path = tmp_path / 'old.yaml'
+        path.write_text('/**:\n  ros__parameters:\n    robot_description: eight_link\n')
+        arguments = ('--params-file', str(path))
+    with controller_node_in_process(*arguments) as node:
+        assert node.params == ControllerParams.from_mapping({'robot': 'eight_link'})
+        assert node.get_parameter('robot').value == 'eight_link'
+        assert node.robot.name == 'eight_link' and len(node.core.gains.K) == 4
+    assert OLD_NAME_WARNING in capfd.readouterr().err
+
+
+def test_without_the_old_name_there_is_no_deprecation_warning(capfd):
+    with controller_node_in_process('-p', 'robot:=eight_link') as node:
+        assert node.params.robot_model.name == 'eight_link'
+    assert 'deprecated' not in capfd.readouterr().err
+
+
+def test_both_names_with_different_values_stop_the_node_naming_both(ros_env):
+    output = subprocess.run(
+        [sys.executable, '-m', 'snake_control.controller_node', '--ros-args',
+         '-p', 'robot:=seven_link', '-p', 'robot_description:=eight_link'],
+        env=ros_env, capture_output=True, text=True, timeout=60)
+    assert output.returncode == 2, output.stderr
+    assert ("controller_node: error: robot 'seven_link' and the deprecated robot_description "
+            "'eight_link' differ: give only robot") in output.stderr
+    assert 'Traceback' not in output.stderr

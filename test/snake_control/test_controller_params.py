@@ -191,3 +191,54 @@ def test_a_trajectory_file_whose_scenario_is_not_a_mapping_is_a_trajectory_error
     with pytest.raises(TrajectoryError, match=r'trajectory: .*bad.yaml: scenario: must be a '
                                               r'mapping .*got 5'):
         ControllerParams.from_mapping({}).with_changes({'trajectory': str(path)})
+
+
+OLD_NAME_WARNING = ("robot_description is deprecated, use robot (the old name goes in the next "
+                    "release): using robot = 'eight_link'")
+
+
+def test_the_old_name_robot_description_gives_a_warning_and_the_same_params():
+    warnings = []
+    params = ControllerParams.from_mapping({'robot_description': 'eight_link', 'alpha': 0.01},
+                                           warn=warnings.append)
+    assert warnings == [OLD_NAME_WARNING]
+    assert params == defaults('eight_link').with_changes({'alpha': 0.01})
+    assert params.robot_model.name == 'eight_link'
+    assert 'robot_description' not in params.ros_parameters()    # written under the new name
+    with pytest.warns(FutureWarning, match='robot_description is deprecated, use robot'):
+        assert ControllerParams.from_mapping({'robot_description': 'eight_link'}) == \
+            defaults('eight_link')
+    # as a change too (snake experiment's overrides go through with_changes)
+    warnings.clear()
+    path = config_path('robots', 'seven_link.yaml')
+    changed = defaults('seven_link').with_changes({'robot_description': path},
+                                                  warn=warnings.append)
+    assert (changed.robot, changed.robot_model.name) == (path, 'seven_link')
+    assert warnings == [OLD_NAME_WARNING.replace("'eight_link'", repr(path))]
+
+
+def test_the_old_name_in_a_params_file_gives_a_warning_and_the_same_params(tmp_path):
+    old, new = tmp_path / 'old.yaml', tmp_path / 'new.yaml'
+    old.write_text('/**:\n  ros__parameters:\n    robot_description: eight_link\n')
+    new.write_text('/**:\n  ros__parameters:\n    robot: eight_link\n')
+    warnings = []
+    assert load_params_file(str(old), warn=warnings.append) == load_params_file(str(new))
+    assert warnings == [OLD_NAME_WARNING]
+
+
+def test_both_names_with_different_values_are_an_error_naming_both():
+    with pytest.raises(ControllerParameterError) as raised:
+        ControllerParams.from_mapping({'robot': 'seven_link', 'robot_description': 'eight_link'},
+                                      warn=pytest.fail)
+    assert str(raised.value) == ("robot 'seven_link' and the deprecated robot_description "
+                                 "'eight_link' differ: give only robot")
+    with pytest.raises(ControllerParameterError, match='controller.robot .* and the deprecated '
+                                                       'controller.robot_description'):
+        ControllerParams.from_mapping({'robot': 'a', 'robot_description': 'b'},
+                                      where='controller.', warn=pytest.fail)
+    # the same value under both names is no conflict (still a warning for the old name)
+    warnings = []
+    assert ControllerParams.from_mapping({'robot': 'eight_link',
+                                          'robot_description': 'eight_link'},
+                                         warn=warnings.append) == defaults('eight_link')
+    assert warnings == [OLD_NAME_WARNING]
