@@ -203,17 +203,16 @@ def trajectory_document(text, relative_to=None, where=''):
         raise TrajectoryError(f'{label}: not valid YAML: {error}') from None
 
 
-def deprecation_message(old, new, value, where=''):
-    """The warning for the deprecated parameter name ``old`` given ``value``: names both."""
-    return (f'{where}{old} is deprecated, use {where}{new} (the old name goes in the next '
-            f'release): using {where}{new} = {value!r}')
-
-
 def renamed_parameters(values, where='', warn=None):
     """``values`` (``{name: value}``) with each deprecated name of :data:`DEPRECATED_NAMES`
-    replaced by its new name; ``warn(text)`` is called with :func:`deprecation_message` for
-    each (``None``: :func:`warnings.warn` with a ``FutureWarning``, shown by default).  Both
-    names given with different values: :class:`ControllerParameterError` naming both."""
+    replaced by its new name; ``warn(text)`` is called with a warning naming both for each
+    (``None``: :func:`warnings.warn` with a ``FutureWarning``, shown by default).  Both
+    names given with different values: :class:`ControllerParameterError` naming both.
+
+    >>> renamed_parameters({'robot_description': 'eight_link', 'alpha': 0.1}, warn=print)
+    robot_description is deprecated, use robot (the old name goes in the next release): using robot = 'eight_link'
+    {'alpha': 0.1, 'robot': 'eight_link'}
+    """
     values = dict(values)
     for old, new in DEPRECATED_NAMES.items():
         if old not in values:
@@ -224,7 +223,8 @@ def renamed_parameters(values, where='', warn=None):
                 f'{where}{new} {values[new]!r} and the deprecated {where}{old} {value!r} '
                 f'differ: give only {where}{new}')
         values[new] = value
-        text = deprecation_message(old, new, value, where)
+        text = (f'{where}{old} is deprecated, use {where}{new} (the old name goes in the next '
+                f'release): using {where}{new} = {value!r}')
         if warn is None:
             warnings.warn(text, FutureWarning, stacklevel=3)
         else:

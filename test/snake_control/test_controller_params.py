@@ -208,7 +208,7 @@ def test_the_old_name_robot_description_gives_a_warning_and_the_same_params():
     with pytest.warns(FutureWarning, match='robot_description is deprecated, use robot'):
         assert ControllerParams.from_mapping({'robot_description': 'eight_link'}) == \
             defaults('eight_link')
-    # as a change too (snake experiment's overrides go through with_changes)
+    # as a change too (the graph's controller_overrides go through with_changes)
     warnings.clear()
     path = config_path('robots', 'seven_link.yaml')
     changed = defaults('seven_link').with_changes({'robot_description': path},
