@@ -28,6 +28,7 @@ import yaml
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
 from snake_common.config import config_path
+from snake_common.yaml_values import read_yaml_section
 from snake_graph.dds_profile import RESTART_PARTICIPANT_IDS, write_profile_with_participant_id
 from snake_graph.errors import GraphError
 
@@ -39,6 +40,13 @@ NODE_MODULES = {
     'controller': 'snake_control.controller_node',
     'recorder': 'snake_bag.recorder_node',
 }
+#: process name -> its params file in config/ (``/**: ros__parameters:`` form)
+PARAMS_FILES = {
+    'driver': ('driver', 'driver_params.yaml'),
+    'recorder': ('recorder.yaml',),
+}
+#: the topics left out of the bag by ``record_images=False``
+IMAGE_TOPICS_REGEX = '/stereo/.*/image_raw'
 #: the controller's node name (its ~/activate service)
 CONTROLLER_NODE = 'controller_node'
 
@@ -55,6 +63,22 @@ def ros_environment(domain_id=None):
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('OPENBLAS_NUM_THREADS', '1')
     return env
+
+
+def params_file_values(name):
+    """The ``ros__parameters`` of process ``name``'s params file in config/ ({} if it has none).
+
+    >>> params_file_values('driver')['cycle_rate']
+    200.0
+    """
+    if name not in PARAMS_FILES:
+        return {}
+    path = config_path(*PARAMS_FILES[name])
+    section = read_yaml_section(path, '/**', GraphError, f'{name} params file')
+    values = section.get('ros__parameters')
+    if not isinstance(values, dict):
+        raise GraphError(f'{name} params file {path!r} has no "/**: ros__parameters:" mapping')
+    return dict(values)
 
 
 class GraphObserver:
@@ -194,26 +218,39 @@ class ExperimentGraph:
         os.makedirs(os.path.join(self.run_dir, 'logs'), exist_ok=True)
 
     # -- parameters ----------------------------------------------------------------------------
-    def parameters(self):
-        """name -> parameter dict of each node (written as ROS params YAML)."""
-        experiment = self.experiment
-        # Every controller parameter, checked before any process starts.
-        controller = experiment.controller.with_changes(self.controller_overrides) \
-            .ros_parameters()
-        parameters = {
-            'sim': {'experiment': experiment.source, 'port_link': self.port_link},
-            'driver': {'port': self.port_link, 'joint_table': experiment.joint_table_path,
-                       'latency_timer_ms': 4.0, 'cycle_rate': 200.0},
+    def overrides(self):
+        """name -> what this run sets on top of the node's params file in config/ (only what the
+        simulated robot and the run folder need)."""
+        overrides = {
+            'sim': {'experiment': self.experiment.source, 'port_link': self.port_link},
+            # The emulator answers at once: a short FTDI latency timer, as with a tuned U2D2.
+            'driver': {'port': self.port_link, 'joint_table': self.experiment.joint_table_path,
+                       'latency_timer_ms': 4.0},
             'vision': {},
-            'controller': controller,
+            'controller': dict(self.controller_overrides),
         }
         if self.record:
-            parameters['recorder'] = {'output': os.path.join(self.run_dir, 'bag'),
-                                      'exclude_regex': '' if self.record_images else
-                                      '/stereo/.*/image_raw'}
+            overrides['recorder'] = {'output': os.path.join(self.run_dir, 'bag'),
+                                     'exclude_regex': '' if self.record_images else
+                                     IMAGE_TOPICS_REGEX}
+        return overrides
+
+    def parameters(self):
+        """name -> parameter dict of each node (written as ROS params YAML): the node's params
+        file in config/ (:data:`PARAMS_FILES`), or for the controller the experiment's
+        controller section, with :meth:`overrides` applied."""
+        overrides = self.overrides()
+        # Every controller parameter, checked before any process starts.
+        parameters = {'controller': self.experiment.controller.with_changes(
+            overrides.pop('controller')).ros_parameters()}
+        for name, values in overrides.items():
+            parameters[name] = {**params_file_values(name), **values}
         return parameters
 
-    def _write_parameters(self, name, values):
+    def write_params_file(self, name):
+        """Write process ``name``'s parameters to ``params/<name>.yaml`` in the run folder (so the
+        run can be repeated by hand); returns its path."""
+        values = self.parameters()[name]
         path = os.path.join(self.run_dir, 'params', f'{name}.yaml')
         with open(path, 'w', encoding='utf-8') as stream:
             # '/**' matches the node whatever its name or namespace.
@@ -225,9 +262,8 @@ class ExperimentGraph:
         """(Re)start one node process with its parameter file; output goes to logs/<name>.log.
 
         A restart gets a participant ID of its own (:mod:`snake_graph.dds_profile` says why)."""
-        values = self.parameters()[name]
         arguments = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--params-file',
-                     self._write_parameters(name, values)]
+                     self.write_params_file(name)]
         env = self.env
         if name in self.processes:
             env = dict(self.env, FASTRTPS_DEFAULT_PROFILES_FILE=self._restart_profile(name))
