@@ -7,12 +7,16 @@ Starts the simulated robot, driver, vision, controller (and the recorder) as sep
 with their parameter YAML, activates the controller, runs for ``--duration`` seconds showing
 progress, stops everything cleanly, and writes a run folder: ``time_responses.png`` (as the
 paper's Fig. 11), ``movement.png`` (Fig. 12), ``head_pose_true_vs_measured.png``, ``summary.md`` /
-``summary.json``, the nodes' ``params/`` and ``logs/``, and ``bag/`` (MCAP, without the raw
-images unless ``--record-images``).
+``summary.json``, the nodes' ``params/`` and ``logs/``, and ``bag/`` (MCAP, every topic, the raw
+images too unless ``--no-images``).  Progress: a live status line on a terminal, plain lines
+otherwise.  Ctrl-C stops every node, keeps the run folder and exits with 130.
 """
 import os
+import signal
 import sys
 import time
+
+from snake_graph.progress import Progress
 
 
 def run(args):
@@ -30,30 +34,49 @@ def run(args):
     duration = experiment.duration if args.duration is None else args.duration
     run_dir = os.path.abspath(args.out or os.path.join(
         'runs', time.strftime('%Y%m%d-%H%M%S') + f'_{experiment.name}'))
-    print(f'experiment {experiment.name}: {experiment.description}')
-    print(f'run folder {run_dir}; starting the node graph ...', flush=True)
+    if args.record_images:
+        print('snake experiment: --record-images is the default now (the option will go); '
+              '--no-images leaves the images out', file=sys.stderr)
+    progress = Progress()
+    progress.line(f'experiment {experiment.name}: {experiment.description}')
+    progress.line(f'run folder {run_dir}')
     graph = ExperimentGraph(experiment, run_dir, record=not args.no_record,
-                            record_images=args.record_images, domain_id=args.domain_id)
+                            record_images=not args.no_images, domain_id=args.domain_id)
+    started = time.monotonic()
+
+    def on_stage(what, reached):
+        if reached:
+            progress.line(f'ready: {what} ({time.monotonic() - started:.1f} s)')
+        else:
+            progress.status(f'starting the node graph: waiting for {what} ...', force=True)
+
     try:
-        graph.start()
-        print('loop closed (joint states, head poses and commands flowing); activating',
-              flush=True)
+        graph.start(on_stage=on_stage)
         graph.activate(True)
+        progress.line('loop closed and controller activated: running')
         start = time.monotonic()
         next_report = 0.0
         while (elapsed := time.monotonic() - start) < duration:
             if elapsed >= next_report:
-                report_progress(graph, experiment, elapsed, duration)
-                next_report += 2.0
+                progress.status(progress_line(graph, experiment, elapsed, duration))
+                next_report += 0.5      # Progress prints a plain line every 2 s only
             graph.wait_for(lambda: time.monotonic() - start >= min(next_report, duration),
                            duration + 10.0, 'the run to progress')
         graph.activate(False)
+        progress.line(f'run done ({duration:.0f} s): stopping the graph')
     except GraphError as error:
+        progress.close()
         print(f'snake experiment: {error}', file=sys.stderr)
         graph.stop()
         return 1
     except KeyboardInterrupt:
-        print('interrupted: stopping the graph', flush=True)
+        progress.close()
+        print(f'snake experiment: interrupted: stopping the graph; run folder kept: {run_dir}',
+              file=sys.stderr)
+        # A second Ctrl-C must not leave nodes running: each stop has its own time-out and kill.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        graph.stop()
+        return 130
     observer = graph.observer
     series_data = {key: observer.snapshot(key) for key in (
         'true_pose', 'measured_pose', 'joint_states', 'commands')}
@@ -95,7 +118,8 @@ def command_statistics(diagnostics):
     return found
 
 
-def report_progress(graph, experiment, elapsed, duration):
+def progress_line(graph, experiment, elapsed, duration):
+    """The run's status: time, head position error, manipulability, messages received."""
     from snake_control.trajectory import trajectory_from_config
     observer = graph.observer
     truth = observer.latest('true_pose')
@@ -110,7 +134,7 @@ def report_progress(graph, experiment, elapsed, duration):
         line += f'   manipulability A {metrics[1]:6.2f}'
     line += f'   poses {observer.count("head_pose")}  commands ' \
             f'{observer.count("joint_velocity_command")}'
-    print(line, flush=True)
+    return line
 
 
 def add_parser(subparsers):
@@ -122,8 +146,10 @@ def add_parser(subparsers):
     parser.add_argument('--duration', type=float, default=None,
                         help='seconds after activation (default: the experiment\'s, 30)')
     parser.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    parser.add_argument('--no-images', action='store_true',
+                        help='leave the raw stereo images out of the bag')
     parser.add_argument('--record-images', action='store_true',
-                        help='record the raw stereo images too (110 MB/s)')
+                        help='deprecated: the images are recorded by default now')
     parser.add_argument('--out', default=None, help='run folder (default runs/<time>_<name>)')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID for the graph (default: random)')

@@ -47,6 +47,13 @@ PARAMS_FILES = {
 }
 #: the topics left out of the bag by ``record_images=False``
 IMAGE_TOPICS_REGEX = '/stereo/.*/image_raw'
+#: what :meth:`ExperimentGraph.start` waits for, in order: (key, description)
+START_STAGES = (
+    ('pty', 'the motor emulator pty'),
+    ('joint_states', 'joint states from the driver'),
+    ('head_pose', 'head poses from the vision node'),
+    ('joint_velocity_command', 'commands from the controller'),
+)
 #: the controller's node name (its ~/activate service)
 CONTROLLER_NODE = 'controller_node'
 
@@ -90,9 +97,12 @@ class GraphObserver:
 
     def __init__(self, env_domain, topics=ALL_TOPICS):
         import rclpy
+        import rclpy.signals
         from snake_common.node_runtime import make_executor
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=int(env_domain))
+        # No rclpy signal handlers: SIGINT is the command's to handle (it stops the graph).
+        rclpy.init(context=self.context, domain_id=int(env_domain),
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         # A passive observer: no parameter services, no rosout (less work on 2 cores).
         self.node = rclpy.create_node('experiment_observer', context=self.context,
                                       start_parameter_services=False, enable_rosout=False)
@@ -197,8 +207,8 @@ class ExperimentGraph:
         self.experiment = experiment
         self.run_dir = os.path.abspath(run_dir)
         self.record = record
-        # Raw stereo images are 110 MB/s: recorded only on request (the poses measured from
-        # them are always recorded).
+        # Raw stereo images are 110 MB/s before compression: here recorded only on request
+        # (``snake experiment`` asks for them unless --no-images; the poses are always recorded).
         self.record_images = record_images
         self.env = ros_environment(domain_id)
         # The in-process observer must discover on loopback only, with the same transports.
@@ -311,21 +321,29 @@ class ExperimentGraph:
                                  f'in {self.run_dir}/logs')
             time.sleep(0.02)
 
-    def start(self, timeout=60.0):
-        """Start every process and wait until the loop is closed (but not yet activated)."""
+    def start(self, timeout=60.0, on_stage=None):
+        """Start every process and wait until the loop is closed (but not yet activated).
+
+        ``on_stage(what, reached)`` (optional) is called before waiting for each of
+        :data:`START_STAGES` (``reached=False``) and once it is reached (``reached=True``)."""
+        on_stage = on_stage or (lambda what, reached: None)
         self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics)
         if self.record:
             self.start_process('recorder')
         self.start_process('sim')
-        self.wait_for(lambda: os.path.islink(self.port_link), timeout, 'the motor emulator pty')
-        for name in ('driver', 'vision', 'controller'):
-            self.start_process(name)
         observer = self.observer
-        for key, what in (('joint_states', 'joint states from the driver'),
-                          ('head_pose', 'head poses from the vision node'),
-                          ('joint_velocity_command', 'commands from the controller')):
-            if key in self.observed_topics:
-                self.wait_for(lambda key=key: observer.count(key) > 10, timeout, what)
+        conditions = {'pty': lambda: os.path.islink(self.port_link)}
+        for key in ('joint_states', 'head_pose', 'joint_velocity_command'):
+            conditions[key] = lambda key=key: observer.count(key) > 10
+        for key, what in START_STAGES:
+            if key != 'pty' and key not in self.observed_topics:
+                continue
+            on_stage(what, False)
+            self.wait_for(conditions[key], timeout, what)
+            on_stage(what, True)
+            if key == 'pty':
+                for name in ('driver', 'vision', 'controller'):
+                    self.start_process(name)
 
     def activate(self, active=True, timeout=20.0):
         """Call the controller's ``~/activate`` service (t = 0 of the trajectory)."""

@@ -69,7 +69,10 @@ def build_series(experiment, observer_series, activated_at):
 
 
 def summarize(series, transient=5.0):
-    """Figures of merit after the transient (``t >= transient``)."""
+    """Figures of merit after the transient (``t >= transient``); a run shorter than the transient
+    is summarised as a whole (``transient_s`` says from when)."""
+    if series.t.size and not np.any(series.t >= transient):
+        transient = float(series.t[0])
     settled = series.t >= transient
     position_error = np.linalg.norm(series.true_head[:, :2] - series.desired_head[:, :2], axis=1)
     attitude_error = wrap_angle(series.true_head[:, 2] - series.desired_head[:, 2])

@@ -1,0 +1,97 @@
+"""``snake experiment`` as a user runs it: progress on a pipe, and Ctrl-C (SIGINT) mid-run."""
+import os
+import signal
+import subprocess
+import sys
+import threading
+
+from snake_graph.graph import START_STAGES, ros_environment
+from test.support import wait_for
+
+
+def snake_experiment(run_dir, *options):
+    env = ros_environment(int(os.environ['ROS_DOMAIN_ID']))
+    return subprocess.Popen(
+        [sys.executable, '-m', 'snake_cli.main', 'experiment', '--scenario', 'case2',
+         '--no-record', '--out', str(run_dir), *options],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+class OutputReader:
+    """Collects a process's stdout lines in a thread (so a test can wait on one)."""
+
+    def __init__(self, stream):
+        self.lines = []
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream):
+        for line in stream:
+            self.lines.append(line.rstrip('\n'))
+
+    def join(self):
+        self._thread.join(timeout=10.0)
+        return self.lines
+
+
+def children(pid):
+    """Process ids whose parent is ``pid`` (from /proc)."""
+    found = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                with open(f'/proc/{entry}/stat', encoding='utf-8') as stream:
+                    # pid (comm) state ppid ...: comm may hold spaces, so split after ')'
+                    ppid = int(stream.read().rsplit(')', 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            if ppid == pid:
+                found.append(int(entry))
+    return found
+
+
+def alive(pid):
+    try:
+        with open(f'/proc/{pid}/stat', encoding='utf-8') as stream:
+            return stream.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+def test_piped_output_names_each_start_up_stage_in_order_then_the_run(tmp_path):
+    process = snake_experiment(tmp_path / 'run', '--duration', '3')
+    output, errors = process.communicate(timeout=240)
+    assert process.returncode == 0, errors
+    lines = output.splitlines()
+    assert not any('\r' in line or '\x1b' in line for line in lines)   # plain lines
+    ready = [line for line in lines if line.startswith('ready: ')]
+    assert [line.split(': ', 1)[1].rsplit(' (', 1)[0] for line in ready] == \
+        [what for _, what in START_STAGES]
+    running = lines.index('loop closed and controller activated: running')
+    assert lines.index(ready[-1]) < running
+    assert any(line.lstrip().startswith('t = ') for line in lines[running:])
+    assert (tmp_path / 'run' / 'summary.json').is_file()
+
+
+def test_sigint_mid_run_stops_every_node_keeps_the_run_folder_and_exits_130(tmp_path):
+    run_dir = tmp_path / 'run'
+    process = snake_experiment(run_dir, '--duration', '120')
+    reader = OutputReader(process.stdout)
+    try:
+        wait_for(lambda: any(line.lstrip().startswith('t = ') for line in reader.lines), 180.0,
+                 what='the run to start')
+        nodes = children(process.pid)
+        assert len(nodes) == 4, nodes               # sim, driver, vision, controller
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=60) == 130
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    errors = process.stderr.read()
+    reader.join()
+    assert 'interrupted' in errors and str(run_dir) in errors
+    assert not [pid for pid in nodes if alive(pid)]
+    logs = sorted(os.listdir(run_dir / 'logs'))
+    assert logs == ['controller.log', 'driver.log', 'sim.log', 'vision.log']
+    assert all((run_dir / 'logs' / name).stat().st_size > 0 for name in logs)
