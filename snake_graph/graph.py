@@ -88,6 +88,19 @@ def params_file_values(name):
     return dict(values)
 
 
+def without_images(exclude_regex):
+    """The recorder's ``exclude_regex`` that also leaves out the raw images.
+
+    >>> without_images('')
+    '/stereo/.*/image_raw'
+    >>> without_images('/rosout')
+    '(?:/rosout)|(?:/stereo/.*/image_raw)'
+    """
+    if not exclude_regex:
+        return IMAGE_TOPICS_REGEX
+    return f'(?:{exclude_regex})|(?:{IMAGE_TOPICS_REGEX})'
+
+
 class GraphObserver:
     """In-process rclpy node recording what the evaluation needs (own context, own thread)."""
 
@@ -240,9 +253,10 @@ class ExperimentGraph:
             'controller': dict(self.controller_overrides),
         }
         if self.record:
-            overrides['recorder'] = {'output': os.path.join(self.run_dir, 'bag'),
-                                     'exclude_regex': '' if self.record_images else
-                                     IMAGE_TOPICS_REGEX}
+            overrides['recorder'] = {'output': os.path.join(self.run_dir, 'bag')}
+            if not self.record_images:
+                overrides['recorder']['exclude_regex'] = without_images(
+                    params_file_values('recorder').get('exclude_regex', ''))
         return overrides
 
     def parameters(self):
