@@ -59,9 +59,10 @@ def alive(pid):
 
 
 def test_piped_output_names_each_start_up_stage_in_order_then_the_run(tmp_path):
-    process = snake_experiment(tmp_path / 'run', '--duration', '3')
+    process = snake_experiment(tmp_path / 'run', '--duration', '3', '--record-images')
     output, errors = process.communicate(timeout=240)
     assert process.returncode == 0, errors
+    assert '--record-images is the default now' in errors        # still accepted
     lines = output.splitlines()
     assert not any('\r' in line or '\x1b' in line for line in lines)   # plain lines
     ready = [line for line in lines if line.startswith('ready: ')]
