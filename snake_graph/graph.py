@@ -28,6 +28,7 @@ import yaml
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
 from snake_common.config import config_path
+from snake_common.yaml_values import read_yaml_section
 from snake_graph.dds_profile import RESTART_PARTICIPANT_IDS, write_profile_with_participant_id
 from snake_graph.errors import GraphError
 
@@ -39,6 +40,20 @@ NODE_MODULES = {
     'controller': 'snake_control.controller_node',
     'recorder': 'snake_bag.recorder_node',
 }
+#: process name -> its params file in config/ (``/**: ros__parameters:`` form)
+PARAMS_FILES = {
+    'driver': ('driver', 'driver_params.yaml'),
+    'recorder': ('recorder.yaml',),
+}
+#: the topics left out of the bag by ``record_images=False``
+IMAGE_TOPICS_REGEX = '/stereo/.*/image_raw'
+#: what :meth:`ExperimentGraph.start` waits for, in order: (key, description)
+START_STAGES = (
+    ('pty', 'the motor emulator pty'),
+    ('joint_states', 'joint states from the driver'),
+    ('head_pose', 'head poses from the vision node'),
+    ('joint_velocity_command', 'commands from the controller'),
+)
 #: the controller's node name (its ~/activate service)
 CONTROLLER_NODE = 'controller_node'
 
@@ -57,6 +72,35 @@ def ros_environment(domain_id=None):
     return env
 
 
+def params_file_values(name):
+    """The ``ros__parameters`` of process ``name``'s params file in config/ ({} if it has none).
+
+    >>> params_file_values('driver')['cycle_rate']
+    200.0
+    """
+    if name not in PARAMS_FILES:
+        return {}
+    path = config_path(*PARAMS_FILES[name])
+    section = read_yaml_section(path, '/**', GraphError, f'{name} params file')
+    values = section.get('ros__parameters')
+    if not isinstance(values, dict):
+        raise GraphError(f'{name} params file {path!r} has no "/**: ros__parameters:" mapping')
+    return dict(values)
+
+
+def without_images(exclude_regex):
+    """The recorder's ``exclude_regex`` that also leaves out the raw images.
+
+    >>> without_images('')
+    '/stereo/.*/image_raw'
+    >>> without_images('/rosout')
+    '(?:/rosout)|(?:/stereo/.*/image_raw)'
+    """
+    if not exclude_regex:
+        return IMAGE_TOPICS_REGEX
+    return f'(?:{exclude_regex})|(?:{IMAGE_TOPICS_REGEX})'
+
+
 class GraphObserver:
     """In-process rclpy node recording what the evaluation needs (own context, own thread)."""
 
@@ -66,9 +110,12 @@ class GraphObserver:
 
     def __init__(self, env_domain, topics=ALL_TOPICS):
         import rclpy
+        import rclpy.signals
         from snake_common.node_runtime import make_executor
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=int(env_domain))
+        # No rclpy signal handlers: SIGINT is the command's to handle (it stops the graph).
+        rclpy.init(context=self.context, domain_id=int(env_domain),
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         # A passive observer: no parameter services, no rosout (less work on 2 cores).
         self.node = rclpy.create_node('experiment_observer', context=self.context,
                                       start_parameter_services=False, enable_rosout=False)
@@ -173,8 +220,8 @@ class ExperimentGraph:
         self.experiment = experiment
         self.run_dir = os.path.abspath(run_dir)
         self.record = record
-        # Raw stereo images are 110 MB/s: recorded only on request (the poses measured from
-        # them are always recorded).
+        # Raw stereo images are 110 MB/s before compression: here recorded only on request
+        # (``snake experiment`` asks for them unless --no-images; the poses are always recorded).
         self.record_images = record_images
         self.env = ros_environment(domain_id)
         # The in-process observer must discover on loopback only, with the same transports.
@@ -194,26 +241,40 @@ class ExperimentGraph:
         os.makedirs(os.path.join(self.run_dir, 'logs'), exist_ok=True)
 
     # -- parameters ----------------------------------------------------------------------------
-    def parameters(self):
-        """name -> parameter dict of each node (written as ROS params YAML)."""
-        experiment = self.experiment
-        # Every controller parameter, checked before any process starts.
-        controller = experiment.controller.with_changes(self.controller_overrides) \
-            .ros_parameters()
-        parameters = {
-            'sim': {'experiment': experiment.source, 'port_link': self.port_link},
-            'driver': {'port': self.port_link, 'joint_table': experiment.joint_table_path,
-                       'latency_timer_ms': 4.0, 'cycle_rate': 200.0},
+    def overrides(self):
+        """name -> what this run sets on top of the node's params file in config/ (only what the
+        simulated robot and the run folder need)."""
+        overrides = {
+            'sim': {'experiment': self.experiment.source, 'port_link': self.port_link},
+            # The emulator answers at once: a short FTDI latency timer, as with a tuned U2D2.
+            'driver': {'port': self.port_link, 'joint_table': self.experiment.joint_table_path,
+                       'latency_timer_ms': 4.0},
             'vision': {},
-            'controller': controller,
+            'controller': dict(self.controller_overrides),
         }
         if self.record:
-            parameters['recorder'] = {'output': os.path.join(self.run_dir, 'bag'),
-                                      'exclude_regex': '' if self.record_images else
-                                      '/stereo/.*/image_raw'}
+            overrides['recorder'] = {'output': os.path.join(self.run_dir, 'bag')}
+            if not self.record_images:
+                overrides['recorder']['exclude_regex'] = without_images(
+                    params_file_values('recorder').get('exclude_regex', ''))
+        return overrides
+
+    def parameters(self):
+        """name -> parameter dict of each node (written as ROS params YAML): the node's params
+        file in config/ (:data:`PARAMS_FILES`), or for the controller the experiment's
+        controller section, with :meth:`overrides` applied."""
+        overrides = self.overrides()
+        # Every controller parameter, checked before any process starts.
+        parameters = {'controller': self.experiment.controller.with_changes(
+            overrides.pop('controller')).ros_parameters()}
+        for name, values in overrides.items():
+            parameters[name] = {**params_file_values(name), **values}
         return parameters
 
-    def _write_parameters(self, name, values):
+    def write_params_file(self, name):
+        """Write process ``name``'s parameters to ``params/<name>.yaml`` in the run folder (so the
+        run can be repeated by hand); returns its path."""
+        values = self.parameters()[name]
         path = os.path.join(self.run_dir, 'params', f'{name}.yaml')
         with open(path, 'w', encoding='utf-8') as stream:
             # '/**' matches the node whatever its name or namespace.
@@ -225,9 +286,8 @@ class ExperimentGraph:
         """(Re)start one node process with its parameter file; output goes to logs/<name>.log.
 
         A restart gets a participant ID of its own (:mod:`snake_graph.dds_profile` says why)."""
-        values = self.parameters()[name]
         arguments = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--params-file',
-                     self._write_parameters(name, values)]
+                     self.write_params_file(name)]
         env = self.env
         if name in self.processes:
             env = dict(self.env, FASTRTPS_DEFAULT_PROFILES_FILE=self._restart_profile(name))
@@ -275,21 +335,29 @@ class ExperimentGraph:
                                  f'in {self.run_dir}/logs')
             time.sleep(0.02)
 
-    def start(self, timeout=60.0):
-        """Start every process and wait until the loop is closed (but not yet activated)."""
+    def start(self, timeout=60.0, on_stage=None):
+        """Start every process and wait until the loop is closed (but not yet activated).
+
+        ``on_stage(what, reached)`` (optional) is called before waiting for each of
+        :data:`START_STAGES` (``reached=False``) and once it is reached (``reached=True``)."""
+        on_stage = on_stage or (lambda what, reached: None)
         self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics)
         if self.record:
             self.start_process('recorder')
         self.start_process('sim')
-        self.wait_for(lambda: os.path.islink(self.port_link), timeout, 'the motor emulator pty')
-        for name in ('driver', 'vision', 'controller'):
-            self.start_process(name)
         observer = self.observer
-        for key, what in (('joint_states', 'joint states from the driver'),
-                          ('head_pose', 'head poses from the vision node'),
-                          ('joint_velocity_command', 'commands from the controller')):
-            if key in self.observed_topics:
-                self.wait_for(lambda key=key: observer.count(key) > 10, timeout, what)
+        conditions = {'pty': lambda: os.path.islink(self.port_link)}
+        for key in ('joint_states', 'head_pose', 'joint_velocity_command'):
+            conditions[key] = lambda key=key: observer.count(key) > 10
+        for key, what in START_STAGES:
+            if key != 'pty' and key not in self.observed_topics:
+                continue
+            on_stage(what, False)
+            self.wait_for(conditions[key], timeout, what)
+            on_stage(what, True)
+            if key == 'pty':
+                for name in ('driver', 'vision', 'controller'):
+                    self.start_process(name)
 
     def activate(self, active=True, timeout=20.0):
         """Call the controller's ``~/activate`` service (t = 0 of the trajectory)."""
