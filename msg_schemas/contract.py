@@ -3,8 +3,14 @@
 Conventions (``docs/conventions.md``): standard message types only, SI units, radians, frame
 ``world`` = the floor with z up.  ``type_name`` is the ROS 2 type string ``pkg/msg/Type``.
 
-Pure Python: importing this module does not import rclpy; ``message_class`` and ``qos_profile``
-do, when called.
+Pure Python: importing this module does not import rclpy; ``message_class``, ``qos_profile``
+and ``subscription_qos_profile`` do, when called.
+
+Publishers offer ``qos_profile()``; every subscriber in the graph requests
+``subscription_qos_profile()``.  For sensor streams (images, camera info, joint states) that is
+best effort at the same depth, as REP 2003 asks: a best-effort request matches a reliable and a
+best-effort offer alike, so a camera driver publishing with the sensor-data profile is heard
+(docs/qos.md).
 
 Example::
 
@@ -29,6 +35,8 @@ class TopicSpec:
 
     ``rate_hz`` is the nominal publish rate (0 = event driven); ``depth`` is the history depth
     publishers and subscribers use, sized so that a Python subscriber does not drop at that rate.
+    ``reliability`` is what publishers offer; ``subscription_reliability`` what subscribers
+    request (``None``: the same as offered).
     """
 
     key: str
@@ -40,6 +48,7 @@ class TopicSpec:
     durability: str = VOLATILE
     depth: int = 10
     description: str = ''
+    subscription_reliability: str = None
 
     def message_class(self):
         """The rclpy message class, e.g. ``sensor_msgs.msg.JointState``."""
@@ -51,8 +60,25 @@ class TopicSpec:
                                 durability=self.durability)
 
     def qos_profile(self):
-        """An ``rclpy.qos.QoSProfile`` matching this spec (imports rclpy)."""
+        """The ``rclpy.qos.QoSProfile`` publishers offer (imports rclpy)."""
         return profile_from_dict(self.qos_dict())
+
+    def subscription_qos_dict(self):
+        """The QoS subscribers request, in the rosbag2 form: the offer's depth and durability
+        (volatile matches every durability offered) with ``subscription_reliability``.
+
+        >>> TOPICS['left_image'].subscription_qos_dict()['reliability']
+        'best_effort'
+        >>> TOPICS['head_pose'].subscription_qos_dict() == TOPICS['head_pose'].qos_dict()
+        True
+        """
+        return qos_profile_dict(depth=self.depth,
+                                reliability=self.subscription_reliability or self.reliability,
+                                durability=self.durability)
+
+    def subscription_qos_profile(self):
+        """The ``rclpy.qos.QoSProfile`` subscribers request (imports rclpy)."""
+        return profile_from_dict(self.subscription_qos_dict())
 
 
 def message_class(type_name):
@@ -74,11 +100,13 @@ def message_class(type_name):
 # History depths: a second of messages.  A reliable publisher drops a sample that a subscriber has
 # not acknowledged once its history wraps, so the depth is how long a subscriber (the recorder
 # writing 100 MB/s, a node in a GC pause) may stall without losing any.  Images get half a second
-# (30 x 0.9 MB per publisher and subscriber).
+# (30 x 0.9 MB per publisher and subscriber).  Sensor streams are requested best effort
+# (REP 2003) at the same depth: the reader's history still holds the burst it held.
 _SPECS = [
     # driver
     TopicSpec('joint_states', '/snake/joint_states', 'sensor_msgs/msg/JointState', 'driver_node',
               200.0, depth=depth_for_rate(200.0),
+              subscription_reliability=BEST_EFFORT,
               description='All joints (active and passive): position [rad], velocity [rad/s], '
                           'stamped at bus read time.'),
     TopicSpec('joint_velocity_command', '/snake/joint_velocity_command',
@@ -98,14 +126,18 @@ _SPECS = [
               description='Triangulated 3-D marker points in frame world (orientation identity).'),
     TopicSpec('left_image', '/stereo/left/image_raw', 'sensor_msgs/msg/Image', 'camera', 60.0,
               depth=depth_for_rate(60.0, seconds=0.5),
+              subscription_reliability=BEST_EFFORT,
               description='Left camera image (bgr8, rgb8 or mono8).'),
     TopicSpec('left_camera_info', '/stereo/left/camera_info', 'sensor_msgs/msg/CameraInfo',
               'camera', 60.0, depth=depth_for_rate(60.0),
+              subscription_reliability=BEST_EFFORT,
               description='Left camera calibration (rectified stereo: P used).'),
     TopicSpec('right_image', '/stereo/right/image_raw', 'sensor_msgs/msg/Image', 'camera', 60.0,
-              depth=depth_for_rate(60.0, seconds=0.5), description='Right camera image.'),
+              depth=depth_for_rate(60.0, seconds=0.5), subscription_reliability=BEST_EFFORT,
+              description='Right camera image.'),
     TopicSpec('right_camera_info', '/stereo/right/camera_info', 'sensor_msgs/msg/CameraInfo',
               'camera', 60.0, depth=depth_for_rate(60.0),
+              subscription_reliability=BEST_EFFORT,
               description='Right camera calibration (P carries -f*baseline in P[0,3]).'),
     # controller: what a user watches and plots (labels in layout.dim[0].label, comma separated)
     TopicSpec('controller_reference', '/snake/controller/reference',
