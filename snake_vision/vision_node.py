@@ -1,6 +1,7 @@
 """``vision_node``: head pose (x_h, y_h, theta_h) from the stereo markers.
 
-Subscribes (``msg_schemas.contract``): ``left_image``, ``right_image`` (bgr8, rgb8, mono8),
+Subscribes (``msg_schemas.contract``, best effort: reliable and sensor-data cameras alike):
+``left_image``, ``right_image`` (bgr8, rgb8, mono8),
 ``left_camera_info``, ``right_camera_info`` (rectified stereo; the ``P`` matrices are used, the
 latest valid pair of CameraInfo applies).  Publishes ``head_pose`` (PoseStamped, frame
 ``world``, stamp = the left image stamp, position ``(x_h, y_h, 0)``, yaw quaternion of
@@ -8,7 +9,9 @@ latest valid pair of CameraInfo applies).  Publishes ``head_pose`` (PoseStamped,
 order of the marker YAML, identity orientations) and ``diagnostics`` (detection rate,
 reprojection error, latency = time of publishing minus the image stamp on this node's clock,
 processing time = time of publishing minus the start of the callback of the pair's second
-image: a wait behind the first image's tracking-window search is not in it, the latency is).
+image: a wait behind the first image's tracking-window search is not in it, the latency is;
+a second status ``vision_node: QoS`` once a peer's QoS is incompatible:
+:mod:`msg_schemas.qos_events`).
 
 Images are paired by stamp within ``stamp_tolerance``.  Pairs that arrive before the first
 CameraInfo wait (at most ``max_pending_pairs``).  A pair that cannot be measured (a marker
@@ -29,6 +32,7 @@ from geometry_msgs.msg import Pose, PoseArray, PoseStamped
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import yaw_quaternion
+from msg_schemas.qos_events import IncompatibleQosReporter
 from snake_common.config import ConfigError, resolve_config
 from snake_common.node_runtime import run_node
 from snake_common.parameters import diagnostic_level, parameter_descriptor
@@ -93,29 +97,35 @@ class VisionNode(Node):
         self._last_image_ns = {LEFT: started_ns, RIGHT: started_ns}
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        def qos(key):
-            return TOPICS[key].qos_profile()
-        self._pose_publisher = self.create_publisher(
-            PoseStamped, TOPICS['head_pose'].name, qos('head_pose'))
-        self._markers_publisher = self.create_publisher(
-            PoseArray, TOPICS['head_markers'].name, qos('head_markers'))
-        self._diagnostics_publisher = self.create_publisher(
-            DiagnosticArray, TOPICS['diagnostics'].name, qos('diagnostics'))
-        image_class = TOPICS['left_image'].message_class()
-        info_class = TOPICS['left_camera_info'].message_class()
+        # Publishers offer the contract's QoS, subscriptions request its subscription QoS (best
+        # effort for the cameras: a sensor-data camera is heard too); a peer whose profile still
+        # does not match is reported in the log and the diagnostics (msg_schemas.qos_events).
+        self.qos_events = IncompatibleQosReporter(self, NODE_NAME,
+                                                  self.get_parameter('warning_period').value)
+
+        def publisher(message_class, key):
+            spec = TOPICS[key]
+            profile = spec.qos_profile()
+            return self.create_publisher(
+                message_class, spec.name, profile,
+                event_callbacks=self.qos_events.publisher_callbacks(spec.name, profile))
+
+        def subscribe(key, callback, **options):
+            spec = TOPICS[key]
+            profile = spec.subscription_qos_profile()
+            self.create_subscription(
+                spec.message_class(), spec.name, callback, profile,
+                event_callbacks=self.qos_events.subscription_callbacks(spec.name, profile),
+                **options)
+        self._pose_publisher = publisher(PoseStamped, 'head_pose')
+        self._markers_publisher = publisher(PoseArray, 'head_markers')
+        self._diagnostics_publisher = publisher(DiagnosticArray, 'diagnostics')
         # Raw CDR, read in place (snake_vision.image_cdr): rclpy's own conversion of an image
         # costs more than measuring the pose (measured: docs/vision.md, section 3).
-        self.create_subscription(image_class, TOPICS['left_image'].name,
-                                 lambda m: self._on_raw_image(LEFT, m), qos('left_image'),
-                                 raw=True)
-        self.create_subscription(image_class, TOPICS['right_image'].name,
-                                 lambda m: self._on_raw_image(RIGHT, m), qos('right_image'),
-                                 raw=True)
-        self.create_subscription(info_class, TOPICS['left_camera_info'].name,
-                                 lambda m: self._on_camera_info(LEFT, m), qos('left_camera_info'))
-        self.create_subscription(info_class, TOPICS['right_camera_info'].name,
-                                 lambda m: self._on_camera_info(RIGHT, m),
-                                 qos('right_camera_info'))
+        subscribe('left_image', lambda m: self._on_raw_image(LEFT, m), raw=True)
+        subscribe('right_image', lambda m: self._on_raw_image(RIGHT, m), raw=True)
+        subscribe('left_camera_info', lambda m: self._on_camera_info(LEFT, m))
+        subscribe('right_camera_info', lambda m: self._on_camera_info(RIGHT, m))
         self.create_timer(self.get_parameter('diagnostics_period').value,
                           self._publish_diagnostics)
         self.get_logger().info(
@@ -137,6 +147,7 @@ class VisionNode(Node):
                     return SetParametersResult(successful=False,
                                                reason='warning_period must be >= 0 s')
                 self.throttle.period = float(parameter.value)
+                self.qos_events.period = float(parameter.value)
             elif parameter.name == 'max_pending_pairs':
                 if parameter.value < 0:
                     return SetParametersResult(successful=False,
@@ -242,6 +253,9 @@ class VisionNode(Node):
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [status]
+        qos_status = self.qos_events.diagnostic_status()
+        if qos_status is not None:
+            array.status.append(qos_status)
         self._diagnostics_publisher.publish(array)
 
 

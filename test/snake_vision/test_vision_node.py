@@ -7,6 +7,8 @@ import threading
 
 import cv2
 import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus as DiagnosticStatusLevel
 from builtin_interfaces.msg import Time
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -219,3 +221,78 @@ def test_missing_images_are_reported_by_topic_not_silent(ros_context):
     both = statuses(lambda m: left_topic in m and right_topic in m)[0]
     assert both.level == DiagnosticStatus.WARN and '0 left, 0 right' in both.message
     assert vision.statistics.pairs == 0
+
+
+@pytest.mark.parametrize('reliability', ['reliable', 'best_effort'])
+def test_a_reliable_and_a_sensor_data_camera_both_yield_poses(ros_context, reliability):
+    """REP 2003: camera drivers often publish best effort (the sensor-data profile); the vision
+    node's best-effort subscriptions match such a camera as well as a reliable one."""
+    from rclpy.qos import ReliabilityPolicy
+
+    from snake_vision.vision_node import VisionNode
+    renderer = default_renderer()
+    q = configuration(0.4, 0.7, -0.8)
+    left, right = renderer.render(q, np.random.default_rng(7))
+    vision = VisionNode(context=ros_context)
+    tester = Node(f'vision_{reliability}_camera', context=ros_context)
+    publishers = {}
+    for key in CAMERA_KEYS:
+        profile = TOPICS[key].qos_profile()
+        profile.reliability = ReliabilityPolicy[reliability.upper()]
+        publishers[key] = tester.create_publisher(TOPICS[key].message_class(), TOPICS[key].name,
+                                                  profile)
+    poses = []
+    _subscribe(tester, 'head_pose', poses)
+    infos = renderer.camera_info_messages()
+    with _spinning(ros_context, vision, tester):
+        wait_for(lambda: all(p.get_subscription_count() >= 1 for p in publishers.values())
+                 and tester.count_publishers(TOPICS['head_pose'].name) >= 1, timeout=10,
+                 what=f'DDS matching of a {reliability} camera')
+        second = 0
+
+        def send_pair():
+            # Best effort may lose a sample: keep sending pairs until a pose comes back.
+            nonlocal second
+            second += 1
+            publishers['left_camera_info'].publish(infos[0])
+            publishers['right_camera_info'].publish(infos[1])
+            stamp = Time(sec=second, nanosec=0)
+            publishers['left_image'].publish(array_to_image(left, 'bgr8', stamp))
+            publishers['right_image'].publish(array_to_image(right, 'bgr8', stamp))
+            return poses
+        wait_for(send_pair, timeout=20, interval=0.2, what=f'a pose from a {reliability} camera')
+    assert vision.qos_events.events == {}
+    assert abs(poses[0].pose.position.x - q[0]) < 1e-3
+    assert abs(poses[0].pose.position.y - q[1]) < 1e-3
+
+
+def test_an_incompatible_peer_is_named_in_diagnostics_and_the_log(ros_context):
+    """A subscriber asking for transient-local head poses never matches the node's volatile
+    offer; both profiles and the policy are named in the diagnostics and a log line."""
+    from rclpy.qos import DurabilityPolicy
+
+    from snake_vision.vision_node import VisionNode
+    vision = VisionNode(context=ros_context,
+                        parameter_overrides=[Parameter('diagnostics_period', value=0.1)])
+    tester = Node('vision_transient_local_listener', context=ros_context)
+    requested = TOPICS['head_pose'].qos_profile()
+    requested.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    tester.create_subscription(TOPICS['head_pose'].message_class(), TOPICS['head_pose'].name,
+                               lambda message: None, requested)
+    diagnostics = []
+    _subscribe(tester, 'diagnostics', diagnostics)
+
+    def qos_status():
+        return next((s for d in list(diagnostics) for s in d.status
+                     if s.name == 'vision_node: QoS'), None)
+    with _spinning(ros_context, vision, tester):
+        status = wait_for(qos_status, timeout=10, what='a QoS status in the diagnostics')
+    assert status.level == DiagnosticStatusLevel.WARN
+    assert TOPICS['head_pose'].name in status.message
+    [text] = [kv.value for kv in status.values
+              if kv.key == f'publisher {TOPICS["head_pose"].name}']
+    assert 'DURABILITY' in text
+    assert 'this publisher offers reliable/volatile/keep_last 60' in text
+    assert ('subscription /vision_transient_local_listener requests '
+            'reliable/transient_local') in text
+    assert text in vision.qos_events.logged
