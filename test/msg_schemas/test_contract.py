@@ -29,3 +29,37 @@ def test_an_unknown_type_name_is_named_in_the_error(type_name):
     with pytest.raises(UnknownMessageTypeError, match=repr(type_name)) as caught:
         message_class(type_name)
     assert isinstance(caught.value, LookupError) and isinstance(caught.value, MsgSchemaError)
+
+
+SENSOR_STREAMS = ('joint_states', 'left_image', 'right_image', 'left_camera_info',
+                  'right_camera_info')
+
+
+@pytest.mark.parametrize('key', sorted(TOPICS))
+def test_every_subscription_qos_matches_the_contract_offer_at_the_same_depth(key):
+    from rclpy.qos import QoSCompatibility, qos_check_compatible
+    spec = TOPICS[key]
+    requested = spec.subscription_qos_profile()
+    assert requested.depth == spec.depth
+    assert requested.durability == spec.qos_profile().durability
+    # WARNING only says that liveliness is left to rmw's default on both sides.
+    assert qos_check_compatible(spec.qos_profile(), requested)[0] != QoSCompatibility.ERROR
+
+
+@pytest.mark.parametrize('key', SENSOR_STREAMS)
+def test_a_sensor_stream_subscription_matches_a_sensor_data_publisher_too(key):
+    """REP 2003: sensor data may be published best effort (``qos_profile_sensor_data``)."""
+    from rclpy.qos import QoSCompatibility, qos_check_compatible, qos_profile_sensor_data
+    spec = TOPICS[key]
+    assert spec.subscription_qos_dict()['reliability'] == 'best_effort'
+    assert qos_check_compatible(qos_profile_sensor_data,
+                                spec.subscription_qos_profile())[0] != QoSCompatibility.ERROR
+    assert qos_check_compatible(qos_profile_sensor_data, spec.qos_profile())[0] == (
+        QoSCompatibility.ERROR)   # what the reliable request of before did
+
+
+def test_only_sensor_streams_are_requested_best_effort_and_offers_stay_as_they_were():
+    best_effort = {key for key, spec in TOPICS.items()
+                   if spec.subscription_qos_dict()['reliability'] == 'best_effort'}
+    assert best_effort == set(SENSOR_STREAMS) | {'clock'}
+    assert all(TOPICS[key].reliability == 'reliable' for key in SENSOR_STREAMS)
