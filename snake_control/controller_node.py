@@ -38,6 +38,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose, planar_pose, stamp_seconds
+from msg_schemas.qos_events import IncompatibleQosReporter
 from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor
 from snake_common.warning_throttle import WarningThrottle
@@ -95,10 +96,15 @@ class ControllerNode(Node):
             publishers[key] = self.create_publisher(spec.message_class(), spec.name,
                                                     spec.qos_profile())
         self.publishers_ = publishers
+        # The contract's subscription QoS (joint states best effort: a sensor-data driver is
+        # heard); a publisher whose QoS still does not match goes to the log and diagnostics.
+        self.qos_events = IncompatibleQosReporter(self, 'controller_node')
         for key, callback in (('head_pose', self._on_pose), ('joint_states', self._on_joints)):
             spec = TOPICS[key]
-            self.create_subscription(spec.message_class(), spec.name, callback,
-                                     spec.qos_profile())
+            profile = spec.subscription_qos_profile()
+            self.create_subscription(
+                spec.message_class(), spec.name, callback, profile,
+                event_callbacks=self.qos_events.subscription_callbacks(spec.name, profile))
         self.create_service(SetBool, '~/activate', self._on_activate)
         # A reason's text changes every tick (an age), so the throttle keys on its cause.
         self._throttle = WarningThrottle(2.0, unit='tick(s)')
@@ -268,6 +274,9 @@ class ControllerNode(Node):
                           t=f'{result.t:.3f}')
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
+        qos_status = self.qos_events.diagnostic_status()
+        if qos_status is not None:
+            array.status.append(qos_status)
         array.header.stamp = self.get_clock().now().to_msg()
         self.publishers_['diagnostics'].publish(array)
 
