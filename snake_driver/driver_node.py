@@ -27,6 +27,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from msg_schemas.contract import TOPICS
+from msg_schemas.qos_events import IncompatibleQosReporter
 from snake_common.config import resolve_config
 from snake_common.node_runtime import run_node
 from snake_common.parameters import diagnostic_level, parameter_descriptor
@@ -95,10 +96,14 @@ class DriverNode(Node):
             TOPICS['diagnostics'].qos_profile())
         self.core = DriverCore(self.joint_table, settings, stamp=self.get_clock().now,
                                publish_state=self._publish_state, log=self._log)
+        # Commands stay reliable (the contract's subscription QoS); a commanding publisher whose
+        # QoS does not match (e.g. best effort) goes to the log and the diagnostics.
+        self.qos_events = IncompatibleQosReporter(self, NODE_NAME)
+        command = TOPICS['joint_velocity_command']
+        command_qos = command.subscription_qos_profile()
         self._command_subscription = self.create_subscription(
-            TOPICS['joint_velocity_command'].message_class(),
-            TOPICS['joint_velocity_command'].name, self._on_command,
-            TOPICS['joint_velocity_command'].qos_profile())
+            command.message_class(), command.name, self._on_command, command_qos,
+            event_callbacks=self.qos_events.subscription_callbacks(command.name, command_qos))
         self._estop_service = self.create_service(Trigger, '~/estop', self._on_estop)
         self._reset_service = self.create_service(Trigger, '~/reset_estop', self._on_reset)
         self._diagnostics_timer = self.create_timer(get('diagnostics_period').value,
@@ -191,6 +196,9 @@ class DriverNode(Node):
                 level=diagnostic_level(status.level), name=status.name, message=status.message,
                 hardware_id=status.hardware_id,
                 values=[KeyValue(key=key, value=value) for key, value in status.values.items()]))
+        qos_status = self.qos_events.diagnostic_status()
+        if qos_status is not None:
+            array.status.append(qos_status)
         self._diagnostics_publisher.publish(array)
 
 def main(argv=None):
