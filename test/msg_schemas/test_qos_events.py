@@ -33,7 +33,8 @@ def test_both_endpoints_report_a_best_effort_publisher_to_a_reliable_subscriptio
             event_callbacks=listener.subscription_callbacks(topic, requested))
         publisher_node.create_publisher(
             String, topic, offered, event_callbacks=talker.publisher_callbacks(topic, offered))
-        ros.spin_until(lambda: talker.events and listener.events, 10,
+        # A bool: spin_until checks the value after spinning, when an empty dict may have filled.
+        ros.spin_until(lambda: bool(talker.events) and bool(listener.events), 10,
                        what='incompatible-QoS events on both sides')
         status = listener.diagnostic_status()
         publisher_node.destroy_node()
