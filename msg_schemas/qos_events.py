@@ -4,7 +4,8 @@ A publisher and a subscription whose profiles do not match never connect and the
 nothing on the topic itself; rmw raises an incompatible-QoS event on both endpoints instead.
 :class:`IncompatibleQosReporter` hands out the event callbacks for a node's endpoints
 (``event_callbacks=`` of ``create_subscription`` / ``create_publisher``) and turns each event into
-a log line (at most one per topic and policy per ``period`` seconds) and a ``DiagnosticStatus``
+a log line (at most one per topic and policy per ``period`` seconds; deferred to the next
+diagnostics while discovery has not yet shown the peer) and a ``DiagnosticStatus``
 naming the topic, the policy and both sides' profiles (docs/qos.md).
 
 Imports rclpy when a reporter is made, not on import.
@@ -50,6 +51,8 @@ class IncompatibleQosReporter:
         self.events = OrderedDict()
         self._logged_at = {}
         self.logged = deque(maxlen=50)
+        self._raw = {}
+        self._unlogged = set()
 
     def subscription_callbacks(self, topic, profile):
         """``event_callbacks`` for a subscription to ``topic`` requesting ``profile``."""
@@ -66,8 +69,29 @@ class IncompatibleQosReporter:
     def report(self, endpoint, topic, profile, status):
         """Record one event (``status`` has ``last_policy_kind`` and ``total_count``), log it
         throttled; returns the text."""
-        from rclpy.qos import QoSCompatibility, qos_check_compatible, qos_policy_name_from_kind
+        from rclpy.qos import qos_policy_name_from_kind
         policy = qos_policy_name_from_kind(status.last_policy_kind)
+        self._raw[(endpoint, topic)] = (profile, policy, status.total_count)
+        self._unlogged.add((endpoint, topic))
+        text, peer_known = self._describe(endpoint, topic)
+        if peer_known:
+            self._log(endpoint, topic, policy, text)
+        return text
+
+    def _log(self, endpoint, topic, policy, text):
+        self._unlogged.discard((endpoint, topic))
+        now = self._node.get_clock().now().nanoseconds * 1e-9
+        key = (endpoint, topic, policy)
+        if now - self._logged_at.get(key, -float('inf')) >= self.period:
+            self._logged_at[key] = now
+            self.logged.append(text)
+            self._node.get_logger().warning(text)
+
+    def _describe(self, endpoint, topic):
+        """The text of the latest event of an endpoint with the peers the graph now holds, and
+        whether it holds any."""
+        from rclpy.qos import QoSCompatibility, qos_check_compatible
+        profile, policy, count = self._raw[(endpoint, topic)]
         own = describe_profile(profile_to_dict(profile))
         if endpoint == 'subscription':
             others = self._node.get_publishers_info_by_topic(topic)
@@ -81,23 +105,23 @@ class IncompatibleQosReporter:
                   f'{describe_profile(profile_to_dict(info.qos_profile))}'
                   for info, offered, requested in pairs
                   if qos_check_compatible(offered, requested)[0] == QoSCompatibility.ERROR]
-        text = (f'incompatible QoS on {topic} ({policy}, {status.total_count} so far): this '
-                f'{endpoint} {verbs[0]} {own}; '
-                + ('; '.join(remote) if remote else f'the {other_side} is no longer in the graph'))
-        self.events[(endpoint, topic)] = (text, status.total_count)
-        now = self._node.get_clock().now().nanoseconds * 1e-9
-        key = (endpoint, topic, policy)
-        if now - self._logged_at.get(key, -float('inf')) >= self.period:
-            self._logged_at[key] = now
-            self.logged.append(text)
-            self._node.get_logger().warning(text)
-        return text
+        # The event can come before discovery has put the peer in this node's graph.
+        text = (f'incompatible QoS on {topic} ({policy}, {count} so far): this {endpoint} '
+                f'{verbs[0]} {own}; '
+                + ('; '.join(remote) if remote else f'the {other_side} is not in the graph now'))
+        self.events[(endpoint, topic)] = (text, count)
+        return text, bool(remote)
 
     def diagnostic_status(self):
         """A WARN ``DiagnosticStatus`` ``<node>: QoS`` listing every endpoint that met an
-        incompatible peer, or ``None`` while none has."""
-        if not self.events:
+        incompatible peer (peers as the graph holds them now), or ``None`` while none has."""
+        if not self._raw:
             return None
+        for endpoint, topic in list(self._raw):
+            text, _ = self._describe(endpoint, topic)
+            if (endpoint, topic) in self._unlogged:
+                # Discovery had not shown the peer at the event: log now, peer or not.
+                self._log(endpoint, topic, self._raw[(endpoint, topic)][1], text)
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
         status = DiagnosticStatus(name=f'{self._node_name}: QoS', level=DiagnosticStatus.WARN)
         topics = sorted({topic for _, topic in self.events})
