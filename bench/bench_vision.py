@@ -109,10 +109,10 @@ def ros_latency(seconds=5.0):
     node.create_subscription(spec.message_class(), spec.name,
                              lambda m: poses.append(time.time_ns() - (m.header.stamp.sec * 10**9
                                                                       + m.header.stamp.nanosec)),
-                             spec.qos_profile())
+                             spec.subscription_qos_profile())
     spec = TOPICS['diagnostics']
     node.create_subscription(spec.message_class(), spec.name, diagnostics.append,
-                             spec.qos_profile())
+                             spec.subscription_qos_profile())
     try:
         deadline = time.monotonic() + 30.0
         while not poses and time.monotonic() < deadline:

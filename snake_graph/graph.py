@@ -136,7 +136,7 @@ class GraphObserver:
                 continue
             spec = TOPICS[key]
             self.node.create_subscription(spec.message_class(), spec.name,
-                                          self._counter(key, callback), spec.qos_profile())
+                                          self._counter(key, callback), spec.subscription_qos_profile())
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name='observer', daemon=True)
         self._thread.start()
