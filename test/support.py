@@ -94,3 +94,18 @@ class FakeClock:
 
     def __call__(self):
         return self.now
+
+
+def watch_diagnostics(ros, status_name):
+    """Subscribe the :class:`RosTestNode` ``ros`` to ``/diagnostics``; returns a function that
+    gives the first received status named ``status_name`` (``None`` before one arrives)."""
+    from msg_schemas.contract import TOPICS
+    spec = TOPICS['diagnostics']
+    received = []
+    ros.node.create_subscription(spec.message_class(), spec.name, received.append,
+                                 spec.subscription_qos_profile())
+
+    def status():
+        return next((entry for array in list(received) for entry in array.status
+                     if entry.name == status_name), None)
+    return status

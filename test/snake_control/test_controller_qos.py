@@ -2,12 +2,11 @@
 publisher (the sensor-data profile) is heard; a best-effort head-pose publisher cannot match the
 reliable request and is named, with both profiles, in the controller's diagnostics and log."""
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.node import Node
 from rclpy.qos import ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from msg_schemas.contract import TOPICS
-from test.support import RosTestNode
+from test.support import RosTestNode, watch_diagnostics
 
 
 def test_a_best_effort_joint_state_publisher_is_heard_a_best_effort_pose_is_reported():
@@ -21,14 +20,7 @@ def test_a_best_effort_joint_state_publisher_is_heard_a_best_effort_pose_is_repo
             profile.reliability = ReliabilityPolicy.BEST_EFFORT
             publishers[key] = ros.node.create_publisher(TOPICS[key].message_class(),
                                                         TOPICS[key].name, profile)
-        diagnostics = []
-        ros.node.create_subscription(TOPICS['diagnostics'].message_class(),
-                                     TOPICS['diagnostics'].name, diagnostics.append,
-                                     TOPICS['diagnostics'].subscription_qos_profile())
-
-        def qos_status():
-            return next((s for d in list(diagnostics) for s in d.status
-                         if s.name == 'controller_node: QoS'), None)
+        qos_status = watch_diagnostics(ros, 'controller_node: QoS')
         try:
             status = ros.spin_until(qos_status, 10, what='a QoS status in the diagnostics')
             joints = JointState(name=['joint_1'], position=[0.25])

@@ -7,7 +7,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import ReliabilityPolicy
 
 from msg_schemas.contract import TOPICS
-from test.support import RosTestNode
+from test.support import RosTestNode, watch_diagnostics
 
 
 def test_a_best_effort_command_publisher_is_reported_with_both_profiles():
@@ -20,14 +20,7 @@ def test_a_best_effort_command_publisher_is_reported_with_both_profiles():
         offered = command.qos_profile()
         offered.reliability = ReliabilityPolicy.BEST_EFFORT
         ros.node.create_publisher(command.message_class(), command.name, offered)
-        diagnostics = []
-        ros.node.create_subscription(TOPICS['diagnostics'].message_class(),
-                                     TOPICS['diagnostics'].name, diagnostics.append,
-                                     TOPICS['diagnostics'].subscription_qos_profile())
-
-        def qos_status():
-            return next((s for d in list(diagnostics) for s in d.status
-                         if s.name == 'driver_node: QoS'), None)
+        qos_status = watch_diagnostics(ros, 'driver_node: QoS')
         try:
             status = ros.spin_until(qos_status, 10, what='a QoS status in the diagnostics')
             logged = list(driver.qos_events.logged)
