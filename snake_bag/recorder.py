@@ -12,7 +12,11 @@ import re
 
 from msg_schemas.qos import depth_for_rate
 from snake_bag.errors import RecorderConfigError
-from snake_bag.writer_options import DEFAULT_CHUNK_SIZE, WriterOptions
+from snake_bag.writer_options import WriterOptions
+
+#: the recorder's storage options: WriterOptions' fields of the same names, defaults and types
+STORAGE_OPTIONS = ('compression', 'chunk_size', 'max_bag_size', 'max_bag_duration',
+                   'max_chunk_duration', 'fsync_period')
 
 
 @dataclass
@@ -27,12 +31,12 @@ class RecorderConfig:
     """
 
     output: str = ''
-    compression: str = 'lz4'
-    chunk_size: int = DEFAULT_CHUNK_SIZE
-    max_bag_size: int = 0
-    max_bag_duration: float = 0.0
-    max_chunk_duration: float = 1.0
-    fsync_period: float = 1.0
+    compression: str = WriterOptions.compression
+    chunk_size: int = WriterOptions.chunk_size
+    max_bag_size: int = WriterOptions.max_bag_size
+    max_bag_duration: float = WriterOptions.max_bag_duration
+    max_chunk_duration: float = WriterOptions.max_chunk_duration
+    fsync_period: float = WriterOptions.fsync_period
     topics: list = field(default_factory=list)
     regex: str = ''
     exclude_topics: list = field(default_factory=list)
@@ -72,11 +76,9 @@ class RecorderConfig:
         return self
 
     def writer_options(self):
-        return WriterOptions(compression=self.compression, chunk_size=int(self.chunk_size),
-                             max_bag_size=int(self.max_bag_size),
-                             max_bag_duration=float(self.max_bag_duration),
-                             max_chunk_duration=float(self.max_chunk_duration),
-                             fsync_period=float(self.fsync_period))
+        """The :class:`WriterOptions` of these storage options (each as the writer's type)."""
+        return WriterOptions(**{name: type(getattr(WriterOptions, name))(getattr(self, name))
+                                for name in STORAGE_OPTIONS})
 
     def output_folder(self, now=None):
         """``output``, or rosbag2's default name ``rosbag2_YYYY_MM_DD-HH_MM_SS``."""
