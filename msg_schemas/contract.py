@@ -17,6 +17,19 @@ Example::
     >>> from msg_schemas.contract import TOPICS
     >>> TOPICS['joint_states'].name
     '/snake/joint_states'
+
+Namespaces: ``name`` is the topic's name for a node in the root namespace, which is what every
+node runs in by default (so bags, YAML and scripts keep today's names).  Nodes create their
+topics with ``relative_name`` (no leading ``/``), so ``--ros-args -r __ns:=/snake2`` moves a
+whole robot's graph under ``/snake2``.  Two topics stay global, as ROS tools expect them:
+``/diagnostics`` (status names carry the node's full name) and ``/clock``::
+
+    >>> TOPICS['joint_states'].relative_name, TOPICS['diagnostics'].relative_name
+    ('snake/joint_states', '/diagnostics')
+    >>> TOPICS['left_image'].resolved_name('/snake2')
+    '/snake2/stereo/left/image_raw'
+    >>> contract_topic('/snake2/stereo/left/image_raw')
+    ('left_image', '/snake2')
 """
 from dataclasses import dataclass
 import importlib
@@ -50,6 +63,17 @@ class TopicSpec:
     description: str = ''
     subscription_reliability: str = None
 
+    @property
+    def relative_name(self):
+        """The name a node creates the topic with: relative (resolved in the node's
+        namespace), except for the global topics ``/diagnostics`` and ``/clock``."""
+        return self.name if self.key in GLOBAL_TOPICS else self.name.lstrip('/')
+
+    def resolved_name(self, namespace='/'):
+        """The full topic name for nodes in ``namespace`` (absolute, e.g. ``/snake2``;
+        ``/`` is the root namespace, where ``name`` is the result)."""
+        return resolve_in_namespace(self.relative_name, namespace)
+
     def message_class(self):
         """The rclpy message class, e.g. ``sensor_msgs.msg.JointState``."""
         return message_class(self.type_name)
@@ -79,6 +103,43 @@ class TopicSpec:
     def subscription_qos_profile(self):
         """The ``rclpy.qos.QoSProfile`` subscribers request (imports rclpy)."""
         return profile_from_dict(self.subscription_qos_dict())
+
+
+#: keys of the topics that stay global whatever a node's namespace (ROS convention)
+GLOBAL_TOPICS = frozenset({'diagnostics', 'clock'})
+
+
+def resolve_in_namespace(name, namespace='/'):
+    """ROS 2 name resolution of a topic ``name`` for a node in ``namespace`` (no remapping,
+    no ``~``): an absolute name stays, a relative one is put under the namespace.
+
+    >>> resolve_in_namespace('snake/head_pose', '/robot_b'), resolve_in_namespace('/clock', '/b')
+    ('/robot_b/snake/head_pose', '/clock')
+    >>> resolve_in_namespace('snake/head_pose', '/')
+    '/snake/head_pose'
+    """
+    if name.startswith('/'):
+        return name
+    if not namespace.startswith('/'):
+        raise ValueError(f'namespace {namespace!r} must be absolute (start with /)')
+    return namespace.rstrip('/') + '/' + name
+
+
+def contract_topic(topic_name):
+    """``(key, namespace)`` of the contract topic that ``topic_name`` is in some namespace,
+    or ``None`` (e.g. ``'/robot_b/snake/joint_states'`` -> ``('joint_states', '/robot_b')``)."""
+    for spec in _SPECS:
+        if spec.key in GLOBAL_TOPICS:
+            if topic_name == spec.name:
+                return spec.key, '/'
+            continue
+        if topic_name == spec.name:
+            return spec.key, '/'
+        if topic_name.endswith(spec.name) and topic_name[0] == '/':
+            namespace = topic_name[:-len(spec.name)]
+            if namespace and namespace != '/':
+                return spec.key, namespace
+    return None
 
 
 def message_class(type_name):

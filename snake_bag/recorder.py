@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import datetime
 import re
 
+from msg_schemas.contract import contract_topic
 from msg_schemas.qos import depth_for_rate
 from snake_bag.errors import RecorderConfigError
 from snake_bag.writer_options import WriterOptions
@@ -200,14 +201,16 @@ LARGE_MESSAGE_TYPES = frozenset({
 def queue_depth_for(topic_name, config, contract_topics, type_name=None):
     """Subscription history depth for ``topic_name`` (of type ``type_name``).
 
-    Contract topics: ``queue_seconds`` of the contract rate (at least the contract depth and
+    Contract topics (in any namespace): ``queue_seconds`` of the contract rate (at least the contract depth and
     ``min_queue_depth``).  Small-message topics get at least ``queue_depth`` whatever their rate
     (a 1 kHz topic of unknown rate gets a full second; a small message costs a few hundred
     bytes of history).  A large-message topic of unknown rate gets ``min_queue_depth``.
     """
     large = type_name in LARGE_MESSAGE_TYPES
+    in_namespace = contract_topic(topic_name)   # e.g. /snake2/snake/joint_states
     for spec in contract_topics.values():
-        if spec.name == topic_name and spec.rate_hz > 0:
+        same = spec.name == topic_name or (in_namespace and in_namespace[0] == spec.key)
+        if same and spec.rate_hz > 0:
             depth = max(int(config.min_queue_depth), spec.depth,
                         depth_for_rate(spec.rate_hz, config.queue_seconds,
                                            int(config.min_queue_depth)))

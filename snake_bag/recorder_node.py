@@ -48,7 +48,7 @@ from snake_bag.bag_writer import BagWriter
 from snake_bag.errors import BagError
 from snake_bag.queued_writer import QueuedBagWriter
 from snake_common.node_runtime import run_node
-from snake_common.parameters import parameter_descriptor
+from snake_common.parameters import parameter_descriptor, status_name_prefix
 
 NODE_NAME = 'recorder'
 #: recorder.PARAMETERS' kinds as snake_common.parameters names them
@@ -274,7 +274,7 @@ class RecorderNode(Node):
     def publish_diagnostics(self):
         self.poll_events()
         written = self.written_counts()
-        status = DiagnosticStatus(name=f'{self.get_name()}: bag', hardware_id=self.folder)
+        status = DiagnosticStatus(name=f'{status_name_prefix(self)}: bag', hardware_id=self.folder)
         dropped = sum(s.dropped for s in self.stats.values())
         if self.failure is not None:
             status.level, status.message = DiagnosticStatus.ERROR, self.failure

@@ -56,3 +56,17 @@ def diagnostic_level(name):
     except KeyError:
         raise ValueError(f'diagnostic level: must be one of {", ".join(DIAGNOSTIC_LEVELS)}, '
                          f'got {name!r}') from None
+
+
+def status_name_prefix(node):
+    """The node part of its ``DiagnosticStatus`` names: the fully qualified node name without
+    the leading ``/``, so that the statuses of two robots' nodes on the one global
+    ``/diagnostics`` stay apart, while a node in the root namespace keeps its plain name.
+
+    >>> from types import SimpleNamespace
+    >>> status_name_prefix(SimpleNamespace(get_fully_qualified_name=lambda: '/driver_node'))
+    'driver_node'
+    >>> status_name_prefix(SimpleNamespace(get_fully_qualified_name=lambda: '/snake2/driver_node'))
+    'snake2/driver_node'
+    """
+    return node.get_fully_qualified_name().lstrip('/')

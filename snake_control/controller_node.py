@@ -41,7 +41,7 @@ from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose, planar_pose, stamp_seconds
 from msg_schemas.qos_events import IncompatibleQosReporter
 from snake_common.node_runtime import run_node
-from snake_common.parameters import parameter_descriptor
+from snake_common.parameters import parameter_descriptor, status_name_prefix
 from snake_common.warning_throttle import WarningThrottle
 from snake_control.controller_core import ControllerCore, null_space_share, passive_reference_names
 from snake_control.controller_params import (DEPRECATED_NAMES, PARAMETERS, SPECS,
@@ -104,18 +104,19 @@ class ControllerNode(Node):
         for key in ('joint_velocity_command', 'controller_reference', 'controller_reference_pose',
                     'controller_error', 'controller_metrics', 'body_markers', 'diagnostics'):
             spec = TOPICS[key]
-            publishers[key] = self.create_publisher(spec.message_class(), spec.name,
+            publishers[key] = self.create_publisher(spec.message_class(), spec.relative_name,
                                                     spec.qos_profile())
         self.publishers_ = publishers
         # The contract's subscription QoS (joint states best effort: a sensor-data driver is
         # heard); a publisher whose QoS still does not match goes to the log and diagnostics.
-        self.qos_events = IncompatibleQosReporter(self, 'controller_node')
+        self.qos_events = IncompatibleQosReporter(self, status_name_prefix(self))
         for key, callback in (('head_pose', self._on_pose), ('joint_states', self._on_joints)):
             spec = TOPICS[key]
             profile = spec.subscription_qos_profile()
             self.create_subscription(
-                spec.message_class(), spec.name, callback, profile,
-                event_callbacks=self.qos_events.subscription_callbacks(spec.name, profile))
+                spec.message_class(), spec.relative_name, callback, profile,
+                event_callbacks=self.qos_events.subscription_callbacks(
+                    self.resolve_topic_name(spec.relative_name), profile))
         self.create_service(SetBool, '~/activate', self._on_activate)
         # A reason's text changes every tick (an age), so the throttle keys on its cause.
         self._throttle = WarningThrottle(2.0, unit='tick(s)')
@@ -267,7 +268,7 @@ class ControllerNode(Node):
     def _publish_diagnostics(self):
         result = self._last_result
         counters = self.core.counters
-        status = DiagnosticStatus(name='controller_node: control law',
+        status = DiagnosticStatus(name=f'{status_name_prefix(self)}: control law',
                                   hardware_id=self.robot.name)
         if result is None or not result.ok:
             status.level = DiagnosticStatus.WARN

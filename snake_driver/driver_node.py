@@ -30,7 +30,7 @@ from msg_schemas.contract import TOPICS
 from msg_schemas.qos_events import IncompatibleQosReporter
 from snake_common.config import resolve_config
 from snake_common.node_runtime import run_node
-from snake_common.parameters import diagnostic_level, parameter_descriptor
+from snake_common.parameters import diagnostic_level, parameter_descriptor, status_name_prefix
 from snake_driver.diagnostics import driver_statuses
 from snake_driver.driver_core import DriverCore
 from snake_driver.errors import DriverError, SettingsError
@@ -89,21 +89,22 @@ class DriverNode(Node):
         self._joint_state_class = TOPICS['joint_states'].message_class()
         self._diagnostic_array_class = TOPICS['diagnostics'].message_class()
         self._state_publisher = self.create_publisher(
-            self._joint_state_class, TOPICS['joint_states'].name,
+            self._joint_state_class, TOPICS['joint_states'].relative_name,
             TOPICS['joint_states'].qos_profile())
         self._diagnostics_publisher = self.create_publisher(
-            self._diagnostic_array_class, TOPICS['diagnostics'].name,
+            self._diagnostic_array_class, TOPICS['diagnostics'].relative_name,
             TOPICS['diagnostics'].qos_profile())
         self.core = DriverCore(self.joint_table, settings, stamp=self.get_clock().now,
                                publish_state=self._publish_state, log=self._log)
         # Commands stay reliable (the contract's subscription QoS); a commanding publisher whose
         # QoS does not match (e.g. best effort) goes to the log and the diagnostics.
-        self.qos_events = IncompatibleQosReporter(self, NODE_NAME)
+        self.qos_events = IncompatibleQosReporter(self, status_name_prefix(self))
         command = TOPICS['joint_velocity_command']
         command_qos = command.subscription_qos_profile()
         self._command_subscription = self.create_subscription(
-            command.message_class(), command.name, self._on_command, command_qos,
-            event_callbacks=self.qos_events.subscription_callbacks(command.name, command_qos))
+            command.message_class(), command.relative_name, self._on_command, command_qos,
+            event_callbacks=self.qos_events.subscription_callbacks(
+                self.resolve_topic_name(command.relative_name), command_qos))
         self._estop_service = self.create_service(Trigger, '~/estop', self._on_estop)
         self._reset_service = self.create_service(Trigger, '~/reset_estop', self._on_reset)
         self._diagnostics_timer = self.create_timer(get('diagnostics_period').value,
@@ -157,7 +158,8 @@ class DriverNode(Node):
                                           message.effort)
         if reason is not None:
             self.get_logger().warning(
-                f'rejected joint velocity command on {TOPICS["joint_velocity_command"].name}: '
+                f'rejected joint velocity command on '
+                f'{self.resolve_topic_name(TOPICS["joint_velocity_command"].relative_name)}: '
                 f'{reason}; commanding zero velocity', throttle_duration_sec=1.0)
 
     def _on_estop(self, request, response):
@@ -191,7 +193,8 @@ class DriverNode(Node):
     def _publish_diagnostics(self):
         array = self._diagnostic_array_class()
         array.header.stamp = self.get_clock().now().to_msg()
-        for status in driver_statuses(self.core.snapshot(), self.joint_table, NODE_NAME):
+        for status in driver_statuses(self.core.snapshot(), self.joint_table,
+                                      status_name_prefix(self)):
             array.status.append(DiagnosticStatus(
                 level=diagnostic_level(status.level), name=status.name, message=status.message,
                 hardware_id=status.hardware_id,

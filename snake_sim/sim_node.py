@@ -196,7 +196,7 @@ class SimNode(Node):
                                          physics_rate=physics_rate, port_link=link)
         self.cameras = StereoPairPublisher(self, self.simulation.renderer)
         truth = TOPICS['sim_true_head_pose']
-        self.truth_publisher = self.create_publisher(truth.message_class(), truth.name,
+        self.truth_publisher = self.create_publisher(truth.message_class(), truth.relative_name,
                                                      truth.qos_profile())
         self.create_timer(1.0 / camera_rate, self._publish_cameras)
         self.create_timer(1.0 / truth_rate, self._publish_truth)

@@ -35,7 +35,7 @@ from msg_schemas.planar import yaw_quaternion
 from msg_schemas.qos_events import IncompatibleQosReporter
 from snake_common.config import ConfigError, resolve_config
 from snake_common.node_runtime import run_node
-from snake_common.parameters import diagnostic_level, parameter_descriptor
+from snake_common.parameters import diagnostic_level, parameter_descriptor, status_name_prefix
 from snake_common.warning_throttle import WarningThrottle
 from snake_vision.camera_model import load_extrinsics
 from snake_vision.errors import (CameraConfigError, FrameRejected, ImageCdrError,
@@ -100,22 +100,24 @@ class VisionNode(Node):
         # Publishers offer the contract's QoS, subscriptions request its subscription QoS (best
         # effort for the cameras: a sensor-data camera is heard too); a peer whose profile still
         # does not match is reported in the log and the diagnostics (msg_schemas.qos_events).
-        self.qos_events = IncompatibleQosReporter(self, NODE_NAME,
+        self.qos_events = IncompatibleQosReporter(self, status_name_prefix(self),
                                                   self.get_parameter('warning_period').value)
 
         def publisher(message_class, key):
             spec = TOPICS[key]
             profile = spec.qos_profile()
             return self.create_publisher(
-                message_class, spec.name, profile,
-                event_callbacks=self.qos_events.publisher_callbacks(spec.name, profile))
+                message_class, spec.relative_name, profile,
+                event_callbacks=self.qos_events.publisher_callbacks(
+                    self.resolve_topic_name(spec.relative_name), profile))
 
         def subscribe(key, callback, **options):
             spec = TOPICS[key]
             profile = spec.subscription_qos_profile()
             self.create_subscription(
-                spec.message_class(), spec.name, callback, profile,
-                event_callbacks=self.qos_events.subscription_callbacks(spec.name, profile),
+                spec.message_class(), spec.relative_name, callback, profile,
+                event_callbacks=self.qos_events.subscription_callbacks(
+                    self.resolve_topic_name(spec.relative_name), profile),
                 **options)
         self._pose_publisher = publisher(PoseStamped, 'head_pose')
         self._markers_publisher = publisher(PoseArray, 'head_markers')
@@ -130,7 +132,7 @@ class VisionNode(Node):
                           self._publish_diagnostics)
         self.get_logger().info(
             f'{len(layout.markers)} {layout.detection} markers from {markers_path}, extrinsics '
-            f'from {extrinsics_path}; publishing {TOPICS["head_pose"].name}')
+            f'from {extrinsics_path}; publishing {self.resolve_topic_name(TOPICS["head_pose"].relative_name)}')
 
     # -- parameters ----------------------------------------------------------------------------
     def _on_set_parameters(self, parameters):
@@ -236,11 +238,12 @@ class VisionNode(Node):
     # -- diagnostics ---------------------------------------------------------------------------
     def _publish_diagnostics(self):
         status = DiagnosticStatus()
-        status.name = f'{NODE_NAME}: head pose'
+        status.name = f'{status_name_prefix(self)}: head pose'
         status.hardware_id = 'stereo_cameras'
         now_ns = self.get_clock().now().nanoseconds
         limit = max(1.0, self.throttle.period)
-        silent = [f'{(now_ns - self._last_image_ns[side]) * 1e-9:.1f} s on {TOPICS[key].name}'
+        silent = [f'{(now_ns - self._last_image_ns[side]) * 1e-9:.1f} s on '
+                  f'{self.resolve_topic_name(TOPICS[key].relative_name)}'
                   for side, key in ((LEFT, 'left_image'), (RIGHT, 'right_image'))
                   if (now_ns - self._last_image_ns[side]) * 1e-9 > limit]
         level, status.message = health(self.statistics, self.processor, silent,

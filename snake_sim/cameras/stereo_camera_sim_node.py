@@ -137,7 +137,7 @@ class StereoCameraSimNode(Node):
         self._truth_publisher = None
         if self.get_parameter('publish_true_pose').value:
             spec = TOPICS['sim_true_head_pose']
-            self._truth_publisher = self.create_publisher(spec.message_class(), spec.name,
+            self._truth_publisher = self.create_publisher(spec.message_class(), spec.relative_name,
                                                           spec.qos_profile())
         self.frames_published = 0
         self._start_ns = None

@@ -24,7 +24,8 @@ class StereoPairPublisher:
 
     def __init__(self, node, renderer):
         self.publishers = {key: node.create_publisher(TOPICS[key].message_class(),
-                                                      TOPICS[key].name, TOPICS[key].qos_profile())
+                                                      TOPICS[key].relative_name,
+                                                      TOPICS[key].qos_profile())
                            for key in CAMERA_TOPICS}
         intrinsics = renderer.rig.intrinsics
         self._frame_ids = (intrinsics.left_frame_id, intrinsics.right_frame_id)
