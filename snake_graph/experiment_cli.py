@@ -2,6 +2,7 @@
 
     snake experiment                          # experiment case 2, 30 s, recorded
     snake experiment --scenario case1 --duration 20 --no-record
+    snake experiment --namespace /snake_a --namespace /snake_b=case4   # two robots, one bag
 
 Starts the simulated robot, driver, vision, controller (and the recorder) as separate processes
 with their parameter YAML, activates the controller, runs for ``--duration`` seconds showing
@@ -10,6 +11,11 @@ paper's Fig. 11), ``movement.png`` (Fig. 12), ``head_pose_true_vs_measured.png``
 ``summary.json``, the nodes' ``params/`` and ``logs/``, and ``bag/`` (MCAP, every topic, the raw
 images too unless ``--no-images``).  Progress: a live status line on a terminal, plain lines
 otherwise.  Ctrl-C stops every node, keeps the run folder and exits with 130.
+
+``--namespace NS[=SCENARIO]`` (repeatable) runs one simulated robot per namespace, side by side
+in one domain, each with its own experiment (default ``--scenario``), all recorded into the one
+``bag/``; each robot's figures and summary go to ``<run folder>/<namespace>/``.  Without it the
+robot runs in the root namespace, with today's names and run folder.
 """
 import os
 import signal
@@ -23,25 +29,34 @@ def run(args):
     from snake_control.errors import ScenarioError
     from snake_sim.experiment import load_experiment
     from snake_graph.errors import GraphError
-    from snake_graph.graph import ExperimentGraph
-    from snake_graph.report import build_series, summarize, write_figures, write_summary
+    from snake_graph.graph import ExperimentGraph, ROBOT_PROCESSES, process_key
 
     try:
-        experiment = load_experiment(args.scenario)
-    except ScenarioError as error:
+        robots = [(namespace, load_experiment(scenario or args.scenario))
+                  for namespace, scenario in robot_namespaces(args.namespace or ['/'])]
+    except (ScenarioError, GraphError) as error:
         print(f'snake experiment: {error}', file=sys.stderr)
         return 2
-    duration = experiment.duration if args.duration is None else args.duration
+    experiment = robots[0][1]
+    duration = max(robot.duration for _, robot in robots) if args.duration is None \
+        else args.duration
     run_dir = os.path.abspath(args.out or os.path.join(
         'runs', time.strftime('%Y%m%d-%H%M%S') + f'_{experiment.name}'))
     if args.record_images:
         print('snake experiment: --record-images is the default now (the option will go); '
               '--no-images leaves the images out', file=sys.stderr)
     progress = Progress()
-    progress.line(f'experiment {experiment.name}: {experiment.description}')
+    for namespace, robot in robots:
+        where = '' if namespace == '/' else f' in {namespace}'
+        progress.line(f'experiment {robot.name}{where}: {robot.description}')
     progress.line(f'run folder {run_dir}')
-    graph = ExperimentGraph(experiment, run_dir, record=not args.no_record,
-                            record_images=not args.no_images, domain_id=args.domain_id)
+    try:
+        graph = ExperimentGraph(experiment, run_dir, record=not args.no_record,
+                                record_images=not args.no_images, domain_id=args.domain_id,
+                                robots=robots)
+    except GraphError as error:
+        print(f'snake experiment: {error}', file=sys.stderr)
+        return 2
     started = time.monotonic()
 
     def on_stage(what, reached):
@@ -78,25 +93,65 @@ def run(args):
         graph.stop()
         return 130
     observer = graph.observer
-    series_data = {key: observer.snapshot(key) for key in (
-        'true_pose', 'measured_pose', 'joint_states', 'commands')}
-    counts = {key: observer.count(key) for key in (
-        'sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
-        'controller_metrics')}
-    diagnostics = dict(observer.diagnostics)
-    started = dict(observer.first_received)
+    collected = {namespace: collect(observer, namespace) for namespace in graph.namespaces}
     wall = time.time()            # rates over the run, not over the shutdown
     codes = graph.stop()
-    series = build_series(experiment, series_data, graph.activated_at)
-    summary = summarize(series)
-    summary['message_rates_hz'] = {key: round(count / max(wall - started.get(key, wall), 1e-9), 1)
-                                   for key, count in counts.items()}
-    summary['exit_codes'] = codes
-    summary.update(command_statistics(diagnostics))
-    write_figures(experiment, series, run_dir)
-    print(write_summary(run_dir, summary))
-    print(f'results in {run_dir}')
+    for namespace, robot in graph.robots.items():
+        out_dir = run_dir if namespace == '/' else os.path.join(run_dir, namespace.strip('/'))
+        os.makedirs(out_dir, exist_ok=True)
+        keys = {process_key(namespace, name) for name in ROBOT_PROCESSES} | {'recorder'}
+        print(report_robot(robot, collected[namespace], graph.activation_times[namespace], wall,
+                           {key: code for key, code in codes.items() if key in keys}, out_dir))
+        print(f'results in {out_dir}')
     return 0 if all(code == 0 for code in codes.values()) else 1
+
+
+def robot_namespaces(values):
+    """``(namespace, scenario or None)`` per ``--namespace NS[=SCENARIO]`` value.
+
+    >>> robot_namespaces(['/snake_a', '/snake_b=case4'])
+    [('/snake_a', None), ('/snake_b', 'case4')]
+    """
+    from snake_graph.graph import check_namespace
+    robots = []
+    for value in values:
+        namespace, _, scenario = value.partition('=')
+        robots.append((check_namespace(namespace), scenario or None))
+    return robots
+
+
+def collect(observer, namespace):
+    """What the report needs of the robot in ``namespace``, copied from the observer."""
+    from snake_graph.graph import CONTROLLER_NODE
+    prefix = '' if namespace == '/' else namespace.strip('/') + '/'
+    return {
+        'series': {key: observer.snapshot(key, namespace) for key in (
+            'true_pose', 'measured_pose', 'joint_states', 'commands')},
+        'counts': {key: observer.count(key, namespace) for key in (
+            'sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
+            'controller_metrics')},
+        'first_received': observer.first_received_in(namespace),
+        # Status names begin with the node's name in its namespace (snake_b/driver_node: ...).
+        'diagnostics': {name[len(prefix):]: values for name, values in
+                        dict(observer.diagnostics).items() if name.startswith(prefix) and (
+                            prefix or '/' not in name.split(':')[0])},
+        'controller': CONTROLLER_NODE,
+    }
+
+
+def report_robot(experiment, collected, activated_at, wall, codes, out_dir):
+    """Figures and summary of one robot's run into ``out_dir``; returns the summary table."""
+    from snake_graph.report import build_series, summarize, write_figures, write_summary
+    series = build_series(experiment, collected['series'], activated_at)
+    summary = summarize(series)
+    started = collected['first_received']
+    summary['message_rates_hz'] = {
+        key: round(count / max(wall - started.get(key, wall), 1e-9), 1)
+        for key, count in collected['counts'].items()}
+    summary['exit_codes'] = codes
+    summary.update(command_statistics(collected['diagnostics']))
+    write_figures(experiment, series, out_dir)
+    return write_summary(out_dir, summary)
 
 
 def command_statistics(diagnostics):
@@ -119,7 +174,8 @@ def command_statistics(diagnostics):
 
 
 def progress_line(graph, experiment, elapsed, duration):
-    """The run's status: time, head position error, manipulability, messages received."""
+    """The run's status: time, head position error, manipulability, messages received (of the
+    first robot)."""
     from snake_control.trajectory import trajectory_from_config
     observer = graph.observer
     truth = observer.latest('true_pose')
@@ -151,6 +207,9 @@ def add_parser(subparsers):
     parser.add_argument('--record-images', action='store_true',
                         help='deprecated: the images are recorded by default now')
     parser.add_argument('--out', default=None, help='run folder (default runs/<time>_<name>)')
+    parser.add_argument('--namespace', action='append', default=None, metavar='NS[=SCENARIO]',
+                        help='run a robot in this ROS namespace (repeatable: one robot each, '
+                             'side by side in one bag); =SCENARIO gives it its own experiment')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS_DOMAIN_ID for the graph (default: random)')
     parser.set_defaults(func=run)

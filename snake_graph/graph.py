@@ -13,6 +13,12 @@ the true head pose (``/sim/true_head_pose``, evaluation only), the measured head
 states, the commands, the controller's metrics and everyone's diagnostics.  Every wait is on a
 condition with a time-out.  Processes are stopped with SIGINT in the reverse order of the data
 flow (controller first, so the last command the driver sees is zero).
+
+Namespaces: each robot of a run has one (``/`` by default, where every name is today's).  A
+robot in ``/snake_b`` runs its four processes with ``--ros-args -r __ns:=/snake_b``, so its topics
+are ``/snake_b/snake/...``, ``/snake_b/stereo/...`` and ``/snake_b/sim/...``; the recorder stays
+in the root namespace and records every robot into one bag.  Its process keys, log and params
+files and motor-bus link carry the namespace (``snake_b/driver``, ``logs/snake_b_driver.log``).
 """
 from collections import defaultdict
 import os
@@ -25,7 +31,7 @@ import time
 import numpy as np
 import yaml
 
-from msg_schemas.contract import TOPICS
+from msg_schemas.contract import TOPICS, resolve_in_namespace
 from msg_schemas.planar import planar_pose, stamp_seconds
 from snake_common.config import config_path
 from snake_common.yaml_values import read_yaml_section
@@ -45,8 +51,8 @@ PARAMS_FILES = {
     'driver': ('driver', 'driver_params.yaml'),
     'recorder': ('recorder.yaml',),
 }
-#: the topics left out of the bag by ``record_images=False``
-IMAGE_TOPICS_REGEX = '/stereo/.*/image_raw'
+#: the topics left out of the bag by ``record_images=False`` (in any namespace, raw or compressed)
+IMAGE_TOPICS_REGEX = '(?:/.*)?/stereo/[^/]+/image_raw(?:/compressed)?'
 #: what :meth:`ExperimentGraph.start` waits for, in order: (key, description)
 START_STAGES = (
     ('pty', 'the motor emulator pty'),
@@ -56,6 +62,39 @@ START_STAGES = (
 )
 #: the controller's node name (its ~/activate service)
 CONTROLLER_NODE = 'controller_node'
+#: the processes of one robot, in start order after the simulated robot
+ROBOT_PROCESSES = ('sim', 'driver', 'vision', 'controller')
+
+
+def check_namespace(namespace):
+    """``namespace`` as ROS 2 accepts it for ``__ns`` (absolute, tokens of letters, digits and
+    ``_`` not starting with a digit), normalised without a trailing ``/``; raises
+    :class:`GraphError` naming it otherwise.
+
+    >>> check_namespace('/snake_b/'), check_namespace('/')
+    ('/snake_b', '/')
+    >>> check_namespace('snake b')
+    Traceback (most recent call last):
+    ...
+    snake_graph.errors.GraphError: namespace 'snake b' is not a ROS 2 namespace: it must start with / and its tokens must be letters, digits and _, not starting with a digit
+    """
+    import re
+    normal = '/' + namespace.strip('/') if namespace.startswith('/') else None
+    if normal is None or (normal != '/' and not all(
+            re.fullmatch(r'[A-Za-z_][A-Za-z0-9_]*', token) for token in normal[1:].split('/'))):
+        raise GraphError(f'namespace {namespace!r} is not a ROS 2 namespace: it must start with '
+                         '/ and its tokens must be letters, digits and _, not starting with a '
+                         'digit')
+    return normal
+
+
+def process_key(namespace, name):
+    """The graph's key of process ``name`` of the robot in ``namespace``.
+
+    >>> process_key('/', 'driver'), process_key('/snake_b', 'driver')
+    ('driver', 'snake_b/driver')
+    """
+    return name if namespace == '/' else f'{namespace.strip("/")}/{name}'
 
 
 def ros_environment(domain_id=None):
@@ -91,10 +130,11 @@ def params_file_values(name):
 def without_images(exclude_regex):
     """The recorder's ``exclude_regex`` that also leaves out the raw images.
 
-    >>> without_images('')
-    '/stereo/.*/image_raw'
-    >>> without_images('/rosout')
-    '(?:/rosout)|(?:/stereo/.*/image_raw)'
+    >>> import re
+    >>> [bool(re.fullmatch(without_images('/rosout'), name)) for name in (
+    ...     '/stereo/left/image_raw', '/snake_b/stereo/right/image_raw/compressed', '/rosout',
+    ...     '/stereo/left/camera_info')]
+    [True, True, True, False]
     """
     if not exclude_regex:
         return IMAGE_TOPICS_REGEX
@@ -102,16 +142,19 @@ def without_images(exclude_regex):
 
 
 class GraphObserver:
-    """In-process rclpy node recording what the evaluation needs (own context, own thread)."""
+    """In-process rclpy node recording what the evaluation needs (own context, own thread), for
+    the robots in ``namespaces``.  Queries take a ``namespace`` (default: the first one);
+    ``diagnostics`` holds every status of the global ``/diagnostics`` by name."""
 
     #: everything the report needs
     ALL_TOPICS = ('sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
                   'controller_metrics', 'diagnostics')
 
-    def __init__(self, env_domain, topics=ALL_TOPICS):
+    def __init__(self, env_domain, topics=ALL_TOPICS, namespaces=('/',)):
         import rclpy
         import rclpy.signals
         from snake_common.node_runtime import make_executor
+        self.namespaces = tuple(namespaces)
         self.context = rclpy.Context()
         # No rclpy signal handlers: SIGINT is the command's to handle (it stops the graph).
         rclpy.init(context=self.context, domain_id=int(env_domain),
@@ -122,33 +165,39 @@ class GraphObserver:
         self.executor = make_executor(self.context)
         self.executor.add_node(self.node)
         self.lock = threading.Lock()
-        self.series = defaultdict(list)      # key -> list of (receive time, values...)
-        self.counts = defaultdict(int)
+        self.series = defaultdict(list)      # (namespace, key) -> list of (receive time, ...)
+        self.counts = defaultdict(int)       # (namespace, key) -> messages
         self.diagnostics = {}                 # status name -> {key: value}
-        self.first_received = {}
-        subscriptions = {
+        self.first_received = {}              # (namespace, key) -> receive time
+        callbacks = {
             'sim_true_head_pose': self._on_true_pose, 'head_pose': self._on_pose,
             'joint_states': self._on_joints, 'joint_velocity_command': self._on_command,
-            'controller_metrics': self._on_metrics, 'diagnostics': self._on_diagnostics,
+            'controller_metrics': self._on_metrics,
         }
-        for key, callback in subscriptions.items():
-            if key not in topics:
-                continue
-            spec = TOPICS[key]
-            self.node.create_subscription(spec.message_class(), spec.name,
-                                          self._counter(key, callback), spec.subscription_qos_profile())
+        for namespace in self.namespaces:
+            for key, callback in callbacks.items():
+                if key in topics:
+                    self._subscribe(key, spec_name=TOPICS[key].resolved_name(namespace),
+                                    namespace=namespace, callback=callback)
+        if 'diagnostics' in topics:
+            self._subscribe('diagnostics', TOPICS['diagnostics'].name, None,
+                            self._on_diagnostics)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name='observer', daemon=True)
         self._thread.start()
 
-    def _counter(self, key, callback):
+    def _subscribe(self, key, spec_name, namespace, callback):
+        spec = TOPICS[key]
+
         def receive(message):
             now = time.time()
             with self.lock:
-                self.counts[key] += 1
-                self.first_received.setdefault(key, now)
-                callback(message, now)
-        return receive
+                for space in (self.namespaces if namespace is None else (namespace,)):
+                    self.counts[space, key] += 1
+                    self.first_received.setdefault((space, key), now)
+                callback(message, now, namespace)
+        self.node.create_subscription(spec.message_class(), spec_name, receive,
+                                      spec.subscription_qos_profile())
 
     def _spin(self):
         while not self._stop.is_set() and self.context.ok():
@@ -162,26 +211,27 @@ class GraphObserver:
         self.context.try_shutdown()
 
     # -- callbacks (under self.lock) ---------------------------------------------------------
-    def _on_true_pose(self, message, now):
-        self.series['true_pose'].append(planar_pose(message))
+    def _on_true_pose(self, message, now, namespace):
+        self.series[namespace, 'true_pose'].append(planar_pose(message))
 
-    def _on_pose(self, message, now):
+    def _on_pose(self, message, now, namespace):
         pose = planar_pose(message)
-        self.series['pose_receive'].append((pose[0], now))
-        self.series['measured_pose'].append(pose)
+        self.series[namespace, 'pose_receive'].append((pose[0], now))
+        self.series[namespace, 'measured_pose'].append(pose)
 
-    def _on_joints(self, message, now):
-        self.series['joint_states'].append((stamp_seconds(message.header.stamp), list(message.name),
-                                            list(message.position), list(message.velocity)))
+    def _on_joints(self, message, now, namespace):
+        self.series[namespace, 'joint_states'].append((
+            stamp_seconds(message.header.stamp), list(message.name), list(message.position),
+            list(message.velocity)))
 
-    def _on_command(self, message, now):
-        self.series['commands'].append((stamp_seconds(message.header.stamp), list(message.name),
-                                        list(message.velocity)))
+    def _on_command(self, message, now, namespace):
+        self.series[namespace, 'commands'].append((
+            stamp_seconds(message.header.stamp), list(message.name), list(message.velocity)))
 
-    def _on_metrics(self, message, now):
-        self.series['metrics'].append((now, *message.data))
+    def _on_metrics(self, message, now, namespace):
+        self.series[namespace, 'metrics'].append((now, *message.data))
 
-    def _on_diagnostics(self, message, now):
+    def _on_diagnostics(self, message, now, namespace):
         for status in message.status:
             self.diagnostics[status.name] = {
                 'level': int.from_bytes(status.level, 'little') if isinstance(
@@ -189,35 +239,63 @@ class GraphObserver:
                 'message': status.message, **{kv.key: kv.value for kv in status.values}}
 
     # -- queries -------------------------------------------------------------------------------
-    def count(self, key):
+    def _namespace(self, namespace):
+        return self.namespaces[0] if namespace is None else namespace
+
+    def count(self, key, namespace=None):
         with self.lock:
-            return self.counts[key]
+            return self.counts[self._namespace(namespace), key]
+
+    def first_received_in(self, namespace=None):
+        """key -> receive time of the first message of the robot in ``namespace``."""
+        namespace = self._namespace(namespace)
+        with self.lock:
+            return {key: at for (space, key), at in self.first_received.items()
+                    if space == namespace}
 
     def describe(self):
         """One line for an error: messages received per topic, and every status not OK."""
         with self.lock:
-            counts = ', '.join(f'{key} {self.counts[key]}' for key in sorted(self.counts))
+            counts = ', '.join(
+                f'{key if space == "/" else f"{key} in {space}"} {count}'
+                for (space, key), count in sorted(self.counts.items()))
             troubles = '; '.join(f'{name}: {status["message"]}'
                                  for name, status in sorted(self.diagnostics.items())
                                  if status['level'] != 0)
         return f'messages received: {counts or "none"}; diagnostics not OK: {troubles or "none"}'
 
-    def latest(self, key):
+    def latest(self, key, namespace=None):
         with self.lock:
-            values = self.series[key]
+            values = self.series[self._namespace(namespace), key]
             return values[-1] if values else None
 
-    def snapshot(self, key):
+    def snapshot(self, key, namespace=None):
         with self.lock:
-            return list(self.series[key])
+            return list(self.series[self._namespace(namespace), key])
 
 
 class ExperimentGraph:
-    """Processes of one closed-loop run (see the module docstring)."""
+    """Processes of one closed-loop run (see the module docstring).
+
+    ``experiment`` runs in ``namespace``; ``robots`` (a list of ``(namespace, experiment)``)
+    replaces both for a run of several robots side by side, each in its own namespace, all
+    recorded into the one bag.  ``experiment`` and ``port_link`` are the first robot's."""
 
     def __init__(self, experiment, run_dir, record=True, record_images=False, domain_id=None,
-                 controller_overrides=None, observed_topics=GraphObserver.ALL_TOPICS):
-        self.experiment = experiment
+                 controller_overrides=None, observed_topics=GraphObserver.ALL_TOPICS,
+                 namespace='/', robots=None):
+        robots = [(namespace, experiment)] if robots is None else list(robots)
+        if not robots:
+            raise GraphError('robots: a run needs at least one robot, got none')
+        self.robots = {}                 # namespace -> experiment, in start order
+        for robot_namespace, robot_experiment in robots:
+            robot_namespace = check_namespace(robot_namespace)
+            if robot_namespace in self.robots:
+                raise GraphError(f'robots: namespace {robot_namespace!r} is given twice; each '
+                                 'robot needs its own')
+            self.robots[robot_namespace] = robot_experiment
+        self.namespaces = tuple(self.robots)
+        self.experiment = self.robots[self.namespaces[0]]
         self.run_dir = os.path.abspath(run_dir)
         self.record = record
         # Raw stereo images are 110 MB/s before compression: here recorded only on request
@@ -235,19 +313,32 @@ class ExperimentGraph:
         self.log_files = {}
         self.observer = None
         self.observed_topics = observed_topics
-        self.port_link = os.path.join(self.run_dir, 'motor_bus')
-        self.activated_at = None
+        self.port_links = {space: os.path.join(self.run_dir, 'motor_bus' if space == '/' else
+                                               f'motor_bus_{space.strip("/").replace("/", "_")}')
+                           for space in self.namespaces}
+        self.port_link = self.port_links[self.namespaces[0]]
+        self.activated_at = None      # the first robot's activation [s, wall clock]
+        self.activation_times = {}    # namespace -> activation [s, wall clock]
         os.makedirs(os.path.join(self.run_dir, 'params'), exist_ok=True)
         os.makedirs(os.path.join(self.run_dir, 'logs'), exist_ok=True)
 
+    @staticmethod
+    def split_key(key):
+        """``(namespace, name)`` of process ``key`` (inverse of :func:`process_key`)."""
+        space, _, name = key.rpartition('/')
+        return ('/' + space if space else '/'), name
+
     # -- parameters ----------------------------------------------------------------------------
-    def overrides(self):
+    def overrides(self, namespace=None):
         """name -> what this run sets on top of the node's params file in config/ (only what the
-        simulated robot and the run folder need)."""
+        simulated robot and the run folder need), for the robot in ``namespace`` (default the
+        first) and the recorder."""
+        namespace = self.namespaces[0] if namespace is None else namespace
+        experiment, port_link = self.robots[namespace], self.port_links[namespace]
         overrides = {
-            'sim': {'experiment': self.experiment.source, 'port_link': self.port_link},
+            'sim': {'experiment': experiment.source, 'port_link': port_link},
             # The emulator answers at once: a short FTDI latency timer, as with a tuned U2D2.
-            'driver': {'port': self.port_link, 'joint_table': self.experiment.joint_table_path,
+            'driver': {'port': port_link, 'joint_table': experiment.joint_table_path,
                        'latency_timer_ms': 4.0},
             'vision': {},
             'controller': dict(self.controller_overrides),
@@ -259,59 +350,68 @@ class ExperimentGraph:
                     params_file_values('recorder').get('exclude_regex', ''))
         return overrides
 
-    def parameters(self):
-        """name -> parameter dict of each node (written as ROS params YAML): the node's params
-        file in config/ (:data:`PARAMS_FILES`), or for the controller the experiment's
-        controller section, with :meth:`overrides` applied."""
-        overrides = self.overrides()
+    def parameters(self, namespace=None):
+        """name -> parameter dict of each node of the robot in ``namespace`` (default the first)
+        and of the recorder (written as ROS params YAML): the node's params file in config/
+        (:data:`PARAMS_FILES`), or for the controller the experiment's controller section, with
+        :meth:`overrides` applied."""
+        namespace = self.namespaces[0] if namespace is None else namespace
+        overrides = self.overrides(namespace)
         # Every controller parameter, checked before any process starts.
-        parameters = {'controller': self.experiment.controller.with_changes(
+        parameters = {'controller': self.robots[namespace].controller.with_changes(
             overrides.pop('controller')).ros_parameters()}
         for name, values in overrides.items():
             parameters[name] = {**params_file_values(name), **values}
         return parameters
 
-    def write_params_file(self, name):
-        """Write process ``name``'s parameters to ``params/<name>.yaml`` in the run folder (so the
-        run can be repeated by hand); returns its path."""
-        values = self.parameters()[name]
-        path = os.path.join(self.run_dir, 'params', f'{name}.yaml')
+    def write_params_file(self, key):
+        """Write process ``key``'s parameters to ``params/<key>.yaml`` in the run folder (``/`` of
+        a namespaced key as ``_``, so the run can be repeated by hand); returns its path."""
+        namespace, name = self.split_key(key)
+        values = self.parameters(namespace if name != 'recorder' else None)[name]
+        path = os.path.join(self.run_dir, 'params', f'{key.replace("/", "_")}.yaml')
         with open(path, 'w', encoding='utf-8') as stream:
             # '/**' matches the node whatever its name or namespace.
             yaml.safe_dump({'/**': {'ros__parameters': values}}, stream, sort_keys=False)
         return path
 
     # -- processes -----------------------------------------------------------------------------
-    def start_process(self, name):
-        """(Re)start one node process with its parameter file; output goes to logs/<name>.log.
+    def start_process(self, key):
+        """(Re)start one node process (``key`` as :func:`process_key` makes it) with its
+        parameter file, in its robot's namespace; output goes to logs/<key>.log.
 
         A restart gets a participant ID of its own (:mod:`snake_graph.dds_profile` says why)."""
+        namespace, name = self.split_key(key)
         arguments = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--params-file',
-                     self.write_params_file(name)]
+                     self.write_params_file(key)]
+        if namespace != '/':
+            arguments += ['-r', f'__ns:={namespace}']
         env = self.env
-        if name in self.processes:
-            env = dict(self.env, FASTRTPS_DEFAULT_PROFILES_FILE=self._restart_profile(name))
-        log_file = open(os.path.join(self.run_dir, 'logs', f'{name}.log'), 'a', encoding='utf-8')
-        self.log_files[name] = log_file
-        self.stopped.discard(name)
-        self.processes[name] = subprocess.Popen(arguments, env=env, stdout=log_file,
-                                                stderr=subprocess.STDOUT, text=True)
-        return self.processes[name]
+        if key in self.processes:
+            env = dict(self.env, FASTRTPS_DEFAULT_PROFILES_FILE=self._restart_profile(key))
+        log_file = open(os.path.join(self.run_dir, 'logs', f'{key.replace("/", "_")}.log'), 'a',
+                        encoding='utf-8')
+        self.log_files[key] = log_file
+        self.stopped.discard(key)
+        self.processes[key] = subprocess.Popen(arguments, env=env, stdout=log_file,
+                                               stderr=subprocess.STDOUT, text=True)
+        return self.processes[key]
 
-    def _restart_profile(self, name):
-        """A Fast DDS profile for restarting ``name``: the graph's, with the next unused
+    def _restart_profile(self, key):
+        """A Fast DDS profile for restarting ``key``: the graph's, with the next unused
         participant ID."""
         participant_id = RESTART_PARTICIPANT_IDS[self.restarts % len(RESTART_PARTICIPANT_IDS)]
         self.restarts += 1
         return write_profile_with_participant_id(
             self.env['FASTRTPS_DEFAULT_PROFILES_FILE'], participant_id,
-            os.path.join(self.run_dir, 'params', f'{name}-fastdds-{participant_id}.xml'))
+            os.path.join(self.run_dir, 'params',
+                         f'{key.replace("/", "_")}-fastdds-{participant_id}.xml'))
 
-    def stop_process(self, name, timeout=10.0, kill=False):
-        process = self.processes.get(name)
+    def stop_process(self, key, timeout=10.0, kill=False):
+        process = self.processes.get(key)
         if process is None:
             return None
-        self.stopped.add(name)
+        self.stopped.add(key)
         if process.poll() is None:
             process.send_signal(signal.SIGKILL if kill else signal.SIGINT)
             try:
@@ -319,16 +419,17 @@ class ExperimentGraph:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait(5.0)
-        self.log_files[name].close()
+        self.log_files[key].close()
         return process.returncode
 
     def wait_for(self, predicate, timeout, what):
         deadline = time.monotonic() + timeout
         while not predicate():
-            for name, process in self.processes.items():
-                if process.poll() is not None and name not in self.stopped:
-                    raise GraphError(f'{name} exited with code {process.returncode} while '
-                                     f'waiting for {what}; see {self.run_dir}/logs/{name}.log')
+            for key, process in self.processes.items():
+                if process.poll() is not None and key not in self.stopped:
+                    raise GraphError(f'{key} exited with code {process.returncode} while '
+                                     f'waiting for {what}; see {self.run_dir}/logs/'
+                                     f'{key.replace("/", "_")}.log')
             if time.monotonic() > deadline:
                 seen = f'; {self.observer.describe()}' if self.observer is not None else ''
                 raise GraphError(f'timed out after {timeout} s waiting for {what}{seen}; logs '
@@ -336,48 +437,67 @@ class ExperimentGraph:
             time.sleep(0.02)
 
     def start(self, timeout=60.0, on_stage=None):
-        """Start every process and wait until the loop is closed (but not yet activated).
+        """Start every process and wait until every robot's loop is closed (but not yet
+        activated).
 
         ``on_stage(what, reached)`` (optional) is called before waiting for each of
-        :data:`START_STAGES` (``reached=False``) and once it is reached (``reached=True``)."""
+        :data:`START_STAGES` (``reached=False``) and once it is reached (``reached=True``); with
+        several robots ``what`` names the namespace."""
         on_stage = on_stage or (lambda what, reached: None)
-        self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics)
+        self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics,
+                                      self.namespaces)
         if self.record:
             self.start_process('recorder')
-        self.start_process('sim')
         observer = self.observer
-        conditions = {'pty': lambda: os.path.islink(self.port_link)}
-        for key in ('joint_states', 'head_pose', 'joint_velocity_command'):
-            conditions[key] = lambda key=key: observer.count(key) > 10
+        for namespace in self.namespaces:
+            self.start_process(process_key(namespace, 'sim'))
         for key, what in START_STAGES:
             if key != 'pty' and key not in self.observed_topics:
                 continue
-            on_stage(what, False)
-            self.wait_for(conditions[key], timeout, what)
-            on_stage(what, True)
+            for namespace in self.namespaces:
+                label = what if len(self.namespaces) == 1 else f'{what} in {namespace}'
+                if key == 'pty':
+                    condition = (lambda link=self.port_links[namespace]: os.path.islink(link))
+                else:
+                    condition = (lambda key=key, space=namespace:
+                                 observer.count(key, space) > 10)
+                on_stage(label, False)
+                self.wait_for(condition, timeout, label)
+                on_stage(label, True)
             if key == 'pty':
-                for name in ('driver', 'vision', 'controller'):
-                    self.start_process(name)
+                for namespace in self.namespaces:
+                    for name in ROBOT_PROCESSES[1:]:
+                        self.start_process(process_key(namespace, name))
 
     def activate(self, active=True, timeout=20.0):
-        """Call the controller's ``~/activate`` service (t = 0 of the trajectory)."""
+        """Call every controller's ``~/activate`` service (t = 0 of the trajectory)."""
         from std_srvs.srv import SetBool
-        client = self.observer.node.create_client(
-            SetBool, f'/{CONTROLLER_NODE}/activate')
-        self.wait_for(client.service_is_ready, timeout, 'the controller activate service')
-        future = client.call_async(SetBool.Request(data=active))
-        self.wait_for(future.done, timeout, 'the activate response')
+        results = []
+        for namespace in self.namespaces:
+            client = self.observer.node.create_client(
+                SetBool, resolve_in_namespace(f'{CONTROLLER_NODE}/activate', namespace))
+            self.wait_for(client.service_is_ready, timeout,
+                          f'the controller activate service in {namespace}')
+            future = client.call_async(SetBool.Request(data=active))
+            self.wait_for(future.done, timeout, 'the activate response')
+            self.observer.node.destroy_client(client)
+            results.append(future.result())
+            if active:
+                self.activation_times[namespace] = time.time()
         if active:
-            self.activated_at = time.time()
-        self.observer.node.destroy_client(client)
-        return future.result()
+            self.activated_at = self.activation_times[self.namespaces[0]]
+        return results[0] if len(results) == 1 else results
 
     def stop(self):
-        """Stop all processes (controller first); returns name -> exit code."""
+        """Stop all processes (controllers first); returns key -> exit code."""
         codes = {}
-        for name in ('controller', 'vision', 'driver', 'sim', 'recorder'):
-            if name in self.processes:
-                codes[name] = self.stop_process(name)
+        for name in ('controller', 'vision', 'driver', 'sim'):
+            for namespace in self.namespaces:
+                key = process_key(namespace, name)
+                if key in self.processes:
+                    codes[key] = self.stop_process(key)
+        if 'recorder' in self.processes:
+            codes['recorder'] = self.stop_process('recorder')
         if self.observer is not None:
             self.observer.close()
         return codes
