@@ -57,7 +57,9 @@ class FrameImage:
 
     def hsv(self, window=None):
         if self.order == 'mono':
-            raise DetectionError('colour markers need a colour image (bgr8 or rgb8), got mono8')
+            raise DetectionError('the marker layout (detection: colour) needs a colour image, got '
+                                 'a mono one (mono8, mono16 or a grey jpeg/png): use a colour '
+                                 'camera encoding or brightness markers')
         code = cv2.COLOR_BGR2HSV if self.order == 'bgr' else cv2.COLOR_RGB2HSV
         if window is None:
             if self._hsv is None:

@@ -1,7 +1,7 @@
 """Everything the vision node does between receiving messages and publishing, without ROS.
 
-:class:`StereoFrameProcessor` takes CameraInfo and Image messages (any objects with their
-fields), checks them, and turns a synchronized pair into a
+:class:`StereoFrameProcessor` takes CameraInfo and Image or CompressedImage messages (any
+objects with their fields; decoded by :func:`snake_vision.image_encodings.frame_array`), checks them, and turns a synchronized pair into a
 :class:`~snake_vision.marker_tracker.HeadMeasurement` or a
 :class:`~snake_vision.errors.FrameRejected` with a reason key.  :class:`VisionStatistics` holds
 what the node reports, :func:`health` the level and message of its diagnostics.
@@ -19,7 +19,7 @@ from snake_vision.blob_detection import FrameImage
 from snake_vision.camera_model import projection_matrices_from_camera_info
 from snake_vision.errors import (CameraConfigError, DetectionError, FrameRejected,
                                  ImageConversionError, MeasurementError)
-from snake_vision.image_conversion import image_to_array
+from snake_vision.image_encodings import frame_array
 from snake_vision.marker_tracker import MarkerTracker
 from snake_vision.stereo_geometry import StereoGeometry
 
@@ -93,7 +93,7 @@ class StereoFrameProcessor:
         if self._geometry is None:
             return
         try:
-            frame = FrameImage(*image_to_array(message))
+            frame = FrameImage(*frame_array(message))
             self.tracker.presearch(frame, side)
         except (ImageConversionError, DetectionError):
             return
@@ -113,7 +113,7 @@ class StereoFrameProcessor:
                 frames.append(prepared[1])
                 continue
             try:
-                frames.append(FrameImage(*image_to_array(message)))
+                frames.append(FrameImage(*frame_array(message)))
             except ImageConversionError as error:
                 raise FrameRejected('bad_image', f'{name} image: {error}') from None
         left, right = frames

@@ -1,9 +1,10 @@
 """``sensor_msgs/Image`` <-> numpy without cv_bridge (not on this machine).
 
-Supported encodings: ``bgr8``, ``rgb8``, ``mono8`` (8-bit, so ``is_bigendian`` does not change the
-bytes; it must still be 0 or 1).  :func:`image_to_array` checks encoding, size, ``step`` and the
-data length and raises :class:`ImageConversionError` naming the field; it returns a view on the
-message's buffer (no copy) with rows of ``step`` bytes.
+:func:`image_to_array` reads every encoding of :mod:`snake_vision.image_encodings` (bgr8, rgb8,
+mono8 and bgra8/rgba8 as views on the message's buffer, no copy; mono16, Bayer and YUV 4:2:2
+decoded); it checks encoding, size, ``step`` and the data length and raises
+:class:`ImageConversionError` naming the field.  :func:`array_to_image` writes ``bgr8``,
+``rgb8`` and ``mono8``.
 
 Pure: works on any object with the Image fields; only :func:`array_to_image` imports the
 message class.
@@ -11,36 +12,17 @@ message class.
 import numpy as np
 
 from snake_vision.errors import ImageConversionError
+from snake_vision.image_encodings import frame_array
 
-#: encoding -> (channels, channel order as the detector understands it)
+#: encodings array_to_image writes -> (channels, channel order as the detector understands it)
 ENCODINGS = {'bgr8': (3, 'bgr'), 'rgb8': (3, 'rgb'), 'mono8': (1, 'mono')}
 
 
 def image_to_array(message):
-    """``(array, channel_order)``: array (H, W, 3) uint8 or (H, W) uint8, order 'bgr'|'rgb'|'mono'."""
-    encoding = message.encoding
-    if encoding not in ENCODINGS:
-        raise ImageConversionError(
-            f'unsupported encoding {encoding!r} (supported: {", ".join(sorted(ENCODINGS))})')
-    channels, order = ENCODINGS[encoding]
-    width, height, step = int(message.width), int(message.height), int(message.step)
-    if width <= 0 or height <= 0:
-        raise ImageConversionError(f'image size {width}x{height} is empty')
-    if message.is_bigendian not in (0, 1):
-        raise ImageConversionError(f'is_bigendian must be 0 or 1, got {message.is_bigendian!r}')
-    row_bytes = width * channels
-    if step < row_bytes:
-        raise ImageConversionError(
-            f'step {step} is smaller than width * channels = {width} * {channels} for {encoding}')
-    data = np.frombuffer(message.data, dtype=np.uint8)
-    if data.size != step * height:
-        raise ImageConversionError(
-            f'data has {data.size} bytes, expected step * height = {step} * {height} = '
-            f'{step * height}')
-    rows = data.reshape(height, step)[:, :row_bytes]
-    if channels == 1:
-        return rows, order
-    return rows.reshape(height, width, channels), order
+    """``(array, channel_order)`` of an Image in any encoding of
+    :mod:`snake_vision.image_encodings` (:func:`~snake_vision.image_encodings.frame_array`):
+    (H, W, 3) uint8 in order 'bgr'|'rgb' or (H, W) uint8 'mono'."""
+    return frame_array(message)
 
 
 def array_to_image(array, encoding, stamp=None, frame_id=''):

@@ -40,8 +40,8 @@ def _message(**fields):
 
 
 def test_bad_images_name_the_field():
-    with pytest.raises(ImageConversionError, match='yuv422'):
-        image_to_array(_message(encoding='yuv422'))
+    with pytest.raises(ImageConversionError, match="encoding '32FC1' is not supported"):
+        image_to_array(_message(encoding='32FC1'))
     with pytest.raises(ImageConversionError, match='step'):
         image_to_array(_message(step=5, data=b'\0' * 10))
     with pytest.raises(ImageConversionError, match='expected step'):
