@@ -1,7 +1,10 @@
 """``vision_node``: head pose (x_h, y_h, theta_h) from the stereo markers.
 
 Subscribes (``msg_schemas.contract``, best effort: reliable and sensor-data cameras alike):
-``left_image``, ``right_image`` (bgr8, rgb8, mono8),
+``left_image``, ``right_image`` (every encoding of :mod:`snake_vision.image_encodings`:
+bgr8, rgb8, bgra8, rgba8, mono8, mono16, the four Bayer patterns, yuv422 and yuv422_yuy2) or,
+with ``image_transport:=compressed``, ``left_image_compressed``, ``right_image_compressed``
+(``.../image_raw/compressed``, CompressedImage jpeg or png; image_transport's name),
 ``left_camera_info``, ``right_camera_info`` (rectified stereo; the ``P`` matrices are used, the
 latest valid pair of CameraInfo applies).  Publishes ``head_pose`` (PoseStamped, frame
 ``world``, stamp = the left image stamp, position ``(x_h, y_h, 0)``, yaw quaternion of
@@ -42,11 +45,15 @@ from snake_vision.errors import (CameraConfigError, FrameRejected, ImageCdrError
                                  MarkerConfigError)
 from snake_vision.frame_processor import (StereoFrameProcessor, VisionStatistics, health,
                                           stamp_to_ns)
-from snake_vision.image_cdr import decode_image
+from snake_vision.image_cdr import decode_compressed_image, decode_image
 from snake_vision.marker_config import load_marker_layout
 from snake_vision.stamp_sync import LEFT, RIGHT, StampSynchronizer
 
 NODE_NAME = 'vision_node'
+#: image_transport parameter value -> (decoder of the raw CDR, left and right topic keys)
+IMAGE_TRANSPORTS = {'raw': (decode_image, ('left_image', 'right_image')),
+                    'compressed': (decode_compressed_image,
+                                   ('left_image_compressed', 'right_image_compressed'))}
 
 
 class VisionNode(Node):
@@ -72,6 +79,14 @@ class VisionNode(Node):
             'Diagnostics publish period [s].', 'double', 0.05, 60.0, read_only=True))
         self.declare_parameter('max_pending_pairs', 30, parameter_descriptor(
             'Pairs held while waiting for the first CameraInfo.', 'integer', 0, 600))
+        self.declare_parameter('image_transport', 'raw', parameter_descriptor(
+            'Images to read: raw (Image on image_raw) or compressed (CompressedImage on '
+            'image_raw/compressed), as image_transport names them.', read_only=True))
+        transport = self.get_parameter('image_transport').value
+        if transport not in IMAGE_TRANSPORTS:
+            raise ConfigError(f'image_transport must be one of {sorted(IMAGE_TRANSPORTS)}, '
+                              f'got {transport!r}')
+        self._decode, self._image_keys = IMAGE_TRANSPORTS[transport]
 
         markers_path = resolve_config(self.get_parameter('markers_config').value, 'vision',
                                       field='markers_config')
@@ -124,8 +139,8 @@ class VisionNode(Node):
         self._diagnostics_publisher = publisher(DiagnosticArray, 'diagnostics')
         # Raw CDR, read in place (snake_vision.image_cdr): rclpy's own conversion of an image
         # costs more than measuring the pose (measured: docs/vision.md, section 3).
-        subscribe('left_image', lambda m: self._on_raw_image(LEFT, m), raw=True)
-        subscribe('right_image', lambda m: self._on_raw_image(RIGHT, m), raw=True)
+        subscribe(self._image_keys[0], lambda m: self._on_raw_image(LEFT, m), raw=True)
+        subscribe(self._image_keys[1], lambda m: self._on_raw_image(RIGHT, m), raw=True)
         subscribe('left_camera_info', lambda m: self._on_camera_info(LEFT, m))
         subscribe('right_camera_info', lambda m: self._on_camera_info(RIGHT, m))
         self.create_timer(self.get_parameter('diagnostics_period').value,
@@ -167,7 +182,7 @@ class VisionNode(Node):
 
     def _on_raw_image(self, side, data):
         try:
-            message = decode_image(data)
+            message = self._decode(data)
         except ImageCdrError as error:
             self._reject('undecodable image', f'{side} image dropped: {error}')
             return
@@ -244,7 +259,7 @@ class VisionNode(Node):
         limit = max(1.0, self.throttle.period)
         silent = [f'{(now_ns - self._last_image_ns[side]) * 1e-9:.1f} s on '
                   f'{self.resolve_topic_name(TOPICS[key].relative_name)}'
-                  for side, key in ((LEFT, 'left_image'), (RIGHT, 'right_image'))
+                  for side, key in zip((LEFT, RIGHT), self._image_keys)
                   if (now_ns - self._last_image_ns[side]) * 1e-9 > limit]
         level, status.message = health(self.statistics, self.processor, silent,
                                        (self._images_received[LEFT], self._images_received[RIGHT]))

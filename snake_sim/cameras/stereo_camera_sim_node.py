@@ -1,6 +1,9 @@
 """``stereo_camera_sim_node``: simulated stereo cameras publishing rendered pairs.
 
-Publishes ``left_image``/``right_image`` (bgr8) and ``left_camera_info``/``right_camera_info``
+Publishes ``left_image``/``right_image`` (``encoding``, default bgr8: any encoding of
+:mod:`snake_vision.image_encodings`, converted from the rendered bgr8; with ``compressed`` =
+``jpeg`` or ``png`` instead ``left_image_compressed``/``right_image_compressed``, the
+image_transport "compressed" topics, JPEG at ``jpeg_quality``) and ``left_camera_info``/``right_camera_info``
 (``msg_schemas.contract``) at ``rate`` Hz, all four with the same header stamp (this node's clock
 at render time), of a configuration that is fixed (``motion: fixed``, ``configuration`` =
 ``q = [x_h, y_h, theta_h, phi_1 .. phi_{n-1}]``) or scripted (``motion: circle``: the head point
@@ -31,10 +34,11 @@ from snake_common.parameters import parameter_descriptor
 from snake_control.errors import RobotDescriptionError
 from snake_control.robot import load_robot
 from snake_sim.cameras.renderer import StereoRenderer, load_scene
-from snake_sim.cameras.stereo_publisher import StereoPairPublisher
+from snake_sim.cameras.stereo_publisher import COMPRESSED_FORMATS, StereoPairPublisher
 from snake_sim.errors import SceneConfigError, ScriptedMotionError
 from snake_vision.camera_model import load_stereo_rig
-from snake_vision.errors import CameraConfigError, MarkerConfigError
+from snake_vision.errors import CameraConfigError, ImageConversionError, MarkerConfigError
+from snake_vision.image_encodings import ENCODINGS
 from snake_vision.marker_config import load_marker_layout
 
 NODE_NAME = 'stereo_camera_sim_node'
@@ -119,6 +123,14 @@ class StereoCameraSimNode(Node):
         self.declare_parameter('wait_for_subscribers', 0, parameter_descriptor(
             'Publish only once every topic has at least this many subscribers.', 'integer',
             0, 100))
+        self.declare_parameter('encoding', 'bgr8', parameter_descriptor(
+            f'Image encoding published on image_raw: one of {sorted(ENCODINGS)}.',
+            read_only=True))
+        self.declare_parameter('compressed', '', parameter_descriptor(
+            f'One of {COMPRESSED_FORMATS}: publish CompressedImage on image_raw/compressed '
+            'instead of Image ("" = Image).', read_only=True))
+        self.declare_parameter('jpeg_quality', 90, parameter_descriptor(
+            'JPEG quality of compressed:=jpeg.', 'integer', 1, 100, read_only=True))
         self.declare_parameter('publish_true_pose', False, parameter_descriptor(
             'Also publish the true head pose on sim_true_head_pose.', read_only=True))
 
@@ -133,7 +145,9 @@ class StereoCameraSimNode(Node):
         self._rng = np.random.default_rng(self.get_parameter('seed').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._cameras = StereoPairPublisher(self, self.renderer)
+        self._cameras = StereoPairPublisher(
+            self, self.renderer, self.get_parameter('encoding').value,
+            self.get_parameter('compressed').value, self.get_parameter('jpeg_quality').value)
         self._truth_publisher = None
         if self.get_parameter('publish_true_pose').value:
             spec = TOPICS['sim_true_head_pose']
@@ -144,7 +158,8 @@ class StereoCameraSimNode(Node):
         period = 1.0 / self.get_parameter('rate').value
         self.create_timer(period, self._tick)
         self.get_logger().info(f'rendering {rig.intrinsics.width}x{rig.intrinsics.height} stereo '
-                               f'pairs at {1.0 / period:.1f} Hz, motion {self._motion}')
+                               f'pairs at {1.0 / period:.1f} Hz, motion {self._motion}, '
+                               f'{self._cameras.compressed or self._cameras.encoding}')
 
     def _on_set_parameters(self, parameters):
         for parameter in parameters:
@@ -191,7 +206,8 @@ class StereoCameraSimNode(Node):
 def main(argv=None):
     return run_node(StereoCameraSimNode, NODE_NAME, __doc__, argv,
                     startup_errors=(MarkerConfigError, CameraConfigError, SceneConfigError,
-                                    RobotDescriptionError, ScriptedMotionError, ConfigError))
+                                    RobotDescriptionError, ScriptedMotionError, ConfigError,
+                                    ImageConversionError))
 
 
 if __name__ == '__main__':

@@ -156,7 +156,7 @@ def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
         send_infos(good_infos)
         wait_for(lambda: vision.processor.geometry is not None, timeout=10, what='calibration')
 
-        send_pair(1, left, right, encoding='yuv422')
+        send_pair(1, left, right, encoding='32FC1')
         rejected('bad_image')
         send_pair(2, left, np.ascontiguousarray(right[:400, :600]))
         rejected('size_mismatch')
