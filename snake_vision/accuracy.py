@@ -5,14 +5,20 @@ a grid over the part of the marker plane both cameras see (shrunk by a margin so
 marker is inside both images), with random joint angles; each pair is measured from scratch
 (full-frame search).  Errors: position = distance between measured and true ``(x_h, y_h)``,
 attitude = wrapped difference of ``theta_h``.
+
+``encoding``: the rendered bgr8 images go through a camera's encoding first, as the simulated
+cameras send it and the vision node reads it (:func:`through_encoding`): an Image encoding of
+:mod:`snake_vision.image_encodings` or ``'jpeg'``/``'png'`` (CompressedImage).
 """
 from dataclasses import dataclass, field
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
 from snake_vision.blob_detection import FrameImage
 from snake_vision.errors import MeasurementError
+from snake_vision.image_encodings import compress_bgr, encode_bgr, frame_array
 from snake_vision.marker_tracker import MarkerTracker
 from snake_vision.stereo_geometry import StereoGeometry
 
@@ -84,9 +90,24 @@ def pose_grid(region, nx, ny, ntheta):
             for theta in np.linspace(-math.pi, math.pi, ntheta, endpoint=False) + 0.1]
 
 
-def evaluate(renderer, poses, rng, layout=None, joint_spread=0.6, geometry=None):
+def through_encoding(bgr, encoding='bgr8', jpeg_quality=95):
+    """The :class:`FrameImage` the vision node makes of the bgr8 array ``bgr`` sent in
+    ``encoding`` (module docstring)."""
+    if encoding in ('jpeg', 'png'):
+        image_format, data = compress_bgr(bgr, encoding, jpeg_quality)
+        message = SimpleNamespace(format=image_format, data=data)
+    else:
+        rows = encode_bgr(bgr, encoding)
+        message = SimpleNamespace(encoding=encoding, width=bgr.shape[1], height=bgr.shape[0],
+                                  step=rows.shape[1], is_bigendian=0, data=rows)
+    return FrameImage(*frame_array(message))
+
+
+def evaluate(renderer, poses, rng, layout=None, joint_spread=0.6, geometry=None,
+             encoding='bgr8', jpeg_quality=95):
     """:class:`AccuracyReport` of the poses ``(x_h, y_h, theta_h)`` (list); ``geometry``: what the
-    measurement assumes (default: the renderer's own rig, i.e. a perfect calibration)."""
+    measurement assumes (default: the renderer's own rig, i.e. a perfect calibration);
+    ``encoding``, ``jpeg_quality``: :func:`through_encoding`."""
     layout = layout or renderer.layout
     geometry = geometry or geometry_of(renderer)
     report = AccuracyReport()
@@ -96,7 +117,12 @@ def evaluate(renderer, poses, rng, layout=None, joint_spread=0.6, geometry=None)
         left, right = renderer.render(q, rng)
         tracker = MarkerTracker(layout, tracking=False)
         try:
-            measurement = tracker.measure(geometry, FrameImage(left), FrameImage(right))
+            if encoding == 'bgr8':
+                frames = FrameImage(left), FrameImage(right)
+            else:
+                frames = (through_encoding(left, encoding, jpeg_quality),
+                          through_encoding(right, encoding, jpeg_quality))
+            measurement = tracker.measure(geometry, *frames)
         except MeasurementError as error:
             report.failures.append(((x, y, theta), str(error)))
             continue

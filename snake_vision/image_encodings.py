@@ -257,7 +257,7 @@ def encode_bgr(bgr, encoding):
     return np.ascontiguousarray(pixels).reshape(height, width * layout.bytes_per_pixel)
 
 
-def compress_bgr(bgr, codec='jpeg', quality=90):
+def compress_bgr(bgr, codec='jpeg', quality=95):
     """``(format, data)`` of a CompressedImage of the bgr8 array ``bgr``: ``format`` as
     image_transport writes it (``'bgr8; jpeg compressed bgr8'``), ``data`` the file bytes;
     ``quality``: JPEG quality 1..100 (png: lossless)."""

@@ -129,8 +129,9 @@ class StereoCameraSimNode(Node):
         self.declare_parameter('compressed', '', parameter_descriptor(
             f'One of {COMPRESSED_FORMATS}: publish CompressedImage on image_raw/compressed '
             'instead of Image ("" = Image).', read_only=True))
-        self.declare_parameter('jpeg_quality', 90, parameter_descriptor(
-            'JPEG quality of compressed:=jpeg.', 'integer', 1, 100, read_only=True))
+        self.declare_parameter('jpeg_quality', 95, parameter_descriptor(
+            'JPEG quality of compressed:=jpeg (95, as image_transport).', 'integer', 1, 100,
+            read_only=True))
         self.declare_parameter('publish_true_pose', False, parameter_descriptor(
             'Also publish the true head pose on sim_true_head_pose.', read_only=True))
 

@@ -46,7 +46,7 @@ class StereoPairPublisher:
     (a :class:`~snake_sim.cameras.renderer.StereoRenderer`); images in ``encoding`` or, with
     ``compressed`` = ``'jpeg'``/``'png'``, as CompressedImage (module docstring)."""
 
-    def __init__(self, node, renderer, encoding='bgr8', compressed='', jpeg_quality=90):
+    def __init__(self, node, renderer, encoding='bgr8', compressed='', jpeg_quality=95):
         self.encoding, self.compressed, self.jpeg_quality = checked_image_format(
             encoding, compressed, jpeg_quality)
         keys = COMPRESSED_CAMERA_TOPICS if self.compressed else CAMERA_TOPICS

@@ -1,13 +1,18 @@
 """The issue's accuracy requirement: a grid of true poses over the common field of view,
 640x480 images, 60 deg horizontal field of view, 20 mm markers, pixel noise sigma 2 grey levels:
-RMS error < 1 mm and < 0.3 deg, no outlier above 5 mm or 2 deg."""
+RMS error < 1 mm and < 0.3 deg, no outlier above 5 mm or 2 deg; the same through every camera
+encoding (issue 11; figures per encoding: docs/vision.md, section 5)."""
 import math
 
 import numpy as np
 import pytest
+import yaml
 
+from snake_sim.cameras.renderer import StereoRenderer
 from snake_vision.accuracy import common_view, evaluate, pose_grid
+from snake_vision.marker_config import layout_from_dict
 from test.snake_sim.cameras.support import default_renderer
+from test.snake_vision.support import MARKERS
 
 
 def _check(report, expected_poses):
@@ -42,3 +47,44 @@ def test_blur_and_lighting_change_keep_the_accuracy():
                                              lighting_gradient=0.4)
     poses = pose_grid(common_view(renderer, renderer.layout.height, 0.08), 4, 3, 4)
     _check(evaluate(renderer, poses, np.random.default_rng(12)), len(poses))
+
+
+# One of each decoder (the aliases uyvy/yuyv share yuv422's); jpeg at quality 95, the
+# default of image_transport's compressed publisher and of the simulated cameras.
+COLOUR_ENCODINGS = ['rgb8', 'bgra8', 'rgba8', 'bayer_rggb8', 'bayer_bggr8', 'bayer_gbrg8',
+                    'bayer_grbg8', 'yuv422', 'yuv422_yuy2', 'png', 'jpeg']
+
+
+@pytest.mark.parametrize('encoding', COLOUR_ENCODINGS)
+def test_colour_markers_keep_the_accuracy_through_each_encoding(encoding):
+    """The rendered pair sent as a camera in ``encoding`` would send it (demosaicing, chroma
+    shared by two pixels, lossy JPEG), decoded as the vision node decodes it."""
+    renderer = default_renderer()
+    poses = pose_grid(common_view(renderer, renderer.layout.height, 0.08), 4, 3, 4)
+    _check(evaluate(renderer, poses, np.random.default_rng(13), encoding=encoding), len(poses))
+
+
+def _brightness_renderer():
+    """Three retro-reflective (white) markers, asymmetric spacing, on the default rig."""
+    data = yaml.safe_load(open(MARKERS))['markers']
+    data.update(detection='brightness', diameter=0.012, brightness_threshold=200,
+                items=[{'name': n, 'distance_along_link': s, 'render_bgr': [255, 255, 255]}
+                       for n, s in (('a', 0.008), ('b', 0.026), ('c', 0.058))])
+    renderer = default_renderer()
+    return StereoRenderer(renderer.rig, layout_from_dict(data), renderer.robot, renderer.scene)
+
+
+@pytest.mark.parametrize('encoding', ['mono16', 'mono8', 'bayer_rggb8', 'jpeg'])
+def test_brightness_markers_keep_the_accuracy_through_mono16_and_others(encoding):
+    renderer = _brightness_renderer()
+    poses = pose_grid(common_view(renderer, renderer.layout.height, 0.08), 4, 3, 4)
+    _check(evaluate(renderer, poses, np.random.default_rng(14), encoding=encoding), len(poses))
+
+
+@pytest.mark.parametrize('encoding', ['mono8', 'mono16'])
+def test_colour_markers_on_a_mono_camera_say_the_layout_needs_colour(encoding):
+    renderer = default_renderer()
+    poses = pose_grid(common_view(renderer, renderer.layout.height, 0.08), 2, 1, 1)
+    report = evaluate(renderer, poses, np.random.default_rng(15), encoding=encoding)
+    assert report.position_errors == [] and len(report.failures) == len(poses)
+    assert all('needs a colour image' in reason for _, reason in report.failures)
