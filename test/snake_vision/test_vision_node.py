@@ -296,3 +296,59 @@ def test_an_incompatible_peer_is_named_in_diagnostics_and_the_log(ros_context):
     assert ('subscription /vision_transient_local_listener requests '
             'reliable/transient_local') in text
     assert text in vision.qos_events.logged
+
+
+@pytest.mark.parametrize('camera_args, vision_args', [
+    (['-p', 'encoding:=bayer_rggb8'], []),
+    (['-p', 'compressed:=jpeg'], ['-p', 'image_transport:=compressed']),
+], ids=['bayer_rggb8', 'jpeg_compressed'])
+def test_a_real_camera_encoding_through_dds_gives_true_poses(ros_context, ros_env, camera_args,
+                                                             vision_args):
+    """The simulated cameras send Bayer raw on image_raw, or JPEG on image_raw/compressed; the
+    vision node (image_transport raw or compressed) measures every pose within 1 mm and
+    0.5 deg of the true pose of the same stamp."""
+    node = Node('vision_encoding_listener', context=ros_context)
+    poses, truth = [], []
+    _subscribe(node, 'head_pose', poses)
+    _subscribe(node, 'sim_true_head_pose', truth)
+    with _spinning(ros_context, node):
+        vision = start_process([sys.executable, '-m', 'snake_vision.vision_node', '--ros-args',
+                                *vision_args], ros_env)
+        camera = start_process(
+            [sys.executable, '-m', 'snake_sim.cameras.stereo_camera_sim_node', '--ros-args',
+             '-p', 'rate:=20.0', '-p', 'wait_for_subscribers:=1', '-p', 'motion:=circle',
+             '-p', 'circle_radius:=0.3', '-p', 'circle_period:=3.0',
+             '-p', 'publish_true_pose:=true', *camera_args], ros_env)
+
+        def enough():
+            assert vision.poll() is None and camera.poll() is None, 'a node process died'
+            stamps = {stamp_to_ns(m.header.stamp) for m in list(truth)}
+            return sum(stamp_to_ns(p.header.stamp) in stamps for p in list(poses)) >= 15
+        try:
+            wait_for(enough, timeout=60, what='15 poses with their true poses')
+        finally:
+            vision_rc, vision_err = stop_process(vision, timeout=20)
+            camera_rc, camera_err = stop_process(camera, timeout=20)
+    assert (vision_rc, camera_rc) == (0, 0), vision_err + camera_err
+    assert 'Traceback' not in vision_err + camera_err
+    true_poses = {stamp_to_ns(m.header.stamp): m.pose for m in truth}
+    checked = 0
+    for pose in poses:
+        true_pose = true_poses.get(stamp_to_ns(pose.header.stamp))
+        if true_pose is None:
+            continue
+        checked += 1
+        assert math.hypot(pose.pose.position.x - true_pose.position.x,
+                          pose.pose.position.y - true_pose.position.y) < 1e-3
+        yaw = 2 * math.atan2(pose.pose.orientation.z, pose.pose.orientation.w)
+        true_yaw = 2 * math.atan2(true_pose.orientation.z, true_pose.orientation.w)
+        assert abs(math.remainder(yaw - true_yaw, 2 * math.pi)) < math.radians(0.5)
+    assert checked >= 15
+
+
+def test_an_unknown_image_transport_is_refused_by_name(ros_context):
+    from snake_common.config import ConfigError
+    from snake_vision.vision_node import VisionNode
+    with pytest.raises(ConfigError, match="image_transport must be one of .*, got 'theora'"):
+        VisionNode(context=ros_context,
+                   parameter_overrides=[Parameter('image_transport', value='theora')])
