@@ -32,7 +32,7 @@ def test_an_unknown_type_name_is_named_in_the_error(type_name):
 
 
 SENSOR_STREAMS = ('joint_states', 'left_image', 'right_image', 'left_camera_info',
-                  'right_camera_info')
+                  'right_camera_info', 'left_image_compressed', 'right_image_compressed')
 
 
 @pytest.mark.parametrize('key', sorted(TOPICS))

@@ -61,9 +61,9 @@ def test_wrong_encoding(setup):
     renderer, processor, left, right = setup
     _infos(renderer, processor)
     bad = array_to_image(right, 'bgr8')
-    bad.encoding = 'yuv422'
+    bad.encoding = '32FC1'
     reason, message = _reason(processor, array_to_image(left, 'bgr8'), bad)
-    assert reason == 'bad_image' and 'yuv422' in message and 'right' in message
+    assert reason == 'bad_image' and '32FC1' in message and 'right' in message
 
 
 def test_size_mismatch(setup):
@@ -148,7 +148,7 @@ def test_prepared_work_is_used_only_for_the_same_message(setup):
 def test_prepare_leaves_a_bad_image_to_process(setup):
     renderer, processor, left, right = setup
     bad = array_to_image(right, 'bgr8')
-    bad.encoding = 'yuv422'
+    bad.encoding = '32FC1'
     processor.prepare(1, bad)                     # before any CameraInfo: nothing to do
     _infos(renderer, processor)
     processor.prepare(1, bad)                     # an unreadable image: no exception either
