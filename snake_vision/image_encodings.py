@@ -156,7 +156,8 @@ def scale_16_to_8(words):
     [[0, 1, 128, 255]]
     """
     words = np.asarray(words)
-    if not words.dtype.isnative:
+    if not words.dtype.isnative or words.strides[0] % 2:
+        # OpenCV misreads rows whose stride is not a whole number of 16-bit words (odd step)
         words = words.astype(np.uint16)
     return cv2.convertScaleAbs(words, alpha=255.0 / 65535.0)
 

@@ -100,9 +100,10 @@ def test_mono16_reads_its_byte_order_and_scales_to_8_bit(is_bigendian):
     high, low = words >> 8, words & 0xFF
     pairs = (high, low) if is_bigendian else (low, high)
     rows = np.stack(pairs, axis=-1).reshape(4, 10).astype(np.uint8)
-    array, order = frame_array(_image('mono16', _padded(rows, 2), 5, is_bigendian))
-    assert order == 'mono' and array.dtype == np.uint8
-    np.testing.assert_array_equal(array, np.rint(words / 257.0))
+    for padding in (0, 2, 3):                     # an odd step as well
+        array, order = frame_array(_image('mono16', _padded(rows, padding), 5, is_bigendian))
+        assert order == 'mono' and array.dtype == np.uint8
+        np.testing.assert_array_equal(array, np.rint(words / 257.0))
     # The wrong byte order is not silently right.
     wrong, _ = frame_array(_image('mono16', rows, 5, 1 - is_bigendian))
     assert np.abs(wrong.astype(int) - np.rint(words / 257.0)).max() > 50
