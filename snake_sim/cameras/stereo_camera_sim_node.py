@@ -3,9 +3,9 @@
 Publishes ``left_image``/``right_image`` (``encoding``, default bgr8: any encoding of
 :mod:`snake_vision.image_encodings`, converted from the rendered bgr8; with ``compressed`` =
 ``jpeg`` or ``png`` instead ``left_image_compressed``/``right_image_compressed``, the
-image_transport "compressed" topics, JPEG at ``jpeg_quality``) and ``left_camera_info``/``right_camera_info``
-(``msg_schemas.contract``) at ``rate`` Hz, all four with the same header stamp (this node's clock
-at render time), of a configuration that is fixed (``motion: fixed``, ``configuration`` =
+image_transport "compressed" topics, JPEG at ``jpeg_quality``) and
+``left_camera_info``/``right_camera_info`` (``msg_schemas.contract``) at ``rate`` Hz, all four
+with the same header stamp (this node's clock at render time), of a configuration that is fixed (``motion: fixed``, ``configuration`` =
 ``q = [x_h, y_h, theta_h, phi_1 .. phi_{n-1}]``) or scripted (``motion: circle``: the head point
 runs head-first round a circle of ``circle_radius`` about the configured ``(x_h, y_h)`` in
 ``circle_period`` seconds, the joint angles stay as configured).  With ``publish_true_pose`` it
