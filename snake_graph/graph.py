@@ -279,11 +279,13 @@ class ExperimentGraph:
 
     ``experiment`` runs in ``namespace``; ``robots`` (a list of ``(namespace, experiment)``)
     replaces both for a run of several robots side by side, each in its own namespace, all
-    recorded into the one bag.  ``experiment`` and ``port_link`` are the first robot's."""
+    recorded into the one bag.  ``experiment`` and ``port_link`` are the first robot's.
+    ``node_overrides`` (process name -> parameters, e.g. ``{'sim': {'camera_rate': 30.0}}``)
+    are set on that process of every robot, on top of its params file."""
 
     def __init__(self, experiment, run_dir, record=True, record_images=False, domain_id=None,
                  controller_overrides=None, observed_topics=GraphObserver.ALL_TOPICS,
-                 namespace='/', robots=None):
+                 namespace='/', robots=None, node_overrides=None):
         robots = [(namespace, experiment)] if robots is None else list(robots)
         if not robots:
             raise GraphError('robots: a run needs at least one robot, got none')
@@ -307,6 +309,11 @@ class ExperimentGraph:
                     'AMENT_PREFIX_PATH'):
             os.environ[key] = self.env[key]
         self.controller_overrides = dict(controller_overrides or {})
+        self.node_overrides = {name: dict(values) for name, values in (node_overrides or {}).items()}
+        unknown = sorted(set(self.node_overrides) - set(NODE_MODULES) - {'controller'})
+        if unknown:
+            raise GraphError(f'node_overrides: unknown process {unknown[0]!r} (known: '
+                             f'{", ".join(sorted(NODE_MODULES))})')
         self.processes = {}
         self.restarts = 0             # processes started again (each gets its own DDS profile)
         self.stopped = set()          # processes stopped on purpose (not a failure)
@@ -348,6 +355,9 @@ class ExperimentGraph:
             if not self.record_images:
                 overrides['recorder']['exclude_regex'] = without_images(
                     params_file_values('recorder').get('exclude_regex', ''))
+        for name, values in self.node_overrides.items():
+            if name in overrides:
+                overrides[name].update(values)
         return overrides
 
     def parameters(self, namespace=None):

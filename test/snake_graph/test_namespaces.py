@@ -22,6 +22,9 @@ from snake_graph.report import build_series, summarize
 from snake_sim.experiment import load_experiment
 
 RUN_SECONDS = 12.0
+#: two robots' simulators, cameras and vision at 60 Hz need more than this machine's 2 cores;
+#: at 30 Hz (a common camera rate) the two loops fit beside the test run
+CAMERA_RATE = 30.0
 ROBOTS = (('/snake_a', 'case2'), ('/snake_b', 'case4'))
 #: contract topic key -> the node (in the robot's namespace) that publishes it
 PUBLISHERS = {'joint_states': 'driver_node', 'head_pose': 'vision_node',
@@ -57,6 +60,17 @@ def test_each_robot_gets_its_own_port_parameters_and_files(tmp_path):
     assert params(graph, 'recorder')['output'] == str(tmp_path / 'run' / 'bag')
 
 
+def test_node_overrides_reach_every_robot_and_an_unknown_process_is_refused(tmp_path):
+    robots = [(space, load_experiment(name)) for space, name in ROBOTS]
+    graph = ExperimentGraph(None, tmp_path / 'run', domain_id=1, robots=robots,
+                            node_overrides={'sim': {'camera_rate': 30.0}})
+    assert {params(graph, process_key(space, 'sim'))['camera_rate'] for space, _ in ROBOTS} == \
+        {30.0}
+    with pytest.raises(GraphError, match="node_overrides: unknown process 'simulator'"):
+        ExperimentGraph(None, tmp_path / 'run2', domain_id=1, robots=robots,
+                        node_overrides={'simulator': {'camera_rate': 30.0}})
+
+
 @pytest.mark.parametrize('namespace', ['snake_a', '/snake a', '/2nd', '/a//b/', '/snake-b'])
 def test_a_namespace_ros_would_refuse_is_refused_naming_it(namespace):
     with pytest.raises(GraphError, match=f"namespace {namespace!r} is not a ROS 2 namespace"):
@@ -79,7 +93,8 @@ def endpoints(node, name, kind):
 def test_two_robots_in_one_domain_track_without_cross_talk_into_one_bag(tmp_path):
     robots = [(space, load_experiment(name)) for space, name in ROBOTS]
     graph = ExperimentGraph(None, tmp_path / 'two', record=True, record_images=False,
-                            domain_id=int(os.environ['ROS_DOMAIN_ID']), robots=robots)
+                            domain_id=int(os.environ['ROS_DOMAIN_ID']), robots=robots,
+                            node_overrides={'sim': {'camera_rate': CAMERA_RATE}})
     with graph:
         graph.start(timeout=90.0)
         observer = graph.observer
