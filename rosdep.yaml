@@ -21,3 +21,10 @@ python3-mcap-ros2-support-pip:
   debian:
     pip:
       packages: [mcap-ros2-support]
+python3-hypothesis-pip:
+  ubuntu:
+    pip:
+      packages: [hypothesis]
+  debian:
+    pip:
+      packages: [hypothesis]

@@ -21,6 +21,7 @@ ROSDEP_KEYS = {
     'cv2': 'python3-opencv', 'matplotlib': 'python3-matplotlib', 'serial': 'python3-serial',
     'mcap': 'python3-mcap-pip', 'rosbags': 'python3-rosbags-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip', 'pytest': 'python3-pytest',
+    'hypothesis': 'python3-hypothesis-pip',
     'dynamixel_sdk': 'dynamixel_sdk',
 }
 ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'std_msgs', 'std_srvs', 'sensor_msgs',
