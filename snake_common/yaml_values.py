@@ -12,6 +12,10 @@ configuration files may write them as strings, evaluated here by a restricted pa
     Traceback (most recent call last):
     ...
     ValueError: w0[2]: '__import__("os")' is not a number or an arithmetic expression of numbers and pi
+    >>> number('(-2)**0.5', field='w0[2]')
+    Traceback (most recent call last):
+    ...
+    ValueError: w0[2]: '(-2)**0.5' is not a real number
 """
 import ast
 import math
@@ -52,6 +56,8 @@ def number(value, field='value'):
                              f'numbers and pi') from None
     else:
         raise ValueError(f'{field}: {value!r} is not a number')
+    if isinstance(result, complex):     # a negative number to a fractional power
+        raise ValueError(f'{field}: {value!r} is not a real number')
     if not math.isfinite(result):
         raise ValueError(f'{field}: {value!r} is not finite')
     return result
