@@ -39,9 +39,18 @@ from snake_control.kinematics import constraint_matrices, evaluate_constraints, 
 
 
 def wrap_angle(angle):
-    """Wrap radians to ``(-pi, pi]`` (element-wise)."""
+    """Wrap radians to ``(-pi, pi]`` (element-wise).
+
+    The rounding of ``angle - 2 pi k`` can land a hair outside, e.g. at ``-11 pi`` (as a float):
+    a result above ``pi`` (at or below ``-pi``) takes one more turn off (on).
+
+    >>> float(wrap_angle(-11 * np.pi)) <= np.pi, float(wrap_angle(3 * np.pi)), float(wrap_angle(-np.pi))
+    (True, 3.141592653589793, 3.141592653589793)
+    """
     angle = np.asarray(angle, dtype=float)
-    return angle - 2.0 * np.pi * np.ceil((angle - np.pi) / (2.0 * np.pi))
+    wrapped = angle - 2.0 * np.pi * np.ceil((angle - np.pi) / (2.0 * np.pi))
+    wrapped = np.where(wrapped > np.pi, wrapped - 2.0 * np.pi, wrapped)
+    return np.where(wrapped <= -np.pi, wrapped + 2.0 * np.pi, wrapped)
 
 
 @dataclass(frozen=True)
