@@ -1,0 +1,111 @@
+"""Live-parameter tests of a node: the node under test and a client node in one private DDS
+domain, parameters listed, described and set through the ROS parameter services.
+
+    with LiveParameterHarness(lambda context: ControllerNode(context=context)) as harness:
+        live, read_only = harness.parameter_kinds()
+        result = harness.set('alpha', 0.01)       # rcl_interfaces/SetParametersResult
+        harness.spin_until(lambda: ..., 5.0, 'the effect')
+
+Both nodes sit in one executor, spun by the test (:meth:`spin_until`), so the node under test
+runs its timers and callbacks only while the test waits on a condition.  The domain is one of
+:func:`private_domain_id` (102..232: never the run's own 1..101 of test/conftest.py), drawn per
+harness, so a module's node never hears another test's graph.
+"""
+import random
+
+from test.support import wait_for
+
+
+#: parameters every rclpy node declares itself
+RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def private_domain_id():
+    """A DDS domain for one harness, outside the range test/conftest.py draws from."""
+    return random.SystemRandom().randint(102, 232)
+
+
+class LiveParameterHarness:
+    """The node ``build(context)`` returns, a client node ``parameter_client`` and one executor."""
+
+    def __init__(self, build, domain_id=None):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rcl_interfaces.srv import DescribeParameters, ListParameters, SetParameters
+        self.domain_id = private_domain_id() if domain_id is None else domain_id
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        try:
+            self.node = build(self.context)
+        except BaseException:
+            self.context.try_shutdown()
+            raise
+        self.client = rclpy.create_node('parameter_client', context=self.context)
+        for node in (self.node, self.client):
+            self.executor.add_node(node)
+        prefix = self.node.get_fully_qualified_name()
+        self._set = self.client.create_client(SetParameters, f'{prefix}/set_parameters')
+        self._list = self.client.create_client(ListParameters, f'{prefix}/list_parameters')
+        self._describe = self.client.create_client(DescribeParameters,
+                                                   f'{prefix}/describe_parameters')
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.executor.shutdown()
+        if hasattr(self.node, 'on_shutdown'):
+            self.node.on_shutdown()
+        for node in (self.client, self.node):
+            node.destroy_node()
+        self.context.try_shutdown()
+
+    def spin_until(self, predicate, timeout, what='condition', publish=None):
+        """Spin both nodes until ``predicate()`` is truthy (its value); ``publish()`` runs
+        before each step."""
+        def spun():
+            value = predicate()
+            if not value:
+                if publish is not None:
+                    publish()
+                self.executor.spin_once(timeout_sec=0.01)
+            return value
+        return wait_for(spun, timeout, interval=0.0, what=what)
+
+    def call(self, client, request, timeout=10.0):
+        self.spin_until(client.service_is_ready, timeout, f'service {client.srv_name}')
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f'response of {client.srv_name}')
+        return future.result()
+
+    def parameter_kinds(self):
+        """``(live, read_only)``: the node's parameter names by its own descriptors, through
+        ``list_parameters`` and ``describe_parameters`` (rclpy's own, :data:`RCLPY_PARAMETERS`,
+        left out)."""
+        from rcl_interfaces.srv import DescribeParameters, ListParameters
+        names = [name for name in self.call(self._list, ListParameters.Request()).result.names
+                 if name not in RCLPY_PARAMETERS]
+        descriptors = self.call(self._describe,
+                                DescribeParameters.Request(names=names)).descriptors
+        live = {d.name for d in descriptors if not d.read_only}
+        read_only = {d.name for d in descriptors if d.read_only}
+        return live, read_only
+
+    def set(self, name, value):
+        """Set one parameter through ``set_parameters``; the ``SetParametersResult``."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        message = Parameter(name, value=value).to_parameter_msg()
+        response = self.call(self._set, SetParameters.Request(parameters=[message]))
+        result, = response.results
+        return result
+
+    def value(self, name):
+        return self.node.get_parameter(name).value
+
+
+def assert_refused_naming(result, name):
+    """A refused change whose reason names the parameter."""
+    assert not result.successful, f'{name}: a bad value was accepted'
+    assert name in result.reason, f'{name}: the reason does not name it: {result.reason!r}'
