@@ -145,6 +145,12 @@ class RecorderNode(Node):
             return SetParametersResult(successful=False, reason=str(error))
         self.config = config
         self.selector = TopicSelector.from_config(config)
+        # The timers were made with the old periods: a new period starts counting now.
+        for timer, period in ((self._discovery_timer, config.discovery_period),
+                              (self._diagnostics_timer, config.diagnostics_period)):
+            if timer.timer_period_ns != int(period * 1e9):
+                timer.timer_period_ns = int(period * 1e9)
+                timer.reset()
         return SetParametersResult(successful=True)
 
     # -- discovery ----------------------------------------------------------------------
