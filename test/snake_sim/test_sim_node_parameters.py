@@ -1,0 +1,40 @@
+"""snake_sim_node has no live parameter: every one is fixed at start, and a change through its
+SetParameters service from another node is refused with a reason naming it.  The parameters are
+listed from the running node, so a new live parameter fails
+:func:`test_the_node_has_no_live_parameter` until it has a test of its own.
+"""
+import pytest
+
+from test.live_parameters import LiveParameterHarness, assert_refused_naming
+
+#: read-only name -> a value of its type
+READ_ONLY = {'experiment': 'case1', 'port_link': '/tmp/elsewhere', 'physics_rate': 500.0,
+             'camera_rate': 30.0, 'truth_rate': 50.0, 'seed': 7, 'servo_time_constant': 0.05,
+             'cameras': 'cameras', 'extrinsics': 'extrinsics', 'markers': 'markers',
+             'scene': 'scene'}
+
+
+@pytest.fixture(scope='module')
+def sim(tmp_path_factory):
+    from snake_sim.sim_node import SimNode
+    link = tmp_path_factory.mktemp('sim_parameters') / 'motor_bus'
+    arguments = ['--ros-args', '-p', f'port_link:={link}', '-p', 'camera_rate:=2.0']
+    # not started (no physics, no bus thread): its parameter services are what is tested
+    with LiveParameterHarness(lambda context: SimNode(context=context,
+                                                      cli_args=arguments)) as harness:
+        yield harness
+
+
+def test_the_node_has_no_live_parameter(sim):
+    live, read_only = sim.parameter_kinds()
+    assert live == set()
+    assert read_only == set(READ_ONLY)
+
+
+@pytest.mark.parametrize('name', sorted(READ_ONLY))
+def test_a_read_only_parameter_is_refused(sim, name):
+    before = sim.value(name)
+    result = sim.set(name, READ_ONLY[name])
+    assert_refused_naming(result, name)
+    assert 'read-only' in result.reason
+    assert sim.value(name) == before
