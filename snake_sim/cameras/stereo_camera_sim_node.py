@@ -147,15 +147,17 @@ class StereoCameraSimNode(Node):
                                f'pairs at {1.0 / period:.1f} Hz, motion {self._motion}')
 
     def _on_set_parameters(self, parameters):
+        """Check every change first, then apply them all (a refused change applies none)."""
+        configuration, motion = self._configuration, self._motion
         for parameter in parameters:
             try:
                 if parameter.name == 'configuration':
-                    self._configuration = checked_configuration(parameter.value,
-                                                                self._robot.links)
+                    configuration = checked_configuration(parameter.value, self._robot.links)
                 elif parameter.name == 'motion':
-                    self._motion = checked_motion(parameter.value)
+                    motion = checked_motion(parameter.value)
             except ScriptedMotionError as error:
                 return SetParametersResult(successful=False, reason=str(error))
+        self._configuration, self._motion = configuration, motion
         return SetParametersResult(successful=True)
 
     def _receivers_matched(self, wanted):
