@@ -101,6 +101,20 @@ class LiveParameterHarness:
         result, = response.results
         return result
 
+    def set_atomically(self, values):
+        """Set ``{name: value}`` as one change through ``set_parameters_atomically``; the
+        ``SetParametersResult`` (all or nothing)."""
+        from rcl_interfaces.srv import SetParametersAtomically
+        from rclpy.parameter import Parameter
+        if not hasattr(self, '_set_atomically'):
+            self._set_atomically = self.client.create_client(
+                SetParametersAtomically,
+                f'{self.node.get_fully_qualified_name()}/set_parameters_atomically')
+        messages = [Parameter(name, value=value).to_parameter_msg()
+                    for name, value in values.items()]
+        return self.call(self._set_atomically,
+                         SetParametersAtomically.Request(parameters=messages)).result
+
     def value(self, name):
         return self.node.get_parameter(name).value
 

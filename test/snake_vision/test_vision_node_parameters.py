@@ -186,3 +186,17 @@ def test_a_read_only_parameter_is_refused(vision, name):
     assert_refused_naming(result, name)
     assert 'read-only' in result.reason
     assert vision.harness.value(name) == before
+
+
+def test_a_change_refused_as_a_whole_changes_nothing(vision):
+    # a good stamp_tolerance together with a bad max_pending_pairs: neither takes effect, so a
+    # pair 5 ms apart is still no pair (it is counted unpaired, and a matched pair after it
+    # gets its pose)
+    result = vision.harness.set_atomically({'stamp_tolerance': 0.01, 'max_pending_pairs': -1})
+    assert_refused_naming(result, 'max_pending_pairs')
+    assert vision.harness.value('stamp_tolerance') == 0.003
+    poses = len(vision.poses)
+    skewed = vision.send_pair(right_offset_ns=5_000_000)
+    matched = vision.send_pair()
+    vision.wait_for_pose(matched)
+    assert all(stamp_to_ns(p.header.stamp) != skewed for p in vision.poses[poses:])

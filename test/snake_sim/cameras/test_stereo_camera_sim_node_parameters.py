@@ -166,3 +166,13 @@ def test_a_read_only_parameter_is_refused(cameras, name):
     assert_refused_naming(result, name)
     assert 'read-only' in result.reason
     assert cameras.harness.value(name) == before
+
+
+def test_a_change_refused_as_a_whole_changes_nothing(cameras):
+    # a good configuration together with a bad motion: neither takes effect
+    result = cameras.harness.set_atomically({'configuration': [0.9, 0.1, 0.5] + [0.0] * 6,
+                                             'motion': 'spiral'})
+    assert_refused_naming(result, 'motion')
+    assert list(cameras.harness.value('configuration')) == STRAIGHT
+    for _, x, y, _ in cameras.fresh_poses(2):
+        assert (x, y) == tuple(STRAIGHT[:2])
