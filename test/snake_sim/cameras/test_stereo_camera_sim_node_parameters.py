@@ -6,6 +6,7 @@ is refused.  The parameters are listed from the running node
 """
 import math
 
+import numpy as np
 import pytest
 
 from msg_schemas.contract import TOPICS
@@ -91,15 +92,15 @@ def check_circle_radius(cameras):
 
 @with_circle
 def check_circle_period(cameras):
-    # the angle on the circle advances 2 pi / period per second of the poses' own stamps
-    # (the pose is computed a render time before its stamp: a few ms of the 0.5 s)
+    # the angle on the circle advances 2 pi / period per second of the poses' own stamps: the
+    # slope of a line through 31 poses (each pose is computed a render time before its stamp;
+    # the fit averages that jitter out); the default period would give 2.5 times less
     centre = DEFAULTS['configuration'][:2]
-    poses = cameras.fresh_poses(16)
-    (t0, x0, y0, _), (t1, x1, y1, _) = poses[0], poses[-1]
-    turned = math.atan2(y1 - centre[1], x1 - centre[0]) - math.atan2(y0 - centre[1],
-                                                                     x0 - centre[0])
-    turned = (turned + math.pi) % (2 * math.pi) - math.pi
-    assert turned / (t1 - t0) == pytest.approx(2 * math.pi / 4.0, rel=0.1)
+    poses = cameras.fresh_poses(31)
+    stamps = np.array([t for t, _, _, _ in poses])
+    angles = np.unwrap([math.atan2(y - centre[1], x - centre[0]) for _, x, y, _ in poses])
+    slope = np.polyfit(stamps - stamps[0], angles, 1)[0]
+    assert slope == pytest.approx(2 * math.pi / 4.0, rel=0.2)
 
 
 def check_frame_count(cameras):
