@@ -1,15 +1,16 @@
 """Properties of the Image CDR codec (snake_vision.image_cdr) for every encoding it supports,
 with rclpy's own serialization of ``sensor_msgs/Image`` as the independent reference.
 
-``ENCODINGS`` holds the encodings image_cdr supports today with their channel count; a new
-encoding goes here (and the strategy picks it up).
+``ENCODINGS``: every encoding of :mod:`snake_vision.image_encodings` with its bytes per pixel
+(the strategy picks a new one up).
 """
 from hypothesis import given, strategies as st
 import numpy as np
 
 from snake_vision.image_cdr import decode_image, encode_image
+from snake_vision.image_encodings import ENCODINGS as LAYOUTS
 
-ENCODINGS = {'bgr8': 3, 'rgb8': 3, 'mono8': 1}
+ENCODINGS = {name: layout.bytes_per_pixel for name, layout in LAYOUTS.items()}
 
 #: frame ids: any text without NUL (a CDR string ends at its NUL) or lone surrogates (not UTF-8)
 frame_ids = st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\0'),
