@@ -47,6 +47,12 @@ class MotorBoardEmulator:
     row's motor ID and the table's model number.  ``absent_ids`` leaves motors off the bus (to test
     the driver's missing-ID error).  ``link_path``: a symlink kept pointing at the current pty, so
     that the port keeps its name across :meth:`close_port` / :meth:`reopen_port`.
+    ``clock()`` [s] is the time base of the servos: packet arrival (the Bus Watchdog), Realtime
+    Tick and the ``goal_log`` stamps (``time.monotonic`` by default); the receive gap timeout
+    ``rx_gap_timeout`` [s] of a partial packet is wire time, always ``time.monotonic``.
+    A test that drives a :class:`snake_driver.driver_core.DriverCore` on a fake clock gives the
+    emulator the same clock, so that a stalled machine cannot trip a watchdog between two cycles.
+    :meth:`step` and :meth:`start_physics` take their ``dt`` separately (simulated time).
     """
 
     def __init__(self, joint_table, *, time_constant=0.02, position_noise_ticks=0.0, seed=0,
@@ -65,11 +71,11 @@ class MotorBoardEmulator:
                 joint.motor_id, joint_table.model_number, velocity_limit_raw=velocity_limit_raw,
                 time_constant=time_constant, position_noise_ticks=position_noise_ticks,
                 position_ticks=units.joint_angle_to_ticks(0.0, joint.direction, joint.zero_offset),
-                rng=random.Random(seed * 1000 + joint.motor_id))
+                rng=random.Random(seed * 1000 + joint.motor_id), start_time=clock())
             self._joint_of_id[joint.motor_id] = joint
         self._passive_set_time = {}
         self.sim_time = 0.0
-        #: (monotonic time, motor ID, Goal Velocity LSB) for every accepted Goal Velocity write
+        #: (``clock()`` time, motor ID, Goal Velocity LSB) for every accepted Goal Velocity write
         self.goal_log = deque(maxlen=goal_log_size)
         self.goal_listeners = []
         self.stats = dict(packets_received=0, crc_errors=0, dropped_in=0, corrupted_in=0,
@@ -257,14 +263,17 @@ class MotorBoardEmulator:
 
     # -- serial service --------------------------------------------------------------------------
     def _serve(self):
-        last_rx = self.clock()
+        # The receive gap is a property of the bytes on the wire: measured on the wall clock
+        # (time.monotonic); the Bus Watchdog and the packet times are on self.clock.
+        last_rx = time.monotonic()
         while self._running:
             master, data = self.port.receive(0.002)
             if master is None:
                 continue   # port closed: wait for reopen_port() / stop()
             now = self.clock()
+            wire_now = time.monotonic()
             if data:
-                last_rx = now
+                last_rx = wire_now
                 with self._lock:
                     if master != self.port.master:
                         continue   # bytes of a pty closed meanwhile
@@ -273,7 +282,7 @@ class MotorBoardEmulator:
                     self.stats['crc_errors'] += self._parser.crc_errors - before
                 for packet in packets:
                     self._handle(packet, master)
-            elif self._parser.pending and now - last_rx > self.rx_gap_timeout:
+            elif self._parser.pending and wire_now - last_rx > self.rx_gap_timeout:
                 # A device's receive timeout: a partial packet followed by silence is dropped.
                 with self._lock:
                     self._parser.reset()

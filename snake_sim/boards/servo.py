@@ -30,7 +30,7 @@ class EmulatedServo:
 
     def __init__(self, motor_id, model_number, *, firmware_version=46, velocity_limit_raw=350,
                  time_constant=0.02, position_ticks=float(units.CENTER_TICKS),
-                 position_noise_ticks=0.0, rng=None):
+                 position_noise_ticks=0.0, rng=None, start_time=None):
         self.motor_id = motor_id
         self.table = bytearray(ct.TABLE_SIZE)
         self._put(ct.MODEL_NUMBER, model_number)
@@ -51,7 +51,9 @@ class EmulatedServo:
         self.position_noise_ticks = position_noise_ticks
         self._rng = rng or random.Random(motor_id)
         self.last_packet_time = None
-        self.start_time = time.monotonic()
+        #: time origin of Realtime Tick (120), on the clock whose ``now`` the operations are given
+        #: (the emulator's ``clock``; ``time.monotonic()`` when not given)
+        self.start_time = time.monotonic() if start_time is None else start_time
 
     # -- raw table access -----------------------------------------------------------------------
     def _put(self, register, value):

@@ -1,5 +1,9 @@
 """The driver's cycle (snake_driver.driver_core) against the emulator, with a fake clock: start-up,
-command timeout, rejection, scaling, limits, e-stop, missing motor, faults, reconnection."""
+command timeout, rejection, scaling, limits, e-stop, missing motor, faults, reconnection.
+
+The driver and the emulator share one :class:`test.support.FakeClock`: the servos' Bus Watchdog
+counts the same seconds as the driver's cycle, so a stall of the machine between two cycles
+cannot trip it (only the test moving the clock can)."""
 import numpy as np
 import pytest
 
@@ -21,8 +25,13 @@ def table():
 
 
 @pytest.fixture
-def emulator(table, tmp_path):
-    with MotorBoardEmulator(table, link_path=str(tmp_path / 'bus')) as emu:
+def clock():
+    return FakeClock(50.0)
+
+
+@pytest.fixture
+def emulator(table, clock, tmp_path):
+    with MotorBoardEmulator(table, clock=clock, link_path=str(tmp_path / 'bus')) as emu:
         yield emu
 
 
@@ -45,6 +54,13 @@ ACTIVE_COMMAND = {'joint_1': 0.5, 'joint_3': -0.25, 'joint_4': 0.1, 'joint_5': 0
                   'joint_6': 0.3, 'joint_7': -0.6}
 
 
+def drain(core):
+    """Wait until the emulator has handled every packet sent so far: it serves them in order, so
+    the answer to a PING comes after the cycle's Sync Write (which has no answer) was applied and
+    stamped with the clock's current time."""
+    core.bus.ping(1)
+
+
 def submit(core, clock, command=ACTIVE_COMMAND):
     return core.submit_command(list(command), list(command.values()), now=clock.now)
 
@@ -54,10 +70,14 @@ def expected_raw(command=ACTIVE_COMMAND):
 
 
 @pytest.fixture
-def running(table, emulator):
-    clock = FakeClock(50.0)
+def running(table, emulator, clock):
     core, logs, states = make_core(table, emulator, clock)
-    tick(core, clock)
+    # The status timeout of the serial link is wall time (10 ms here): on a loaded machine a
+    # start-up may time out and retry after its back-off (0.1 s of the fake clock, 20 cycles).
+    for _ in range(200):
+        tick(core, clock)
+        if core.connected:
+            break
     assert core.connected, logs
     yield core, clock, logs, states
     core.shutdown()
@@ -164,9 +184,9 @@ def test_estop_latches_torque_off_until_reset(running, emulator):
     assert list(core.last_goal_raw) == expected_raw()
 
 
-def test_missing_motor_is_a_clear_error_and_no_crash(table, tmp_path):
-    clock = FakeClock(50.0)
-    with MotorBoardEmulator(table, link_path=str(tmp_path / 'bus'), absent_ids=(3,)) as emulator:
+def test_missing_motor_is_a_clear_error_and_no_crash(table, clock, tmp_path):
+    with MotorBoardEmulator(table, clock=clock, link_path=str(tmp_path / 'bus'),
+                            absent_ids=(3,)) as emulator:
         core, logs, _ = make_core(table, emulator, clock, reconnect_backoff_min=0.05)
         tick(core, clock, 3)
         assert not core.connected
@@ -220,14 +240,31 @@ def test_port_loss_reconnects_with_backoff(running, emulator):
              what='goals after reconnect')
 
 
-def test_tripped_watchdog_is_rearmed_and_hardware_errors_reported(running, emulator):
+def test_tripped_watchdog_is_rearmed_and_hardware_errors_reported(running, emulator, table):
     core, clock, logs, _ = running
-    wait_for(lambda: emulator.watchdog_errors()[0], 5, what='watchdog trip while silent')
+    active = [joint.number for joint in table.active]
+    index = [number - 1 for number in active]
+    drain(core)
+    clock.now += 0.09                                  # 90 ms since the last packets: still fed
+    emulator.step(0.0)                                 # the servos look at the (shared) clock
+    assert not emulator.watchdog_errors().any()
+    clock.now += 0.02                                  # 115 ms of silence > 100 ms Bus Watchdog
+    emulator.step(0.0)
+    assert emulator.watchdog_errors()[index].all()
     emulator.set_hardware_error(5, 0x20)                # overload: torque off on joint 5
     clock.now += 1.0                                   # health check due
     tick(core, clock)
     tick(core, clock)
     assert not emulator.watchdog_errors().any()
-    assert core.watchdog_trips >= 1
+    assert core.watchdog_trips == len(active)
+    # re-armed, not only cleared: 100 ms (5 x 20 ms) in the register, and it trips again
+    assert [emulator.servo(n).get(ct.BUS_WATCHDOG) for n in active] == [5] * len(active)
+    drain(core)
+    clock.now += 0.2
+    emulator.step(0.0)
+    torque = emulator.torque_enabled()
+    assert not torque[4]                               # joint 5: overload shutdown
+    assert (emulator.watchdog_errors()[index] == torque[index]).all()
     assert core.snapshot()['hardware_errors'] == {5: 0x20}
     assert any('overload error' in message for level, message in logs if level == 'error')
+
