@@ -74,10 +74,10 @@ def test_whole_vector_scaling_keeps_direction_and_null_space_structure():
     core.activate(0.0)
     feed(core, Q0, 0.0)
     result = core.tick(0.0)
-    raw = result.law.u
+    raw = control_input(core.robot, Q0, [0.0, 0, np.pi], [0.02, 0, 0], core.gains).u
     assert result.saturated and np.abs(raw).max() > 0.05
     assert np.abs(result.velocities).max() == pytest.approx(0.05)
-    assert np.allclose(result.velocities, raw * result.scale)
+    assert np.allclose(result.velocities, raw * (0.05 / np.abs(raw).max()))
     scaled, factor = scale_to_limit(np.array([0.1, -0.4]), 0.2)
     assert factor == pytest.approx(0.5) and np.allclose(scaled, [0.05, -0.2])
 
@@ -91,7 +91,14 @@ def test_near_a_singularity_the_command_is_limited_and_flagged():
     feed(core, q, 5.0)
     result = core.tick(5.0)
     assert result.ok and result.singular
-    assert np.abs(result.velocities).max() <= 0.1 + 1e-12
+    # The fallback keeps the law's direction and scales the whole vector to the limit: not a
+    # bound alone (zero satisfies a bound).  The law at t = 5 s: w_d = [0.02 t, 0, pi].
+    u = control_input(core.robot, q, [0.1, 0, np.pi], [0.02, 0, 0], core.gains).u
+    assert np.abs(u).max() > 0.1                                    # the fallback has work to do
+    expected = u * (0.1 / np.abs(u).max())
+    assert np.allclose(result.velocities, expected, rtol=1e-9, atol=1e-12)
+    assert np.abs(result.velocities).max() == pytest.approx(0.1)
+    assert result.scale == pytest.approx(0.1 / np.abs(u).max())
     assert core.counters['singular'] == 1
 
 
