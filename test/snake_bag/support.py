@@ -108,3 +108,25 @@ def write_system_bag(folder, seconds=4.0, with_command=True):
                          ns + 2, ns + 2)
     writer.close()
     return result
+
+
+def messages_of_complete_chunks(path):
+    """``(topic, data)`` of the messages in the complete chunks of a cut-off MCAP file (what
+    SIGKILL leaves: no summary, maybe a record cut in two), read with the mcap library's own
+    stream reader.  Reading stops at the cut, which the library reports as
+    :class:`mcap.exceptions.EndOfFile`; any other error (a corrupt chunk, a bad CRC) is raised."""
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Channel, Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    channels, messages = {}, []
+    with open(path, 'rb') as handle:
+        try:
+            for record in StreamReader(handle, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    inner = breakup_chunk(record)
+                    channels.update({r.id: r.topic for r in inner if isinstance(r, Channel)})
+                    messages += [(channels[r.channel_id], r.data) for r in inner
+                                 if isinstance(r, Message)]
+        except EndOfFile:   # the cut
+            pass
+    return messages

@@ -7,7 +7,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from test.snake_bag.support import STORE, T0, add_topic, joint_state_cdr, write_sample_bag
+from test.snake_bag.support import (STORE, T0, add_topic, joint_state_cdr,
+                                    messages_of_complete_chunks, write_sample_bag)
 from snake_bag import rosbag2_format as fmt
 from snake_bag.bag_writer import BagWriter
 from snake_bag.errors import BagExistsError, BagWriteError
@@ -114,21 +115,13 @@ def test_message_data_may_be_any_bytes_like_object(tmp_path):
 
 def test_every_completed_chunk_is_in_the_file_before_close(tmp_path):
     """What SIGKILL leaves: the chunks closed so far, readable by mcap's stream reader."""
-    from mcap.records import Chunk, Message
-    from mcap.stream_reader import StreamReader, breakup_chunk
     writer = BagWriter(str(tmp_path / 'open'), WriterOptions(chunk_size=2048,
                                                              compression='zstd'))
     add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
     messages = [joint_state_cdr(T0 + index, index) for index in range(300)]
     for index, data in enumerate(messages):
         writer.write('/js', data, T0 + index, T0 + index, index)
-    on_disk = []
-    with open(writer.file_paths[0], 'rb') as handle:
-        try:
-            for record in StreamReader(handle, emit_chunks=True).records:
-                if isinstance(record, Chunk):
-                    on_disk += [r.data for r in breakup_chunk(record) if isinstance(r, Message)]
-        except Exception:  # the file ends inside the open chunk's place: no summary yet
-            pass
+    # the file ends inside the open chunk's place: no summary yet
+    on_disk = [data for _, data in messages_of_complete_chunks(writer.file_paths[0])]
     assert len(on_disk) > 250 and on_disk == messages[:len(on_disk)]
     writer.close()

@@ -19,6 +19,7 @@ from rosbags.highlevel import AnyReader
 
 from snake_bag.errors import TruncatedBagError
 from snake_bag.reader import BagReader
+from test.snake_bag.support import messages_of_complete_chunks
 from test.support import RosTestNode, wait_for
 
 
@@ -158,25 +159,6 @@ def test_records_every_message_byte_identical(tmp_path, ros_env, ros):
     assert stamps == list(range(1000))
 
 
-def _messages_of_complete_chunks(path):
-    """Messages (channel topic, data) in the complete chunks of a truncated MCAP file,
-    read with the mcap library's own stream reader."""
-    from mcap.records import Channel, Chunk, Message
-    from mcap.stream_reader import StreamReader, breakup_chunk
-    channels, messages = {}, []
-    with open(path, 'rb') as handle:
-        try:
-            for record in StreamReader(handle, emit_chunks=True).records:
-                if isinstance(record, Chunk):
-                    inner = breakup_chunk(record)
-                    channels.update({r.id: r.topic for r in inner if isinstance(r, Channel)})
-                    messages += [(channels[r.channel_id], r.data) for r in inner
-                                 if isinstance(r, Message)]
-        except Exception:
-            pass
-    return messages
-
-
 def test_sigkill_then_recover_keeps_every_completed_chunk(tmp_path, ros_env, ros):
     from sensor_msgs.msg import JointState
 
@@ -206,7 +188,7 @@ def test_sigkill_then_recover_keeps_every_completed_chunk(tmp_path, ros_env, ros
         recorder.kill()
         recorder.communicate(timeout=30)
         stop.set()
-    expected = [data for topic, data in _messages_of_complete_chunks(mcap_path)
+    expected = [data for topic, data in messages_of_complete_chunks(mcap_path)
                 if topic == '/t/kill']
     assert len(expected) > 100
     with pytest.raises(TruncatedBagError, match='killed_0.mcap.*snake bag recover'):

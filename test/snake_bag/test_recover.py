@@ -2,26 +2,11 @@
 rebuilds metadata.yaml from the files."""
 import os
 
-from mcap.records import Chunk, Message
-from mcap.stream_reader import StreamReader, breakup_chunk
-
-from test.snake_bag.support import write_sample_bag
+from test.snake_bag.support import messages_of_complete_chunks, write_sample_bag
 from snake_bag import rosbag2_format as fmt
 from snake_bag.reader import BagReader
 from snake_bag.recover import recover_bag, reindex
 from snake_bag.writer_options import WriterOptions
-
-
-def _messages_in_complete_chunks(path):
-    messages = []
-    with open(path, 'rb') as handle:
-        try:
-            for record in StreamReader(handle, emit_chunks=True).records:
-                if isinstance(record, Chunk):
-                    messages += [r.data for r in breakup_chunk(record) if isinstance(r, Message)]
-        except Exception:  # the cut
-            pass
-    return messages
 
 
 def test_a_cut_off_file_keeps_every_complete_chunk(tmp_path):
@@ -31,7 +16,7 @@ def test_a_cut_off_file_keeps_every_complete_chunk(tmp_path):
     path = folder / 'cut_0.mcap'
     with open(path, 'r+b') as handle:  # what SIGKILL leaves: no summary, a record cut in two
         handle.truncate(int(os.path.getsize(path) * 0.6))
-    expected = _messages_in_complete_chunks(path)
+    expected = [data for _, data in messages_of_complete_chunks(path)]
     assert 100 < len(expected) < len(written)
 
     results, metadata = recover_bag(str(folder))
