@@ -12,18 +12,38 @@ def runs():
             for name in ('case1', 'case2', 'case3', 'case4', 'case1_as_printed')}
 
 
-def mean_late_manipulability(result):
+def window_means(result, width=5.0):
+    """Mean normalized manipulability of A over consecutive ``width``-second windows [0, 5),
+    [5, 10), ... of the run (30 s: six windows)."""
+    t, m = result.times, result.manipulability_a
+    starts = np.arange(0.0, t[-1] - 1e-9, width)
+    return np.array([m[(t >= a - 1e-9) & (t < a + width - 1e-9)].mean() for a in starts])
+
+
+def late_mean(result):
     return result.manipulability_a[result.times >= 20.0 - 1e-9].mean()
+
+
+# What the paper's figures show (section VI; DESIGN.md section 3), as trends rather than levels
+# taken from earlier runs of this code: without redundancy use the manipulability of A decays
+# toward 0 (the body straightens onto the singular line); with alpha > 0, or a vibrating shape
+# point, it does not decay and stays far above the decayed level.
 
 
 @pytest.mark.parametrize('name', ['case1', 'case3'])
 def test_without_redundancy_use_the_body_straightens_toward_the_singular_line(runs, name):
-    assert mean_late_manipulability(runs[name]) < 0.7
+    means = window_means(runs[name])
+    assert np.all(np.diff(means) < 0), means          # a decay: each window below the one before
+    assert means[-1] < 0.5 * means[0], means          # toward 0: more than half of it lost
 
 
-@pytest.mark.parametrize('name', ['case2', 'case4'])
-def test_redundancy_or_a_vibrating_shape_point_keeps_the_body_off_the_singular_line(runs, name):
-    assert mean_late_manipulability(runs[name]) > 2.5
+@pytest.mark.parametrize('name, without', [('case2', 'case1'), ('case4', 'case3')])
+def test_redundancy_or_a_vibrating_shape_point_keeps_the_body_off_the_singular_line(
+        runs, name, without):
+    means = window_means(runs[name])
+    assert np.all(means[1:] >= means[0]), means       # no decay
+    # far from the singular line: several times the level the robot decays to without it
+    assert late_mean(runs[name]) > 4 * late_mean(runs[without])
 
 
 @pytest.mark.parametrize('name', ['case1', 'case2', 'case3', 'case4'])
