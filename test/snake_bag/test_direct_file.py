@@ -23,7 +23,7 @@ def test_every_write_is_in_the_file_before_close(tmp_path):
 def test_an_existing_file_is_never_overwritten(tmp_path):
     path = tmp_path / 'taken.mcap'
     path.write_bytes(b'recorded before')
-    with pytest.raises(FileExistsError):
+    with pytest.raises(FileExistsError, match='taken.mcap'):
         DirectFile(str(path), fsync_period=1.0)
     assert path.read_bytes() == b'recorded before'
 

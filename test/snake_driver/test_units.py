@@ -63,7 +63,8 @@ def test_signed_32_bit_register_values():
     for value in (-(1 << 31), -1, 0, 1, (1 << 31) - 1):
         # the register bytes, read back as the signed value the servo holds
         assert struct.unpack('<i', struct.pack('<I', units.to_unsigned32(value)))[0] == value
-    with pytest.raises(UnitConversionError):
+    with pytest.raises(UnitConversionError,
+                       match=f'value {1 << 31} does not fit a signed 32-bit register'):
         units.to_unsigned32(1 << 31)
     # multi-turn ticks (outside 0..4095) are legal in velocity mode
     assert units.ticks_to_joint_angle(-2048) == pytest.approx(-2 * math.pi)

@@ -15,7 +15,7 @@ def test_the_graph_modules_define_no_error_of_their_own(module):
 
 
 def test_a_bad_profile_is_a_graph_error_and_a_value_error(tmp_path):
-    with pytest.raises(errors.ProfileError) as raised:
+    with pytest.raises(errors.ProfileError, match='missing.xml') as raised:
         dds_profile.write_profile_with_participant_id(tmp_path / 'missing.xml', 41,
                                                       tmp_path / 'out.xml')
     assert isinstance(raised.value, errors.GraphError)
