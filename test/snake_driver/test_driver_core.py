@@ -204,19 +204,20 @@ def test_faults_never_apply_a_wrong_goal_and_are_counted(running, emulator):
         submit(core, clock)
         tick(core, clock)
     emulator.set_faults(drop_rate=0.0, corrupt_rate=0.0)
-    allowed = {0} | set(expected_raw())
     per_motor = {}
     for _, motor_id, value in emulator.goal_log:
         per_motor.setdefault(motor_id, set()).add(value)
     expected_by_id = dict(zip((1, 3, 4, 5, 6, 7), expected_raw()))
+    # every motor got its command through the faults, and never a value it was not sent
+    assert set(per_motor) == set(expected_by_id), per_motor
     for motor_id, values in per_motor.items():
-        assert values <= {0, expected_by_id[motor_id]}, (motor_id, values)
+        assert expected_by_id[motor_id] in values and values <= {0, expected_by_id[motor_id]}, \
+            (motor_id, values)
     snapshot = core.snapshot()
     counts = snapshot['counts']
     assert counts['reads'] >= 250 and counts['timeouts'] + counts['corrupt'] > 0
     assert 0 < snapshot['read_error_rate'] < 1
     assert emulator.stats['crc_errors'] > 0 and emulator.stats['dropped_in'] > 0
-    assert allowed
 
 
 def test_port_loss_reconnects_with_backoff(running, emulator):
