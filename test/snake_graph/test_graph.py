@@ -27,9 +27,14 @@ def run_graph(tmp_path, alpha, record=False):
     with graph:
         graph.start()
         assert graph.activate(True).success
-        start = time.monotonic()
-        graph.wait_for(lambda: time.monotonic() - start >= RUN_SECONDS, RUN_SECONDS + 30,
-                       'the run')
+
+        def true_poses_cover_the_run():
+            # on the data, not on a stopwatch: the simulator's own stamps reach RUN_SECONDS
+            latest = graph.observer.latest('true_pose')
+            return latest is not None and latest[0] - graph.activated_at >= RUN_SECONDS
+
+        graph.wait_for(true_poses_cover_the_run, RUN_SECONDS + 30,
+                       f'true head poses stamped {RUN_SECONDS} s after activation')
         graph.activate(False)
         data = {key: graph.observer.snapshot(key) for key in (
             'true_pose', 'measured_pose', 'joint_states', 'commands')}
@@ -38,21 +43,34 @@ def run_graph(tmp_path, alpha, record=False):
     return experiment, graph, build_series(experiment, data, graph.activated_at)
 
 
-@pytest.mark.parametrize('alpha', [0.005, 0.0])
-def test_experiment_case2_tracks_and_alpha_decides_the_manipulability(tmp_path, alpha):
-    experiment, graph, series = run_graph(tmp_path, alpha, record=alpha > 0)
+ALPHAS = (0.005, 0.0)
+
+
+@pytest.fixture(scope='module')
+def runs(tmp_path_factory):
+    """Both runs of the experiment, with and without redundancy use (alpha); the first one is
+    recorded."""
+    return {alpha: run_graph(tmp_path_factory.mktemp(f'alpha_{alpha}'), alpha, record=alpha > 0)
+            for alpha in ALPHAS}
+
+
+def median_between(series, start, end):
+    """Median normalized manipulability of A over ``start <= t < end`` [s after activation]."""
+    inside = (series.t >= start) & (series.t < end)
+    assert inside.sum() > 10, (start, end, series.t)
+    return float(np.median(series.manipulability_a[inside]))
+
+
+@pytest.mark.parametrize('alpha', ALPHAS)
+def test_experiment_case2_tracks_the_desired_head_motion(runs, alpha):
+    experiment, graph, series = runs[alpha]
     summary = summarize(series, transient=5.0)
     assert series.t[-1] >= RUN_SECONDS - 2.0      # the true pose covers the run
-    # The head, as the simulator truly moved it, tracks w_d.
+    # The head, as the simulator truly moved it, tracks w_d.  10 mm is not from the paper but a
+    # margin over this graph's runs on a quiet machine (README: 0.26 mm with alpha = 0.005,
+    # 1.9-3.2 mm with alpha = 0); a machine loaded far beyond its 2 cores can exceed it (28 mm
+    # and 7 mm were seen at a load average of 20, with the vision error at 3-5 mm).
     assert summary['tracking_rms_position_mm'] < 10.0, summary
-    settled = series.t >= 5.0
-    if alpha > 0:
-        assert series.manipulability_a[settled].min() > 3.0, summary
-    else:
-        # Near the singular set small measurement and servo errors are amplified: a single
-        # sample can jump (1.7 and 2.2 seen once each, against a typical 0.4-0.95 after 5 s), so
-        # the level the paper shows is held by the bulk of the run, not by its largest sample.
-        assert np.percentile(series.manipulability_a[settled], 90) < 2.0, summary
     # It moved: the head went down y with the trajectory.
     assert series.true_head[-1, 1] < series.true_head[0, 1] - 0.1
     if alpha > 0:
@@ -64,6 +82,17 @@ def test_experiment_case2_tracks_and_alpha_decides_the_manipulability(tmp_path, 
         assert counts.get('/snake/head_pose', 0) > 20 * RUN_SECONDS
         assert counts.get('/snake/joint_velocity_command', 0) > 50 * RUN_SECONDS
         assert '/stereo/left/image_raw' not in counts          # images excluded by default
+
+
+def test_alpha_decides_the_manipulability(runs):
+    """What the paper shows (DESIGN.md section 3), as a comparison and a trend rather than levels
+    read off earlier runs: with alpha > 0 the manipulability of A does not decay, and it ends
+    above the run without redundancy use.  (Single samples near the singular set jump with
+    measurement and servo errors: medians over 4 s.)"""
+    with_alpha, without = runs[0.005][2], runs[0.0][2]
+    late = (RUN_SECONDS - 4.0, RUN_SECONDS)
+    assert median_between(with_alpha, *late) >= median_between(with_alpha, 5.0, 9.0)
+    assert median_between(with_alpha, *late) > median_between(without, *late)
 
 
 def test_vision_loss_stops_the_robot_and_restart_resumes_and_gains_change_live(tmp_path):
