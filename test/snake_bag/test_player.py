@@ -1,6 +1,7 @@
-"""The player: same messages and order, recorded timing (scaled by --rate), topic filters and
-remapping, /clock for use_sim_time nodes; clear errors of every tool on bad files; the timeline
-and the remap syntax."""
+"""The player: same messages and order, none ahead of its own /clock (at --rate 1 and 2), topic
+filters and remapping, /clock for use_sim_time nodes; clear errors of every tool on bad files; the
+timeline (fake clock) and the remap syntax.  How closely it keeps the recorded intervals in wall
+time is a benchmark (bench/bench_player.py), not a test."""
 import signal
 import subprocess
 import sys
