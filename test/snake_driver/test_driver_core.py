@@ -36,7 +36,9 @@ def emulator(table, clock, tmp_path):
 
 
 def make_core(table, emulator, clock, **overrides):
-    settings = dict(port=emulator.port_path, latency_timer_ms=4.0, state_timeout=1.0)
+    # The status timeout (2 x latency_timer_ms + 2 ms) is wall time: the emulator thread must
+    # answer within it, which a loaded machine may not do within 10 ms (latency 4 ms).
+    settings = dict(port=emulator.port_path, latency_timer_ms=16.0, state_timeout=1.0)
     settings.update(overrides)
     logs, states = [], []
     core = DriverCore(table, DriverSettings(**settings), clock=clock,
@@ -72,9 +74,9 @@ def expected_raw(command=ACTIVE_COMMAND):
 @pytest.fixture
 def running(table, emulator, clock):
     core, logs, states = make_core(table, emulator, clock)
-    # The status timeout of the serial link is wall time (10 ms here): on a loaded machine a
-    # start-up may time out and retry after its back-off (0.1 s of the fake clock, 20 cycles).
-    for _ in range(200):
+    # On a loaded machine a start-up may still time out: it retries after its back-off (0.1 s
+    # doubling up to 2 s of the fake clock): 9 attempts in 10 s of the fake clock.
+    for _ in range(2000):
         tick(core, clock)
         if core.connected:
             break
