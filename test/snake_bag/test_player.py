@@ -230,3 +230,31 @@ def test_remap_syntax_errors_name_the_entry():
     assert parse_remaps(['/a:=/b']) == {'/a': '/b'}
     with pytest.raises(PlaybackError, match="'/a=/b'"):
         parse_remaps(['/a=/b'])
+
+
+def test_the_schedule_of_the_sample_bag_on_a_fake_clock(sample_bag):
+    """The times the player publishes at (``Timeline.wall_time_of``) and the /clock it publishes
+    (``bag_time_now``), on a fake clock: the recorded intervals over the rate, in log-time order,
+    the bag clock reading each message's log time at its wall time, and a pause shifting what
+    follows by its length."""
+    from test.support import FakeClock
+    _, written = sample_bag
+    log_times = [log_time for _, log_time, _ in written]
+    clock = FakeClock(500.0)
+    timeline = Timeline(2.0, clock=clock)
+    timeline.start(log_times[0])
+    due = [timeline.wall_time_of(t) for t in log_times]
+    assert due == sorted(due)
+    for t, wall in zip(log_times, due):
+        assert wall - 500.0 == pytest.approx((t - log_times[0]) * 1e-9 / 2.0, abs=1e-9)
+    for t, wall in zip(log_times[::20], due[::20]):
+        clock.now = wall
+        assert abs(timeline.bag_time_now() - t) <= 1000           # ns: float rounding only
+    middle = len(log_times) // 2
+    clock.now = due[middle]
+    timeline.pause()
+    clock.now += 3.0
+    assert abs(timeline.bag_time_now() - log_times[middle]) <= 1000  # frozen while paused
+    timeline.resume()
+    for t, wall in zip(log_times[middle:], due[middle:]):
+        assert timeline.wall_time_of(t) == pytest.approx(wall + 3.0, abs=1e-6)
