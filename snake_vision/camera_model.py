@@ -16,7 +16,11 @@ Conventions:
 
 The YAML files (``config/vision/cameras.yaml``, ``config/vision/extrinsics.yaml``) are read by
 :func:`load_stereo_intrinsics` and :func:`load_extrinsics`; :func:`write_extrinsics` writes the
-latter (the calibration tool uses it).
+latter (the calibration tool uses it).  ``cameras.yaml`` may instead name the two standard
+camera_info YAML files of a (raw or rectified) pair, ``stereo_camera: {camera_info: {left:
+left.yaml, right: right.yaml}}`` (paths relative to the cameras YAML;
+:mod:`snake_vision.camera_info_yaml`); the intrinsics are then those of the rectified ``P``
+matrices and :func:`load_stereo_camera` also returns the lenses of raw cameras.
 """
 from dataclasses import dataclass
 import math
@@ -132,6 +136,10 @@ class StereoRig:
 
     intrinsics: StereoIntrinsics
     extrinsics: StereoExtrinsics
+    #: ``None`` for rectified images; for raw ones ``(left, right)``
+    #: :class:`~snake_vision.lens.Lens`: the intrinsics and extrinsics are then those of the
+    #: rectified cameras (``P``), the lenses map their pixels to the raw images
+    lenses: tuple = None
 
     def world_projection_matrices(self):
         """``(P_left_world, P_right_world)``, each (3, 4), mapping world points to pixels."""
@@ -181,9 +189,55 @@ def intrinsics_from_dict(data, source='<inline>'):
         raise CameraConfigError(f'{error} (in {source})') from None
 
 
+def intrinsics_from_camera_info(left, right, left_frame_id='stereo_left_optical',
+                                right_frame_id='stereo_right_optical'):
+    """``(StereoIntrinsics of the rectified P, lenses or None)`` of a CameraInfo pair
+    (:class:`~snake_vision.camera_info_yaml.CameraInfoFields`; checks:
+    :func:`snake_vision.lens.stereo_from_camera_info`).
+
+    >>> from snake_vision.camera_info_yaml import rectified_pair_fields
+    >>> intr = StereoIntrinsics(640, 480, 500.0, 501.0, 319.5, 239.5, 0.3)
+    >>> intrinsics_from_camera_info(*rectified_pair_fields(intr)) == (intr, None)
+    True
+    """
+    from snake_vision.lens import stereo_from_camera_info
+    p_left, _, baseline, lenses = stereo_from_camera_info(left, right)
+    intrinsics = StereoIntrinsics(
+        width=left.width, height=left.height, fx=float(p_left[0, 0]), fy=float(p_left[1, 1]),
+        cx=float(p_left[0, 2]), cy=float(p_left[1, 2]), baseline=float(baseline),
+        left_frame_id=left_frame_id, right_frame_id=right_frame_id)
+    return intrinsics, lenses
+
+
+def load_stereo_camera(path):
+    """``(StereoIntrinsics, lenses or None)`` of ``config/vision/cameras.yaml``: either the
+    rectified intrinsics themselves (:func:`intrinsics_from_dict`; lenses ``None``) or
+    ``camera_info: {left: ..., right: ...}`` naming two camera_info YAML files."""
+    from snake_vision.camera_info_yaml import load_camera_info_yaml
+    source = os.fspath(path)
+    data = _read_yaml(path, 'stereo_camera')
+    if 'camera_info' not in data:
+        return intrinsics_from_dict(data, source=source), None
+    files = data['camera_info']
+    if not isinstance(files, dict) or set(files) != {'left', 'right'} or not all(
+            isinstance(v, str) for v in files.values()):
+        raise CameraConfigError(f'stereo_camera.camera_info must be {{left: <file>, right: '
+                                f'<file>}}, got {files!r} (in {source})')
+    base = os.path.dirname(os.path.abspath(source))
+    left, right = (load_camera_info_yaml(os.path.join(base, files[side]))
+                   for side in ('left', 'right'))
+    try:
+        return intrinsics_from_camera_info(
+            left, right, data.get('left_frame_id', 'stereo_left_optical'),
+            data.get('right_frame_id', 'stereo_right_optical'))
+    except CameraConfigError as error:
+        raise CameraConfigError(f'{error} (camera_info files of {source})') from None
+
+
 def load_stereo_intrinsics(path):
-    """Read ``config/vision/cameras.yaml`` (top-level ``stereo_camera:``)."""
-    return intrinsics_from_dict(_read_yaml(path, 'stereo_camera'), source=os.fspath(path))
+    """Read ``config/vision/cameras.yaml`` (top-level ``stereo_camera:``): the rectified
+    intrinsics (of the ``P`` matrices when it names camera_info files)."""
+    return load_stereo_camera(path)[0]
 
 
 def _pose_from_dict(data, which, source):
@@ -215,7 +269,7 @@ def load_extrinsics(path):
 def load_stereo_rig(cameras_path, extrinsics_path, max_position_error=0.005,
                     max_rotation_error=math.radians(0.5)):
     """Intrinsics + extrinsics, checked for consistency (right = left shifted by the baseline)."""
-    intrinsics = load_stereo_intrinsics(cameras_path)
+    intrinsics, lenses = load_stereo_camera(cameras_path)
     extrinsics = load_extrinsics(extrinsics_path)
     position_error, rotation_error = extrinsics.consistency_error(intrinsics.baseline)
     if position_error > max_position_error or rotation_error > max_rotation_error:
@@ -223,7 +277,7 @@ def load_stereo_rig(cameras_path, extrinsics_path, max_position_error=0.005,
             f'extrinsics {os.fspath(extrinsics_path)!r}: the right camera is not the left camera '
             f'shifted by the baseline {intrinsics.baseline} m along its x axis (position error '
             f'{position_error * 1e3:.1f} mm, rotation error {math.degrees(rotation_error):.2f} deg)')
-    return StereoRig(intrinsics, extrinsics)
+    return StereoRig(intrinsics, extrinsics, lenses)
 
 
 def extrinsics_to_dict(extrinsics):

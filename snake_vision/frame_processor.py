@@ -16,10 +16,11 @@ import math
 import numpy as np
 
 from snake_vision.blob_detection import FrameImage
-from snake_vision.camera_model import projection_matrices_from_camera_info
+from snake_vision.camera_info_yaml import camera_info_from_message
 from snake_vision.errors import (CameraConfigError, DetectionError, FrameRejected,
                                  ImageConversionError, MeasurementError)
 from snake_vision.image_conversion import image_to_array
+from snake_vision.lens import stereo_from_camera_info
 from snake_vision.marker_tracker import MarkerTracker
 from snake_vision.stereo_geometry import StereoGeometry
 
@@ -42,7 +43,9 @@ class StereoFrameProcessor:
         self.extrinsics = extrinsics
         self.tracker = MarkerTracker(layout, tracking=tracking)
         self.max_extrinsics_mismatch = max_extrinsics_mismatch
-        self._infos = [None, None]
+        self._infos = [None, None]        # per side: (p, width, height) of its CameraInfo
+        self._lens_keys = [None, None]    # per side: (k, d, r, distortion_model)
+        self._fields = [None, None]       # per side: CameraInfoFields, or the error reading it
         self._geometry = None
         self._geometry_error = None
         self._prepared = [None, None]     # per side: (message, FrameImage) from prepare()
@@ -60,21 +63,33 @@ class StereoFrameProcessor:
     def set_camera_info(self, side, info):
         """Store the CameraInfo of ``side`` (0 left, 1 right); the geometry is rebuilt when the
         calibration changes.  A broken calibration is kept as an error, not raised: every pair
-        is then rejected with ``camera_info_invalid`` until a good one arrives."""
+        is then rejected with ``camera_info_invalid`` until a good one arrives.
+
+        Raw cameras (non-zero ``d`` or a non-identity ``r``) are measured by rectifying the
+        centroids (:func:`snake_vision.lens.stereo_from_camera_info`); ``d`` all zero with ``r``
+        the identity is the rectified case, unchanged."""
         key = (tuple(info.p), int(info.width), int(info.height))
-        if self._infos[side] is not None and self._infos[side] == key:
+        lens_key = (tuple(info.k), tuple(info.d), tuple(info.r), info.distortion_model)
+        if (self._infos[side] is not None and self._infos[side] == key
+                and self._lens_keys[side] == lens_key):
             return
         self._infos[side] = key
+        self._lens_keys[side] = lens_key
+        try:
+            self._fields[side] = camera_info_from_message(info)
+        except CameraConfigError as error:
+            self._fields[side] = CameraConfigError(f'{("left", "right")[side]} CameraInfo: {error}')
         if not self.has_camera_info:
             return
-        (left_p, left_w, left_h), (right_p, right_w, right_h) = self._infos
         try:
-            p_left, p_right, baseline = projection_matrices_from_camera_info(
-                left_p, right_p, (left_w, left_h), (right_w, right_h))
+            for fields in self._fields:
+                if isinstance(fields, CameraConfigError):
+                    raise fields
+            p_left, p_right, baseline, lenses = stereo_from_camera_info(*self._fields)
         except CameraConfigError as error:
             self._geometry, self._geometry_error = None, str(error)
             return
-        self._geometry = StereoGeometry(p_left, p_right, self.extrinsics.left)
+        self._geometry = StereoGeometry(p_left, p_right, self.extrinsics.left, lenses)
         self._geometry_error = None
         self.tracker.reset()
         position_error, rotation_error = self.extrinsics.consistency_error(baseline)

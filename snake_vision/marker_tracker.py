@@ -17,6 +17,12 @@ Then: ``cv2.triangulatePoints`` (published 3-D points, reprojection-error gate),
 known plane ``z = height`` (:mod:`snake_vision.stereo_geometry`), and the pose fit with the layout
 residual gate.  Any failure raises :class:`~snake_vision.errors.MeasurementError` with a reason
 key; the tracker never returns a pose it did not measure in this frame.
+
+Raw (unrectified) images (``geometry.lenses`` set, :mod:`snake_vision.lens`): blobs are found
+in the raw images; the epipolar and height gates, the triangulation and the pose use their
+centroids mapped to rectified pixels (``geometry.rectify``), while the tracks and their windows
+stay in raw pixels (where the next search happens; no round trip through the lens model).  The
+measurement's ``left_pixels``/``right_pixels`` are the rectified centroids.
 """
 from dataclasses import dataclass
 import itertools
@@ -43,8 +49,8 @@ class HeadMeasurement:
     theta_h: float
     marker_points_world: np.ndarray      # (k, 3) triangulated, world [m]
     marker_points_plane: np.ndarray      # (k, 2) on the known plane, world [m]
-    left_pixels: np.ndarray              # (k, 2)
-    right_pixels: np.ndarray             # (k, 2)
+    left_pixels: np.ndarray              # (k, 2) rectified pixels (of P)
+    right_pixels: np.ndarray             # (k, 2) rectified pixels (of P)
     reprojection_error_px: float         # RMS over markers and both images
     max_height_error: float              # [m] triangulated height vs the known height
     layout_residual: float               # [m] max distance of a marker from the fitted layout
@@ -74,9 +80,10 @@ class MarkerTracker:
         """:class:`HeadMeasurement` for one pair of :class:`~snake_vision.blob_detection.FrameImage`."""
         try:
             if self.layout.detection == COLOUR:
-                left_pixels, right_pixels, full_searches = self._match_colour(geometry, left, right)
+                matched = self._match_colour(geometry, left, right)
             else:
-                left_pixels, right_pixels, full_searches = self._match_bright(geometry, left, right)
+                matched = self._match_bright(geometry, left, right)
+            left_pixels, right_pixels, full_searches, raw_left, raw_right = matched
             measurement = self._pose(geometry, left_pixels, right_pixels, full_searches)
         except DetectionError as error:
             self._age_tracks()
@@ -85,7 +92,7 @@ class MarkerTracker:
             self._age_tracks()
             raise
         for index in range(len(self._tracks)):
-            self._tracks[index] = _Track(tuple(left_pixels[index]), tuple(right_pixels[index]))
+            self._tracks[index] = _Track(tuple(raw_left[index]), tuple(raw_right[index]))
         return measurement
 
     def _age_tracks(self):
@@ -124,7 +131,7 @@ class MarkerTracker:
     # -- colour mode ---------------------------------------------------------------------------
     def _match_colour(self, geometry, left, right):
         half = self.layout.search_window_px
-        left_pixels, right_pixels, full_searches = [], [], 0
+        left_pixels, right_pixels, raw_left, raw_right, full_searches = [], [], [], [], 0
         for index, marker in enumerate(self.layout.markers):
             track = self._tracks[index] if self.tracking else None
             best = None
@@ -155,13 +162,33 @@ class MarkerTracker:
                         f'height {self.layout.height} m (+-{self.layout.gates.max_height_error} m)')
             left_pixels.append(best[0])
             right_pixels.append(best[1])
-        return np.array(left_pixels), np.array(right_pixels), full_searches
+            raw_left.append(best[2])
+            raw_right.append(best[3])
+        if geometry.lenses is None:
+            left_pixels, right_pixels = np.array(left_pixels), np.array(right_pixels)
+            return left_pixels, right_pixels, full_searches, left_pixels, right_pixels
+        return (np.array(left_pixels), np.array(right_pixels), full_searches,
+                np.array(raw_left), np.array(raw_right))
 
-    def _pair_costs(self, geometry, candidates_left, candidates_right, track):
-        """(n_l, n_r) costs; ``inf`` where a pair fails the epipolar or height gate."""
+    @staticmethod
+    def _rectified(geometry, candidates_left, candidates_right):
+        """``(raw left (n_l, 2), raw right (n_r, 2), rectified left, rectified right)``
+        centroids of the candidate blobs (the same arrays for rectified images)."""
+        raw_left = np.array([(b.u, b.v) for b in candidates_left])
+        raw_right = np.array([(b.u, b.v) for b in candidates_right])
+        if geometry.lenses is None:
+            return raw_left, raw_right, raw_left, raw_right
+        return (raw_left, raw_right, geometry.rectify(0, raw_left),
+                geometry.rectify(1, raw_right))
+
+    def _pair_costs(self, geometry, candidates_left, candidates_right, track, centroids=None):
+        """(n_l, n_r) costs; ``inf`` where a pair fails the epipolar or height gate (on the
+        rectified centroids; the nearness to the track on the raw ones)."""
         gates = self.layout.gates
-        ul, vl = np.array([(b.u, b.v) for b in candidates_left]).T[:, :, None]
-        ur, vr = np.array([(b.u, b.v) for b in candidates_right]).T[:, None, :]
+        raw_left, raw_right, rect_left, rect_right = centroids or self._rectified(
+            geometry, candidates_left, candidates_right)
+        ul, vl = rect_left.T[:, :, None]
+        ur, vr = rect_right.T[:, None, :]
         epipolar = np.abs(vl - vr)
         height_error = np.abs(geometry.closed_form_height(ul, vl, ur, vr) - self.layout.height)
         with np.errstate(invalid='ignore'):
@@ -169,6 +196,8 @@ class MarkerTracker:
         cost = epipolar / gates.max_epipolar_error_px + height_error / gates.max_height_error
         if track is not None:
             window = float(self.layout.search_window_px)
+            ul, vl = raw_left.T[:, :, None]
+            ur, vr = raw_right.T[:, None, :]
             cost = cost + (np.hypot(ul - track.left[0], vl - track.left[1])
                            + np.hypot(ur - track.right[0], vr - track.right[1])) / window
         return np.where(valid, cost, np.inf)
@@ -176,12 +205,14 @@ class MarkerTracker:
     def _best_pair(self, geometry, candidates_left, candidates_right, track):
         if not candidates_left or not candidates_right:
             return None
-        cost = self._pair_costs(geometry, candidates_left, candidates_right, track)
+        centroids = self._rectified(geometry, candidates_left, candidates_right)
+        cost = self._pair_costs(geometry, candidates_left, candidates_right, track, centroids)
         i, j = np.unravel_index(np.argmin(cost), cost.shape)
         if not np.isfinite(cost[i, j]):
             return None
-        return ((candidates_left[i].u, candidates_left[i].v),
-                (candidates_right[j].u, candidates_right[j].v))
+        raw_left, raw_right, rect_left, rect_right = centroids
+        return (tuple(rect_left[i]), tuple(rect_right[j]), tuple(raw_left[i]),
+                tuple(raw_right[j]))
 
     # -- brightness mode -----------------------------------------------------------------------
     def _bright_candidates(self, frame, side):
@@ -203,7 +234,7 @@ class MarkerTracker:
         if windowed[0] is not None and windowed[1] is not None:
             result = self._assign_bright(geometry, windowed[0], windowed[1], near_tracks=True)
             if result is not None:
-                return result[0], result[1], 0
+                return result[0], result[1], 0, result[2], result[3]
         candidates_left = search(left, self.layout, 0, None)
         candidates_right = search(right, self.layout, 0, None)
         count = len(self.layout.markers)
@@ -218,21 +249,25 @@ class MarkerTracker:
             raise MeasurementError(
                 'no_stereo_match', f'{len(candidates_left)} left x {len(candidates_right)} right '
                                    f'bright blobs: no epipolar-consistent set fits the marker layout')
-        return result[0], result[1], 4
+        return result[0], result[1], 4, result[2], result[3]
 
     def _assign_bright(self, geometry, candidates_left, candidates_right, near_tracks):
         if not candidates_left or not candidates_right:
             return None
-        cost = self._pair_costs(geometry, candidates_left, candidates_right, None)
+        centroids = self._rectified(geometry, candidates_left, candidates_right)
+        cost = self._pair_costs(geometry, candidates_left, candidates_right, None, centroids)
         pairs = [(cost[i, j], i, j) for i in range(cost.shape[0]) for j in range(cost.shape[1])
                  if np.isfinite(cost[i, j])]
         pairs = sorted(pairs)[:_MAX_STEREO_POINTS]
         count = len(self.layout.markers)
         if len(pairs) < count:
             return None
-        left = np.array([(candidates_left[i].u, candidates_left[i].v) for _, i, _ in pairs])
-        right = np.array([(candidates_right[j].u, candidates_right[j].v) for _, _, j in pairs])
-        plane = geometry.points_on_plane(left, right, self.layout.height)
+        raw_left, raw_right, rect_left, rect_right = centroids
+        left = raw_left[[i for _, i, _ in pairs]]          # raw: compared with the tracks
+        right = raw_right[[j for _, _, j in pairs]]
+        rect_left = rect_left[[i for _, i, _ in pairs]]
+        rect_right = rect_right[[j for _, _, j in pairs]]
+        plane = geometry.points_on_plane(rect_left, rect_right, self.layout.height)
         distances = self.layout.distances
         window = float(self.layout.search_window_px)
         best = None
@@ -255,7 +290,7 @@ class MarkerTracker:
         if best is None:
             return None
         chosen = list(best[1])
-        return left[chosen], right[chosen]
+        return rect_left[chosen], rect_right[chosen], left[chosen], right[chosen]
 
     # -- pose ----------------------------------------------------------------------------------
     def _pose(self, geometry, left_pixels, right_pixels, full_searches):

@@ -21,9 +21,14 @@ import numpy as np
 
 
 class StereoGeometry:
-    """A validated rectified pair (``P`` matrices in the left camera frame) placed in ``world``."""
+    """A validated rectified pair (``P`` matrices in the left camera frame) placed in ``world``.
 
-    def __init__(self, p_left, p_right, left_pose):
+    ``lenses``: ``None`` when the images are rectified (centroids are rectified pixels as they
+    are), else ``(left, right)`` :class:`~snake_vision.lens.Lens` of raw images: the tracker
+    maps the raw centroids to rectified pixels with :meth:`rectify` before it uses them."""
+
+    def __init__(self, p_left, p_right, left_pose, lenses=None):
+        self.lenses = lenses
         self.p_left = np.asarray(p_left, dtype=float)
         self.p_right = np.asarray(p_right, dtype=float)
         self.fx, self.fy = self.p_left[0, 0], self.p_left[1, 1]
@@ -35,6 +40,13 @@ class StereoGeometry:
         self.world_p_right = self.p_right @ t_cw
         self._rotation = left_pose.rotation
         self._translation = left_pose.translation
+
+    def rectify(self, side, pixels):
+        """Rectified pixels (N, 2) of raw centroids ``pixels`` (N, 2) seen by ``side`` (0 left,
+        1 right); the pixels themselves (as an array) when the images are rectified."""
+        if self.lenses is None:
+            return np.asarray(pixels, dtype=float).reshape(-1, 2)
+        return self.lenses[side].rectify(pixels)
 
     def closed_form_height(self, u_left, v_left, u_right, v_right):
         """World ``z`` of the rectified closed-form triangulation (arrays broadcast).
