@@ -24,6 +24,15 @@ to draw.  The scene:
   iid within an image; the offsets come from ``rng``, so an image is a function of ``(q, rng)``
   only; ``noise_pool: false`` draws afresh from ``rng``), then rounding to uint8.
 
+Raw cameras (the rig has ``lenses``, :class:`snake_vision.lens.Lens`: distortion ``D`` of a
+real lens, rectifying rotation ``R``): the scene is drawn as above by an ideal rectified camera
+(the rig's ``P``) on a canvas large enough for everything the raw camera sees, and each raw
+pixel then takes the value of the ideal image where its undistorted, rectified position falls
+(``lens.rectify`` of every pixel centre, once, then ``cv2.remap`` per image, bilinear on
+1/32 px fixed-point maps); blur,
+lighting and noise are applied to the raw image.  The CameraInfo published then carries the
+lens's ``K``, ``D``, ``R`` and the rectified ``P``, as ``camera_calibration`` writes them.
+
 Only what changes is drawn per frame (floor cached; links by polygon fill; supersampling only in
 small patches around the discs); render times: docs/vision.md, section 3.
 """
@@ -38,7 +47,7 @@ import yaml
 from snake_control.kinematics import forward_kinematics
 from snake_control.robot import load_robot
 from snake_sim.errors import SceneConfigError
-from snake_vision.camera_model import load_stereo_rig
+from snake_vision.camera_model import StereoRig, load_stereo_rig
 from snake_vision.floor_shapes import FloorDisc, FloorRegion, convex_polygon_test
 from snake_vision.marker_config import load_marker_layout, marker_points_world
 
@@ -108,6 +117,30 @@ class StereoRenderer:
         self._gain = None
         s = self.scene.supersampling
         self._subsample = (np.arange(s) + 0.5) / s - 0.5
+        self._ideal, self._maps = (None, None) if rig.lenses is None else self._raw_view()
+
+    def _raw_view(self):
+        """``(ideal renderer on a canvas covering the raw view, per side (map_u, map_v))``:
+        ``map[v, u]`` = where raw pixel ``(u, v)`` falls on the canvas."""
+        intr = self.rig.intrinsics
+        v, u = np.mgrid[0:intr.height, 0:intr.width]
+        raw = np.column_stack([u.reshape(-1), v.reshape(-1)]).astype(float)
+        rectified = [lens.rectify(raw) for lens in self.rig.lenses]
+        low = np.floor(np.min([r.min(axis=0) for r in rectified], axis=0)) - 2
+        high = np.ceil(np.max([r.max(axis=0) for r in rectified], axis=0)) + 3
+        canvas = replace(intr, width=int(high[0] - low[0]), height=int(high[1] - low[1]),
+                         cx=intr.cx - low[0], cy=intr.cy - low[1])
+        ideal_scene = replace(self.scene, noise_sigma=0.0, blur_sigma=0.0, lighting_gain=1.0,
+                              lighting_gradient=0.0)
+        ideal = StereoRenderer(StereoRig(canvas, self.rig.extrinsics), self.layout, self.robot,
+                               ideal_scene)
+        # Fixed-point maps (1/32 px): remap is several times faster with them than with float
+        # maps, which it converts on every call.
+        maps = [cv2.convertMaps(*(np.ascontiguousarray(
+                    (r[:, axis] - low[axis]).reshape(intr.height, intr.width), dtype=np.float32)
+                    for axis in (0, 1)), cv2.CV_16SC2)
+                for r in rectified]
+        return ideal, maps
 
     @classmethod
     def from_files(cls, cameras_yaml, extrinsics_yaml, markers_yaml, robot_yaml, scene_yaml=None):
@@ -128,6 +161,11 @@ class StereoRenderer:
         body = None
         if q is not None:
             body = forward_kinematics(self.robot, q)
+        if self._ideal is not None:
+            ideal = self._ideal.render(q, rng, floor_shapes)     # noise-free: rng not used
+            return tuple(self._finish(cv2.remap(image, *self._maps[side], cv2.INTER_LINEAR,
+                                                borderMode=cv2.BORDER_REPLICATE), rng)
+                         for side, image in enumerate(ideal))
         regions = [shape for shape in floor_shapes if isinstance(shape, FloorRegion)]
         discs = [shape for shape in floor_shapes if isinstance(shape, FloorDisc)]
         if len(regions) + len(discs) != len(floor_shapes):
@@ -140,21 +178,26 @@ class StereoRenderer:
         return marker_points_world(self.layout, float(q[0]), float(q[1]), float(q[2]))
 
     def project(self, world_points):
-        """World points (N, 3) -> ``(left (N, 2), right (N, 2))`` pixel coordinates."""
+        """World points (N, 3) -> ``(left (N, 2), right (N, 2))`` pixel coordinates (of the raw
+        images for raw cameras)."""
         homogeneous = np.hstack([np.asarray(world_points, float), np.ones((len(world_points), 1))])
         out = []
-        for p in self.world_projections:
+        for side, p in enumerate(self.world_projections):
             projected = homogeneous @ p.T
-            out.append(projected[:, :2] / projected[:, 2:3])
+            pixels = projected[:, :2] / projected[:, 2:3]
+            out.append(pixels if self.rig.lenses is None else self.rig.lenses[side].distort(pixels))
         return tuple(out)
 
     def camera_info_messages(self, stamp=None):
-        """``(left, right)`` ``sensor_msgs/CameraInfo`` of the rig (rectified: R = I, D = 0)."""
+        """``(left, right)`` ``sensor_msgs/CameraInfo`` of the rig: rectified ``R = I, D = 0,
+        K`` the rectified intrinsics; for raw cameras ``K``, ``D``, ``R`` of the lenses.  ``P``:
+        the rectified projection in both cases."""
         from sensor_msgs.msg import CameraInfo     # the only ROS import: rendering needs none
         intr = self.rig.intrinsics
         p_left, p_right = intr.projection_matrices()
         messages = []
-        for p, frame_id in ((p_left, intr.left_frame_id), (p_right, intr.right_frame_id)):
+        for side, (p, frame_id) in enumerate(((p_left, intr.left_frame_id),
+                                              (p_right, intr.right_frame_id))):
             info = CameraInfo()
             if stamp is not None:
                 info.header.stamp = stamp
@@ -165,6 +208,12 @@ class StereoRenderer:
             info.k = [float(v) for v in intr.camera_matrix.reshape(-1)]
             info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
             info.p = [float(v) for v in p.reshape(-1)]
+            if self.rig.lenses is not None:
+                lens = self.rig.lenses[side]
+                info.distortion_model = lens.model
+                info.d = [float(v) for v in lens.d]
+                info.k = [float(v) for v in lens.k.reshape(-1)]
+                info.r = [float(v) for v in lens.r.reshape(-1)]
             messages.append(info)
         return tuple(messages)
 
@@ -190,6 +239,10 @@ class StereoRenderer:
         if body is not None:
             self._draw_body(image, side, body)
             self._draw_markers(image, side, body)
+        return self._finish(image, rng)
+
+    def _finish(self, image, rng):
+        """Blur, lighting and noise (the camera's own effects) of a drawn image."""
         scene = self.scene
         if scene.blur_sigma > 0:
             image = cv2.GaussianBlur(image, (0, 0), scene.blur_sigma)
