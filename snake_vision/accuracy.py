@@ -52,9 +52,10 @@ class AccuracyReport:
 
 
 def geometry_of(renderer):
-    """The :class:`StereoGeometry` the vision node builds from the renderer's CameraInfo."""
+    """The :class:`StereoGeometry` the vision node builds from the renderer's CameraInfo (with
+    the lenses of raw cameras, whose centroids it rectifies)."""
     p_left, p_right = renderer.rig.intrinsics.projection_matrices()
-    return StereoGeometry(p_left, p_right, renderer.rig.extrinsics.left)
+    return StereoGeometry(p_left, p_right, renderer.rig.extrinsics.left, renderer.rig.lenses)
 
 
 def common_view(renderer, height, margin):

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from snake_vision.accuracy import common_view, evaluate, pose_grid
-from test.snake_sim.cameras.support import default_renderer
+from snake_vision.stereo_geometry import StereoGeometry
+from test.snake_sim.cameras.support import default_renderer, raw_renderer
 
 
 def _check(report, expected_poses):
@@ -42,3 +43,26 @@ def test_blur_and_lighting_change_keep_the_accuracy():
                                              lighting_gradient=0.4)
     poses = pose_grid(common_view(renderer, renderer.layout.height, 0.08), 4, 3, 4)
     _check(evaluate(renderer, poses, np.random.default_rng(12)), len(poses))
+
+
+def test_raw_cameras_with_a_distorting_lens_keep_the_accuracy():
+    """The same grid and targets through a real lens (plumb bob k1 = -0.28, k2 = 0.07, p1 = 1e-3,
+    p2 = -5e-4) and a toe-in (R = +-0.57 deg): the centroids are undistorted and rectified."""
+    renderer = raw_renderer()
+    assert renderer.rig.lenses is not None
+    region = common_view(renderer, renderer.layout.height, margin=0.08)
+    poses = pose_grid(region, 7, 5, 8)
+    _check(evaluate(renderer, poses, np.random.default_rng(11)), len(poses))
+
+
+def test_raw_images_measured_as_if_rectified_are_clearly_wrong():
+    """The same raw images with the lenses ignored (P alone): most pairs fail the epipolar
+    gate, and the poses still measured are off by centimetres.  So the test above fails if
+    the undistortion is skipped."""
+    renderer = raw_renderer()
+    poses = pose_grid(common_view(renderer, renderer.layout.height, 0.08), 4, 3, 4)
+    p_left, p_right = renderer.rig.intrinsics.projection_matrices()
+    unrectified = StereoGeometry(p_left, p_right, renderer.rig.extrinsics.left)
+    report = evaluate(renderer, poses, np.random.default_rng(12), geometry=unrectified)
+    assert len(report.failures) > len(poses) // 2
+    assert not report.position_errors or report.max_position() > 5e-3

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import yaml
 
-from snake_vision.accuracy import geometry_of
+from snake_vision.accuracy import common_view, geometry_of
 from snake_vision.blob_detection import FrameImage
 from snake_vision.errors import MeasurementError
 from snake_vision.marker_config import layout_from_dict
 from snake_vision.marker_tracker import MarkerTracker
-from test.snake_sim.cameras.support import configuration
+from test.snake_sim.cameras.support import configuration, raw_renderer
 from test.snake_vision.support import MARKERS, angle_error
 
 
@@ -99,3 +99,33 @@ def test_brightness_markers_identified_by_their_spacing(renderer):
                                           FrameImage(images[1], order))
             assert math.hypot(measurement.x_h - q[0], measurement.y_h - q[1]) < 0.001
             assert angle_error(measurement.theta_h, q[2]) < math.radians(0.5)
+
+
+def test_raw_lens_tracking_windows_follow_the_markers_near_the_border():
+    """Raw cameras: the tracks stay in raw pixels, so the window of the next frame is where
+    the marker is in the raw image, even near the border where the lens moves it by more than
+    the window's half-size from its rectified position."""
+    renderer = raw_renderer()
+    data = yaml.safe_load(open(MARKERS))['markers']
+    data['search_window_px'] = 8
+    layout = layout_from_dict(data)
+    region = common_view(renderer, layout.height, margin=0.08)
+    q = configuration(region[1] - 0.02, region[3] - 0.02, 0.3)     # a corner of the view
+    raw_pixels = renderer.project(renderer.marker_points_world(q))[0]
+    rectified = renderer.rig.lenses[0].rectify(raw_pixels)
+    # Each marker sits more than a window (plus its own radius, ~4 px) away from its rectified
+    # position in both directions: a window there would not contain it.
+    assert np.min(np.abs(raw_pixels - rectified)) > layout.search_window_px + 4
+    tracker = MarkerTracker(layout)
+    rng = np.random.default_rng(8)
+    first = _measure(renderer, *renderer.render(q, rng), tracker)
+    assert first.full_frame_searches == 4
+    q2 = configuration(q[0] - 0.004, q[1] + 0.003, 0.32)
+    second = _measure(renderer, *renderer.render(q2, rng), tracker)
+    assert second.full_frame_searches == 0
+    assert math.hypot(second.x_h - q2[0], second.y_h - q2[1]) < 0.001
+    assert angle_error(second.theta_h, q2[2]) < math.radians(0.3)
+    # The measurement's pixels are the rectified centroids (what was triangulated).
+    true_rectified = renderer.rig.lenses[0].rectify(
+        renderer.project(renderer.marker_points_world(q2))[0])
+    assert np.max(np.linalg.norm(second.left_pixels - true_rectified, axis=1)) < 0.5
