@@ -10,7 +10,7 @@ from snake_vision.camera_model import load_extrinsics
 from snake_vision.errors import FrameRejected
 from snake_vision.frame_processor import StereoFrameProcessor, VisionStatistics, health
 from snake_vision.image_conversion import array_to_image
-from test.snake_sim.cameras.support import configuration, default_renderer
+from test.snake_sim.cameras.support import configuration, default_renderer, raw_renderer
 from test.snake_vision.support import EXTRINSICS
 
 Q = configuration(0.55, 0.75, 0.6)
@@ -88,6 +88,39 @@ def test_broken_camera_info_then_recovery(setup, broken):
     reason, message = _reason(processor, *pair)
     assert reason == 'camera_info_invalid' and 'right' in message
     _infos(renderer, processor, good)
+    assert math.hypot(processor.process(*pair).x_h - Q[0], 0) < 1e-3
+
+
+def test_raw_camera_info_is_measured_through_the_lens_and_a_broken_one_named():
+    """The raw renderer's CameraInfo (K, D, R of the lens, rectified P): the processor rectifies
+    the centroids; D and R changing alone rebuild the geometry; a broken R is rejected."""
+    raw = raw_renderer()
+    processor = StereoFrameProcessor(raw.layout, load_extrinsics(EXTRINSICS))
+    left, right = raw.render(Q, np.random.default_rng(22))
+    pair = (array_to_image(left, 'bgr8'), array_to_image(right, 'bgr8'))
+    infos = raw.camera_info_messages()
+    _infos(raw, processor, infos)
+    assert processor.geometry.lenses is not None
+    measurement = processor.process(*pair)
+    assert math.hypot(measurement.x_h - Q[0], measurement.y_h - Q[1]) < 1e-3
+    # Same P, no distortion declared: the raw centroids are taken as rectified ones.
+    flat = raw.camera_info_messages()
+    for info in flat:
+        info.d, info.r = [0.0] * 5, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    _infos(raw, processor, flat)
+    assert processor.geometry.lenses is None
+    with pytest.raises(FrameRejected):
+        processor.process(*pair)
+    broken = raw.camera_info_messages()
+    broken[0].r = [1.0, 0.2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    _infos(raw, processor, broken)
+    reason, message = _reason(processor, *pair)
+    assert reason == 'camera_info_invalid' and 'left CameraInfo.r must be a rotation' in message
+    broken[0].d = [0.1, 0.0]
+    _infos(raw, processor, broken)
+    reason, message = _reason(processor, *pair)
+    assert 'left CameraInfo' in message and 'distortion_coefficients (D) must have 5' in message
+    _infos(raw, processor, infos)
     assert math.hypot(processor.process(*pair).x_h - Q[0], 0) < 1e-3
 
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from snake_control.kinematics import forward_kinematics
-from test.snake_sim.cameras.support import configuration
+from test.snake_sim.cameras.support import configuration, plumb_bob, raw_renderer
 
 Q = configuration(0.5, 0.7, 0.4)
 
@@ -75,3 +75,45 @@ def test_floor_shapes_are_regions_then_discs_and_nothing_else(renderer):
     assert a[0][v, u] == pytest.approx(disc.bgr, abs=1)
     with pytest.raises(TypeError, match='FloorRegion or FloorDisc'):
         clean.render(None, np.random.default_rng(0), floor_shapes=[square])
+
+
+def test_raw_camera_info_is_the_lens_and_the_rectified_p():
+    raw = raw_renderer()
+    left, right = raw.camera_info_messages()
+    p_left, p_right = raw.rig.intrinsics.projection_matrices()
+    for info, p, lens in ((left, p_left, raw.rig.lenses[0]), (right, p_right, raw.rig.lenses[1])):
+        assert np.reshape(info.p, (3, 4)) == pytest.approx(p)
+        assert info.distortion_model == 'plumb_bob'
+        assert list(info.d) == pytest.approx([-0.28, 0.07, 1e-3, -5e-4, 0.0])
+        assert np.reshape(info.k, (3, 3)) == pytest.approx(lens.k)
+        assert np.reshape(info.r, (3, 3)) == pytest.approx(lens.r)
+    assert not np.allclose(np.reshape(left.r, (3, 3)), np.eye(3))
+
+
+def test_raw_markers_are_where_the_lens_formula_puts_them():
+    """Marker centres through the plumb-bob formula written out (the raw camera's ray =
+    R^T times the rectified camera's ray), against the centroid of the marker's colour in the
+    rendered raw image, near the corners where the lens moves them by tens of pixels."""
+    from snake_vision.accuracy import common_view
+    raw = raw_renderer()
+    clean = raw.with_scene(noise_sigma=0.0)
+    region = common_view(raw, raw.layout.height, 0.1)
+    extrinsics = raw.rig.extrinsics
+    for x, y in ((region[0], region[2]), (region[1], region[3])):
+        q = configuration(x, y, 0.4)
+        images = clean.render(q, np.random.default_rng(0))
+        centres = raw.marker_points_world(q)
+        for side, (image, pose, lens) in enumerate(zip(images, (extrinsics.left, extrinsics.right),
+                                                      raw.rig.lenses)):
+            rays = (centres - pose.translation) @ pose.rotation        # rectified camera frame
+            expected = plumb_bob(lens.k, [-0.28, 0.07, 1e-3, -5e-4, 0.0], rays @ lens.r)
+            ideal = rays[:, :2] / rays[:, 2:] * raw.rig.intrinsics.fx + [319.5, 239.5]
+            assert np.max(np.linalg.norm(expected - ideal, axis=1)) > 15
+            for marker, (u, v) in zip(raw.layout.markers, expected):
+                u0, v0 = int(round(u)), int(round(v))
+                patch = image[v0 - 9:v0 + 10, u0 - 9:u0 + 10].astype(float)
+                weight = np.clip(1.0 - np.abs(patch - marker.render_bgr).max(axis=2) / 60.0, 0, 1)
+                vs, us = np.mgrid[v0 - 9:v0 + 10, u0 - 9:u0 + 10]
+                centroid = np.array([(us * weight).sum(), (vs * weight).sum()]) / weight.sum()
+                assert weight.sum() > 20
+                assert np.linalg.norm(centroid - (u, v)) < 0.3
