@@ -20,8 +20,15 @@ Two kinds of target, told apart by the top-level key of the ``--targets`` YAML:
   order that fits the prior projection is taken (the median corner must lie within
   ``--max-association-px`` of its prior projection, about one square on the default rig).
 
-Conventions: :mod:`snake_vision.camera_model`.  Intrinsics come from the cameras YAML (rectified,
-no distortion).
+Conventions: :mod:`snake_vision.camera_model`.  Intrinsics come from the cameras YAML: rectified
+(no distortion), or the two camera_info YAML files it names (raw cameras: the target points are
+found in the raw images, their prior projections are distorted by the lens to associate them,
+and the detections are undistorted and rectified before the poses are solved, so that the
+poses are those of the rectified cameras, as the vision node uses them).
+
+Besides the extrinsics YAML it writes the pair's standard camera_info YAML files
+(``left.yaml``, ``right.yaml``, :mod:`snake_vision.camera_info_yaml`; ``--camera-info-dir``,
+default the directory of ``--out``): ``K``, ``D``, ``R``, ``P`` of the cameras as calibrated.
 """
 from dataclasses import dataclass
 import math
@@ -283,12 +290,14 @@ def _rig_residuals(params, intrinsics, object_points, pixels_per_side):
     return np.concatenate(residuals)
 
 
-def calibrate(left_image, right_image, intrinsics, targets, prior, max_association_px=40.0):
+def calibrate(left_image, right_image, intrinsics, targets, prior, max_association_px=40.0,
+              lenses=None):
     """``(StereoExtrinsics, report dict)`` from one image per camera of ``targets`` (a
     :class:`FloorTargets` or :class:`FloorCheckerboard`).
 
     ``prior``: :class:`~snake_vision.camera_model.StereoExtrinsics` used only to associate the
-    detections with the known points."""
+    detections with the known points.  ``lenses``: ``None`` for rectified images, else the
+    ``(left, right)`` :class:`~snake_vision.lens.Lens` of raw images."""
     import cv2
     from scipy.optimize import least_squares
 
@@ -306,7 +315,11 @@ def calibrate(left_image, right_image, intrinsics, targets, prior, max_associati
                                    f'cameras YAML says {intrinsics.width}x{intrinsics.height}')
         predicted = homogeneous @ projections[side].T
         predicted = predicted[:, :2] / predicted[:, 2:3]
+        if lenses is not None:
+            predicted = lenses[side].distort(predicted)         # where the raw camera sees them
         indices, pixels = targets.find(image, predicted, max_association_px, name)
+        if lenses is not None:
+            pixels = lenses[side].rectify(pixels)
         object_points = points[indices]
         ok, rvec, tvec = cv2.solvePnP(object_points, pixels, k, None, flags=cv2.SOLVEPNP_IPPE)
         if not ok:
@@ -338,9 +351,9 @@ def calibrate(left_image, right_image, intrinsics, targets, prior, max_associati
 def run(args):
     import cv2
 
-    from snake_vision.camera_model import load_extrinsics, load_stereo_intrinsics, write_extrinsics
+    from snake_vision.camera_model import load_extrinsics, load_stereo_camera, write_extrinsics
     try:
-        intrinsics = load_stereo_intrinsics(args.cameras)
+        intrinsics, lenses = load_stereo_camera(args.cameras)
         prior = load_extrinsics(args.initial)
         targets = load_calibration_targets(args.targets)
         images = []
@@ -350,7 +363,7 @@ def run(args):
                 raise CalibrationError(f'cannot read image {name!r}')
             images.append(image)
         extrinsics, report = calibrate(images[0], images[1], intrinsics, targets, prior,
-                                       args.max_association_px)
+                                       args.max_association_px, lenses)
     except (CalibrationError, CameraConfigError) as error:
         print(f'calibrate-cameras: {error}', file=sys.stderr)
         return 2
@@ -358,12 +371,41 @@ def run(args):
                f'{args.targets}\nRMS reprojection error {report["rms_reprojection_error_px"]:.3f} px '
                f'({report["left_targets"]} left, {report["right_targets"]} right targets)')
     write_extrinsics(args.out, extrinsics, comment)
+    info_dir = args.camera_info_dir or os.path.dirname(os.path.abspath(args.out))
+    info_paths = write_camera_info_pair(info_dir, intrinsics, lenses)
     for key, value in report.items():
         print(f'{key}: {value:.6g}' if isinstance(value, float) else f'{key}: {value}')
     left = extrinsics.left
     print(f'left camera position in world: {np.round(left.translation, 5).tolist()} m')
     print(f'wrote {args.out}')
+    print(f'wrote {info_paths[0]} and {info_paths[1]} (camera_info YAML)')
     return 0
+
+
+def camera_info_pair_fields(intrinsics, lenses=None):
+    """``(left, right)`` :class:`~snake_vision.camera_info_yaml.CameraInfoFields` of a pair: the
+    rectified intrinsics (``D = 0``, ``R = I``) or, for raw cameras, each lens's ``K``, ``D``,
+    ``R`` with the rectified ``P``; camera names are the frame ids."""
+    from snake_vision.camera_info_yaml import CameraInfoFields, rectified_pair_fields
+    names = (intrinsics.left_frame_id, intrinsics.right_frame_id)
+    rectified = rectified_pair_fields(intrinsics, *names)
+    if lenses is None:
+        return rectified
+    return tuple(CameraInfoFields(intrinsics.width, intrinsics.height,
+                                  tuple(float(v) for v in lens.k.reshape(-1)),
+                                  tuple(float(v) for v in lens.d), lens.model,
+                                  tuple(float(v) for v in lens.r.reshape(-1)), fields.p, name)
+                 for lens, fields, name in zip(lenses, rectified, names))
+
+
+def write_camera_info_pair(directory, intrinsics, lenses=None):
+    """Write ``left.yaml`` and ``right.yaml`` (:func:`camera_info_pair_fields`) into
+    ``directory``; returns their paths."""
+    from snake_vision.camera_info_yaml import write_camera_info_yaml
+    paths = (os.path.join(directory, 'left.yaml'), os.path.join(directory, 'right.yaml'))
+    for path, fields in zip(paths, camera_info_pair_fields(intrinsics, lenses)):
+        write_camera_info_yaml(path, fields)
+    return paths
 
 
 def add_parser(subparsers):
@@ -373,18 +415,24 @@ def add_parser(subparsers):
         'calibrate-cameras',
         help='extrinsic stereo calibration from known floor markers or a floor checkerboard',
         description=__doc__.split('\n\n')[0])
-    parser.add_argument('--left', required=True, help='left camera image (rectified)')
-    parser.add_argument('--right', required=True, help='right camera image (rectified)')
+    parser.add_argument('--left', required=True,
+                        help='left camera image (rectified, or raw if --cameras names raw '
+                             'camera_info files)')
+    parser.add_argument('--right', required=True, help='right camera image (as --left)')
     parser.add_argument('--targets', default=config_path('vision', 'floor_targets.yaml'),
                         help='known floor markers (floor_targets:) or checkerboard '
                              '(floor_checkerboard:) YAML (default: %(default)s)')
     parser.add_argument('--cameras', default=config_path('vision', 'cameras.yaml'),
-                        help='stereo intrinsics YAML (default: %(default)s)')
+                        help='stereo intrinsics YAML, or one naming two camera_info YAML files '
+                             '(default: %(default)s)')
     parser.add_argument('--initial', default=config_path('vision', 'extrinsics.yaml'),
                         help='prior extrinsics for associating the markers (default: %(default)s)')
     parser.add_argument('--max-association-px', type=float, default=40.0,
                         help='largest distance between a prior projection and its detection [px]')
     parser.add_argument('--out', required=True, help='extrinsics YAML to write')
+    parser.add_argument('--camera-info-dir', default=None,
+                        help='directory for the standard camera_info YAML files left.yaml and '
+                             'right.yaml (default: the directory of --out)')
     parser.set_defaults(func=run)
     return parser
 

@@ -9,10 +9,12 @@ import pytest
 
 from snake_vision import camera_calibration
 from snake_vision.accuracy import evaluate, geometry_of
-from snake_vision.camera_model import (CameraPose, StereoExtrinsics, StereoRig, load_extrinsics,
+from snake_vision.camera_info_yaml import load_camera_info_yaml
+from snake_vision.camera_model import (CameraPose, StereoExtrinsics, StereoRig,
+                                       intrinsics_from_camera_info, load_extrinsics,
                                        load_stereo_intrinsics)
 from snake_sim.cameras.renderer import StereoRenderer
-from test.snake_sim.cameras.support import default_renderer
+from test.snake_sim.cameras.support import default_renderer, raw_renderer
 from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, TARGETS, look_down_rotation
 
 CHECKERBOARD = CONFIG + '/vision/floor_checkerboard.yaml'
@@ -161,3 +163,52 @@ def test_checkerboard_out_of_view_or_badly_described_fails_with_a_reason(tmp_pat
     code, error = run_with({'colour': 1})
     assert code == 2 and "unknown field(s) ['colour']" in error
     assert not out.exists()
+
+
+def test_camera_info_yaml_is_written_and_reads_back_the_intrinsics(tmp_path, true_rig, capsys):
+    _, (left, right) = _target_images(tmp_path, true_rig)
+    out = tmp_path / 'extrinsics.yaml'
+    info_dir = tmp_path / 'info'
+    info_dir.mkdir()
+    args = _parse(['calibrate-cameras', '--left', left, '--right', right, '--out', str(out),
+                   '--camera-info-dir', str(info_dir)])
+    assert args.func(args) == 0
+    assert 'camera_info YAML' in capsys.readouterr().out
+    read = [load_camera_info_yaml(info_dir / name) for name in ('left.yaml', 'right.yaml')]
+    intrinsics = load_stereo_intrinsics(CAMERAS)
+    assert intrinsics_from_camera_info(*read) == (intrinsics, None)
+    p_left, p_right = intrinsics.projection_matrices()
+    np.testing.assert_array_equal(np.reshape(read[1].p, (3, 4)), p_right)
+    np.testing.assert_array_equal(np.reshape(read[0].k, (3, 3)), intrinsics.camera_matrix)
+
+
+def test_raw_cameras_are_calibrated_through_their_lenses(tmp_path, true_rig, capsys):
+    """Raw images of the mounted rig through the lenses of config/vision/cameras_raw.yaml: the
+    poses of the rectified cameras are recovered, and the camera_info YAML written holds the
+    lenses' K, D, R and the rectified P."""
+    raw = raw_renderer()
+    mounted = StereoRig(true_rig.intrinsics, true_rig.extrinsics, raw.rig.lenses)
+    renderer, (left, right) = _target_images(tmp_path, mounted)
+    out = tmp_path / 'extrinsics.yaml'
+    cameras = CONFIG + '/vision/cameras_raw.yaml'
+    args = _parse(['calibrate-cameras', '--left', left, '--right', right, '--cameras', cameras,
+                   '--out', str(out)])
+    assert args.func(args) == 0
+    calibrated = load_extrinsics(out)
+    truth = true_rig.extrinsics
+    for pose, true_pose in ((calibrated.left, truth.left), (calibrated.right, truth.right)):
+        assert np.linalg.norm(pose.translation - true_pose.translation) < 1.5e-3
+        relative = pose.rotation.T @ true_pose.rotation
+        assert math.degrees(math.acos(min(1.0, (np.trace(relative) - 1) / 2))) < 0.05
+    for name, lens in zip(('left.yaml', 'right.yaml'), raw.rig.lenses):
+        fields = load_camera_info_yaml(tmp_path / name)
+        np.testing.assert_array_equal(np.reshape(fields.k, (3, 3)), lens.k)
+        np.testing.assert_array_equal(fields.d, lens.d)
+        np.testing.assert_array_equal(np.reshape(fields.r, (3, 3)), lens.r)
+        np.testing.assert_array_equal(np.reshape(fields.p, (3, 4)), lens.p)
+    # The same raw images calibrated as if rectified: far off (or no association at all).
+    args = _parse(['calibrate-cameras', '--left', left, '--right', right, '--out',
+                   str(tmp_path / 'as_rectified.yaml')])
+    if args.func(args) == 0:
+        wrong = load_extrinsics(tmp_path / 'as_rectified.yaml').left
+        assert np.linalg.norm(wrong.translation - truth.left.translation) > 5e-3
