@@ -1,6 +1,9 @@
 """Vision benchmark: pose accuracy over the field of view, stereo pairs processed per second
 (640x480 and 1280x1024, full frame and window tracking), rendering time, and the
-image-stamp-to-pose-publish latency through ROS between processes.
+image-stamp-to-pose-publish latency through ROS between processes; the same accuracy grid and
+pairs per second for raw cameras through a distorting lens with toe-in
+(``config/vision/cameras_raw.yaml``; the vision node rectifies the centroids).  ``--processing``:
+only the pairs-per-second figures at 640x480 (rectified and raw), for side-by-side runs.
 
 Run: ``python bench/bench_vision.py``.  Prints ``name: value unit`` lines on stdout only
 (progress on stderr).  Targets (issue 4): >= 500 pairs/s at 640x480 with tracking, >= 150 full
@@ -138,14 +141,46 @@ def ros_latency(seconds=5.0):
     return values, received, (last - first) / seconds
 
 
+def raw_renderer():
+    rig = load_stereo_rig(os.path.join(CONFIG, 'vision', 'cameras_raw.yaml'),
+                          os.path.join(CONFIG, 'vision', 'extrinsics.yaml'))
+    base = renderer_at(640, 480)
+    return StereoRenderer(rig, base.layout, base.robot, base.scene)
+
+
+def processing(rng, raw=True):
+    """Pairs per second at 640x480, rectified (and raw through the lens)."""
+    renderers = [('', renderer_at(640, 480))] + ([('_raw_lens', raw_renderer())] if raw else [])
+    for suffix, renderer in renderers:
+        pairs = sequence(renderer, 60, rng)
+        for tracking, name in ((True, 'tracking'), (False, 'full_frame')):
+            rate, median = pairs_per_second(renderer, pairs, tracking, repeat=3 if tracking else 1)
+            print(f'vision_pairs_per_second_640x480{suffix}_{name}: {rate:.0f} pairs/s')
+            print(f'vision_pair_process_time_median_640x480{suffix}_{name}: {median * 1e3:.3f} ms')
+
+
 def main():
     rng = np.random.default_rng(11)
+    if '--processing' in sys.argv[1:]:
+        processing(rng)
+        return 0
     renderer = renderer_at(640, 480)
     progress('accuracy grid ...')
     region = common_view(renderer, renderer.layout.height, margin=0.08)
     report = evaluate(renderer, pose_grid(region, 7, 5, 8), rng)
     for line in report.lines():
         print(line)
+    progress('accuracy grid through the raw lens ...')
+    raw = raw_renderer()
+    report = evaluate(raw, pose_grid(region, 7, 5, 8), rng)
+    for line in report.lines('vision_accuracy_raw_lens'):
+        print(line)
+    print(f'vision_render_pair_time_640x480_raw_lens: {render_time(raw, rng) * 1e3:.2f} ms')
+    pairs = sequence(raw, 60, rng)
+    for tracking, name in ((True, 'tracking'), (False, 'full_frame')):
+        rate, median = pairs_per_second(raw, pairs, tracking, repeat=3 if tracking else 1)
+        print(f'vision_pairs_per_second_640x480_raw_lens_{name}: {rate:.0f} pairs/s')
+        print(f'vision_pair_process_time_median_640x480_raw_lens_{name}: {median * 1e3:.3f} ms')
     for width, height in ((640, 480), (1280, 1024)):
         resolution = f'{width}x{height}'
         scaled = renderer_at(width, height)

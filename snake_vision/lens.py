@@ -35,7 +35,7 @@ from snake_vision.errors import CameraConfigError
 
 #: undistortion iterations: plain ``cv2.undistortPoints`` stops after 5 fixed-point iterations,
 #: which leave 0.1 px at the corners of a k1 = -0.28 lens (10 leave 3e-4 px, 20 3e-9 px, 30 the
-#: rounding error; measured over a 640x480 image, docs/vision.md section 6)
+#: rounding error; measured over a 640x480 image, docs/vision.md section 5)
 _CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-10)
 
 
