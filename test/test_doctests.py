@@ -28,7 +28,8 @@ MODULES = modules_with_examples()
 def test_the_math_modules_carry_examples():
     for module in ('snake_control.kinematics', 'snake_control.cost', 'snake_control.law',
                    'snake_control.trajectory', 'snake_control.robot',
-                   'snake_common.yaml_values', 'snake_common.config', 'msg_schemas.qos'):
+                   'snake_common.yaml_values', 'snake_common.config', 'msg_schemas.qos',
+                   'snake_vision.lens', 'snake_vision.camera_info_yaml'):
         assert module in MODULES, f'{module} has no docstring example'
 
 

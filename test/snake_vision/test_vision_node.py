@@ -53,10 +53,12 @@ def _spinning(context, *nodes):
             node.destroy_node()
 
 
-def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env):
+@pytest.mark.parametrize('cameras', ['cameras', 'cameras_raw'])
+def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env, cameras):
     """Once the graph is connected (the first pose arrived: every link from the cameras to the
     vision node and on to this test carried data), each of the next pairs gets its pose, stamped
-    with the image stamp.  Frames before that may be lost to discovery (docs/conventions.md, section 5)."""
+    with the image stamp.  Frames before that may be lost to discovery (docs/conventions.md, section 5).
+    ``cameras_raw``: raw cameras through a distorting lens, their K, D, R, P over DDS."""
     frames = 40
     node = Node('vision_pipeline_listener', context=ros_context)
     received = {key: [] for key in CAMERA_KEYS + ('head_pose', 'sim_true_head_pose')}
@@ -69,7 +71,7 @@ def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env):
             [sys.executable, '-m', 'snake_sim.cameras.stereo_camera_sim_node', '--ros-args',
              '-p', 'rate:=30.0', '-p', 'wait_for_subscribers:=2', '-p', 'motion:=circle',
              '-p', 'circle_radius:=0.3', '-p', 'circle_period:=3.0',
-             '-p', 'publish_true_pose:=true'], ros_env)
+             '-p', 'publish_true_pose:=true', '-p', f'cameras_config:={cameras}'], ros_env)
 
         def stamps(key):
             return [stamp_to_ns(m.header.stamp) for m in list(received[key])]
