@@ -103,9 +103,9 @@ class CameraInfoFields:
             raise CameraConfigError(f'distortion_model must be one of '
                                     f'{sorted(DISTORTION_MODELS)}, got {model!r}')
         d = tuple(self.d) if self.d is not None else ()
-        object.__setattr__(self, 'd', _numbers(d, 'distortion_coefficients (D)',
-                                               len(d) and DISTORTION_MODELS[model])
-                           if d else ())
+        if d:       # empty: no distortion; else as many coefficients as the model has
+            d = _numbers(d, 'distortion_coefficients (D)', DISTORTION_MODELS[model])
+        object.__setattr__(self, 'd', d)
         object.__setattr__(self, 'k', _numbers(self.k, 'camera_matrix (K)', 9))
         object.__setattr__(self, 'r', _numbers(self.r, 'rectification_matrix (R)', 9))
         object.__setattr__(self, 'p', _numbers(self.p, 'projection_matrix (P)', 12))
@@ -136,17 +136,6 @@ def camera_info_from_message(info):
     return CameraInfoFields(int(info.width), int(info.height), tuple(info.k), d, model,
                             tuple(info.r), tuple(info.p),
                             getattr(getattr(info, 'header', None), 'frame_id', '') or '')
-
-
-def fill_camera_info(info, fields):
-    """Write ``fields`` into a CameraInfo message ``info`` (size, model, d, k, r, p)."""
-    info.width, info.height = fields.width, fields.height
-    info.distortion_model = fields.distortion_model
-    info.d = [float(v) for v in (fields.d or (0.0,) * DISTORTION_MODELS[fields.distortion_model])]
-    info.k = [float(v) for v in fields.k]
-    info.r = [float(v) for v in fields.r]
-    info.p = [float(v) for v in fields.p]
-    return info
 
 
 def _matrix(data, key, rows, cols, source):
