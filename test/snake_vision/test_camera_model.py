@@ -1,4 +1,5 @@
-"""Camera YAML (intrinsics, extrinsics, the rig) and the CameraInfo P checks."""
+"""Camera YAML (intrinsics, extrinsics, the rig; or the camera_info files a cameras YAML names)
+and the CameraInfo P checks."""
 import math
 
 import numpy as np
@@ -6,10 +7,10 @@ import pytest
 import yaml
 
 from snake_vision.camera_model import (CameraPose, StereoExtrinsics, load_extrinsics,
-                                       load_stereo_intrinsics, load_stereo_rig,
+                                       load_stereo_camera, load_stereo_intrinsics, load_stereo_rig,
                                        projection_matrices_from_camera_info, write_extrinsics)
 from snake_vision.errors import CameraConfigError
-from test.snake_vision.support import CAMERAS, EXTRINSICS, look_down_rotation
+from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, look_down_rotation
 
 
 def test_default_rig_is_the_issue_rig():
@@ -89,3 +90,19 @@ def test_camera_info_p_checks():
         projection_matrices_from_camera_info(GOOD_LEFT, GOOD_LEFT, SIZE, SIZE)
     with pytest.raises(CameraConfigError, match='12 entries'):
         projection_matrices_from_camera_info(GOOD_LEFT[:9], GOOD_RIGHT, SIZE, SIZE)
+
+
+def test_cameras_yaml_naming_camera_info_files(tmp_path):
+    intrinsics, lenses = load_stereo_camera(f'{CONFIG}/vision/cameras_raw.yaml')
+    assert intrinsics == load_stereo_intrinsics(CAMERAS)          # the same rectified P
+    assert [lens.d.tolist() for lens in lenses] == [[-0.28, 0.07, 1e-3, -5e-4, 0.0]] * 2
+    angles = [math.degrees(math.atan2(lens.r[0, 2], lens.r[0, 0])) for lens in lenses]
+    assert angles == pytest.approx([-0.573, 0.573], abs=1e-3)
+    assert load_stereo_camera(CAMERAS)[1] is None
+    bad = tmp_path / 'cameras.yaml'
+    bad.write_text('stereo_camera:\n  camera_info: {left: left.yaml}\n')
+    with pytest.raises(CameraConfigError, match=r'stereo_camera.camera_info must be'):
+        load_stereo_camera(bad)
+    bad.write_text('stereo_camera:\n  camera_info: {left: left.yaml, right: right.yaml}\n')
+    with pytest.raises(CameraConfigError, match=r"cannot read camera_info .*left.yaml"):
+        load_stereo_camera(bad)

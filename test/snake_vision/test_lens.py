@@ -1,16 +1,14 @@
 """Raw cameras: centroids undistorted and rectified, rectified points distorted, the CameraInfo
 pair checked.  References: the plumb-bob formula written out in numpy (test support)."""
-import math
-
 import numpy as np
 import pytest
 
 from snake_vision.camera_info_yaml import CameraInfoFields, rectified_pair_fields
-from snake_vision.camera_model import load_stereo_camera, load_stereo_intrinsics
+from snake_vision.camera_model import load_stereo_intrinsics
 from snake_vision.errors import CameraConfigError
 from snake_vision.lens import Lens, rotation_about_y, stereo_from_camera_info
 from test.snake_sim.cameras.support import plumb_bob
-from test.snake_vision.support import CAMERAS, CONFIG
+from test.snake_vision.support import CAMERAS
 
 K = np.array([[560.0, 0.0, 322.0], [0.0, 558.0, 236.0], [0.0, 0.0, 1.0]])
 D = (-0.28, 0.07, 1e-3, -5e-4, 0.0)
@@ -80,19 +78,3 @@ def test_broken_raw_pair_names_the_field():
     bad_p = CameraInfoFields(640, 480, right.k, D, 'plumb_bob', right.r, left.p)
     with pytest.raises(CameraConfigError, match=r'right CameraInfo.p\[0,3\]'):
         stereo_from_camera_info(left, bad_p)
-
-
-def test_cameras_yaml_naming_camera_info_files(tmp_path):
-    intrinsics, lenses = load_stereo_camera(f'{CONFIG}/vision/cameras_raw.yaml')
-    assert intrinsics == load_stereo_intrinsics(CAMERAS)          # the same rectified P
-    assert [lens.d.tolist() for lens in lenses] == [list(D)] * 2
-    angles = [math.degrees(math.atan2(lens.r[0, 2], lens.r[0, 0])) for lens in lenses]
-    assert angles == pytest.approx([-0.573, 0.573], abs=1e-3)
-    assert load_stereo_camera(CAMERAS)[1] is None
-    bad = tmp_path / 'cameras.yaml'
-    bad.write_text('stereo_camera:\n  camera_info: {left: left.yaml}\n')
-    with pytest.raises(CameraConfigError, match=r'stereo_camera.camera_info must be'):
-        load_stereo_camera(bad)
-    bad.write_text('stereo_camera:\n  camera_info: {left: left.yaml, right: right.yaml}\n')
-    with pytest.raises(CameraConfigError, match=r"cannot read camera_info .*left.yaml"):
-        load_stereo_camera(bad)
