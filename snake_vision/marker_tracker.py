@@ -196,8 +196,9 @@ class MarkerTracker:
         cost = epipolar / gates.max_epipolar_error_px + height_error / gates.max_height_error
         if track is not None:
             window = float(self.layout.search_window_px)
-            ul, vl = raw_left.T[:, :, None]
-            ur, vr = raw_right.T[:, None, :]
+            if raw_left is not rect_left:
+                ul, vl = raw_left.T[:, :, None]
+                ur, vr = raw_right.T[:, None, :]
             cost = cost + (np.hypot(ul - track.left[0], vl - track.left[1])
                            + np.hypot(ur - track.right[0], vr - track.right[1])) / window
         return np.where(valid, cost, np.inf)
@@ -210,6 +211,10 @@ class MarkerTracker:
         i, j = np.unravel_index(np.argmin(cost), cost.shape)
         if not np.isfinite(cost[i, j]):
             return None
+        if geometry.lenses is None:
+            left = (candidates_left[i].u, candidates_left[i].v)
+            right = (candidates_right[j].u, candidates_right[j].v)
+            return left, right, left, right
         raw_left, raw_right, rect_left, rect_right = centroids
         return (tuple(rect_left[i]), tuple(rect_right[j]), tuple(raw_left[i]),
                 tuple(raw_right[j]))
