@@ -132,16 +132,24 @@ class MarkerTracker:
     def _match_colour(self, geometry, left, right):
         half = self.layout.search_window_px
         left_pixels, right_pixels, raw_left, raw_right, full_searches = [], [], [], [], 0
+        windowed = []                      # per marker: its window candidates (left, right)
+        for index in range(len(self.layout.markers)):
+            track = self._tracks[index] if self.tracking else None
+            if track is None:
+                windowed.append(None)
+                continue
+            window_left = left.clip_window(*track.left, half)
+            window_right = right.clip_window(*track.right, half)
+            windowed.append((self._search(left, index, window_left) if window_left else [],
+                             self._search(right, index, window_right) if window_right else []))
+        centroids = self._rectified_windows(geometry, windowed)
         for index, marker in enumerate(self.layout.markers):
             track = self._tracks[index] if self.tracking else None
             best = None
             if track is not None:
-                window_left = left.clip_window(*track.left, half)
-                window_right = right.clip_window(*track.right, half)
-                candidates_left = self._search(left, index, window_left) if window_left else []
-                candidates_right = (self._search(right, index, window_right)
-                                    if window_right else [])
-                best = self._best_pair(geometry, candidates_left, candidates_right, track)
+                candidates_left, candidates_right = windowed[index]
+                best = self._best_pair(geometry, candidates_left, candidates_right, track,
+                                       centroids[index])
             if best is None:
                 full_searches += 2
                 candidates_left = search(left, self.layout, index, None)
@@ -169,6 +177,23 @@ class MarkerTracker:
             return left_pixels, right_pixels, full_searches, left_pixels, right_pixels
         return (np.array(left_pixels), np.array(right_pixels), full_searches,
                 np.array(raw_left), np.array(raw_right))
+
+    @staticmethod
+    def _rectified_windows(geometry, windowed):
+        """Per marker, :meth:`_rectified` of its window candidates (``None`` where it has no
+        window, or for rectified images: then :meth:`_best_pair` computes them itself), the
+        raw centroids of all markers rectified in one call per image."""
+        if geometry.lenses is None or not any(windowed):
+            return [None] * len(windowed)
+        raw = [[np.array([(b.u, b.v) for b in (w[side] if w else ())]).reshape(-1, 2)
+                for w in windowed] for side in (0, 1)]
+        rectified = []
+        for side in (0, 1):
+            flat = np.concatenate(raw[side])
+            rows = geometry.rectify(side, flat) if len(flat) else flat
+            rectified.append(np.split(rows, np.cumsum([len(r) for r in raw[side]])[:-1]))
+        return [(raw[0][i], raw[1][i], rectified[0][i], rectified[1][i]) if w else None
+                for i, w in enumerate(windowed)]
 
     @staticmethod
     def _rectified(geometry, candidates_left, candidates_right):
@@ -203,10 +228,10 @@ class MarkerTracker:
                            + np.hypot(ur - track.right[0], vr - track.right[1])) / window
         return np.where(valid, cost, np.inf)
 
-    def _best_pair(self, geometry, candidates_left, candidates_right, track):
+    def _best_pair(self, geometry, candidates_left, candidates_right, track, centroids=None):
         if not candidates_left or not candidates_right:
             return None
-        centroids = self._rectified(geometry, candidates_left, candidates_right)
+        centroids = centroids or self._rectified(geometry, candidates_left, candidates_right)
         cost = self._pair_costs(geometry, candidates_left, candidates_right, track, centroids)
         i, j = np.unravel_index(np.argmin(cost), cost.shape)
         if not np.isfinite(cost[i, j]):
