@@ -44,7 +44,7 @@ class StereoFrameProcessor:
         self.tracker = MarkerTracker(layout, tracking=tracking)
         self.max_extrinsics_mismatch = max_extrinsics_mismatch
         self._infos = [None, None]        # per side: (p, width, height) of its CameraInfo
-        self._lens_keys = [None, None]    # per side: (k, d, r, distortion_model)
+        self._lens_keys = [None, None]    # per side: all of its CameraInfo the geometry uses
         self._fields = [None, None]       # per side: CameraInfoFields, or the error reading it
         self._geometry = None
         self._geometry_error = None
@@ -68,13 +68,15 @@ class StereoFrameProcessor:
         Raw cameras (non-zero ``d`` or a non-identity ``r``) are measured by rectifying the
         centroids (:func:`snake_vision.lens.stereo_from_camera_info`); ``d`` all zero with ``r``
         the identity is the rectified case, unchanged."""
-        key = (tuple(info.p), int(info.width), int(info.height))
-        lens_key = (tuple(info.k), tuple(info.d), tuple(info.r), info.distortion_model)
-        if (self._infos[side] is not None and self._infos[side] == key
-                and self._lens_keys[side] == lens_key):
+        # Compared as bytes: every CameraInfo of a stream comes here, and turning its four
+        # arrays into tuples of floats costs 3x more.
+        unchanged = (int(info.width), int(info.height), info.distortion_model,
+                     *(np.asarray(values, dtype=float).tobytes()
+                       for values in (info.p, info.k, info.d, info.r)))
+        if self._infos[side] is not None and self._lens_keys[side] == unchanged:
             return
-        self._infos[side] = key
-        self._lens_keys[side] = lens_key
+        self._infos[side] = (tuple(info.p), int(info.width), int(info.height))
+        self._lens_keys[side] = unchanged
         try:
             self._fields[side] = camera_info_from_message(info)
         except CameraConfigError as error:
