@@ -132,7 +132,8 @@ CASES = {
 READ_ONLY = {'cameras_config': 'cameras', 'extrinsics_config': 'extrinsics',
              'markers_config': 'markers', 'scene_config': 'scene', 'robot_config': 'eight_link',
              'rate': 10.0, 'noise_sigma': 1.0, 'blur_sigma': 1.0, 'lighting_gain': 1.5,
-             'seed': 3, 'publish_true_pose': False}
+             'seed': 3, 'publish_true_pose': False, 'encoding': 'rgb8', 'compressed': 'jpeg',
+             'jpeg_quality': 80}
 
 
 def test_every_live_parameter_has_a_case(cameras):
