@@ -4,6 +4,7 @@
 #                 as a node graph on the simulated robot (run folder under runs/)
 #   make paper  - the paper's offline simulations (cases 1-4), CSV and figures in out/paper
 #   make bench  - print the benchmark figures (name: value unit)
+#   make mutation - mutation testing of the safety/data modules (slow; docs/mutation.md)
 PYTHON ?= python3.11
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -17,7 +18,7 @@ export MPLBACKEND := Agg
 # Small matrices: threaded BLAS only adds overhead and contention on 2 cores.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: setup test demo paper bench clean
+.PHONY: setup test demo paper bench mutation clean
 
 $(VENV)/.installed: requirements.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -42,5 +43,24 @@ paper: setup
 bench: setup
 	@for script in bench/bench_*.py; do $(PY) $$script || exit 1; done
 
+# Mutation testing: mutmut (requirements-mutation.txt, installed here only) mutates the functions
+# of mutation/scope.txt whose names contain MUTATION_ONLY (e.g. MUTATION_ONLY=snake_driver), runs
+# at most MUTATION_TIMEOUT seconds on MUTATION_JOBS children, then prints the score per module.
+MUTATION_ONLY    ?= .
+MUTATION_TIMEOUT ?= 5400
+MUTATION_JOBS    ?= 2
+
+$(VENV)/.mutation-installed: requirements-mutation.txt $(VENV)/.installed
+	$(VENV)/bin/pip install --quiet -r requirements-mutation.txt
+	touch $@
+
+mutation: setup $(VENV)/.mutation-installed
+	mkdir -p mutants
+	-nice -n 19 timeout -s INT $(MUTATION_TIMEOUT) $(VENV)/bin/mutmut run \
+	    --max-children $(MUTATION_JOBS) \
+	    $$(grep -v '^#' mutation/scope.txt | grep -e '$(MUTATION_ONLY)') > mutants/run.log 2>&1
+	@tail -c 300 mutants/run.log | tr '\r' '\n' | tail -n 3
+	$(PY) mutation/score.py
+
 clean:
-	rm -rf $(VENV) build install log out runs *.egg-info
+	rm -rf $(VENV) build install log out runs mutants *.egg-info
