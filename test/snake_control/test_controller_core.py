@@ -109,3 +109,114 @@ def test_yaw_round_trips_through_the_quaternion():
     for yaw in (-3.0, -1.0, 0.0, 0.5, 3.1):
         x, y, z, w = yaw_quaternion(yaw)
         assert quaternion_yaw(SimpleNamespace(x=x, y=y, z=z, w=w)) == pytest.approx(yaw)
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def test_counters_count_every_tick_and_every_zero_tick():
+    core = make_core(SafetyLimits(max_joint_velocity=0.05))
+    feed(core, Q0, 0.0)
+    core.tick(0.0)                                   # not activated: zero
+    core.activate(0.0)
+    core.tick(0.0)                                   # saturated (limit 0.05 rad/s)
+    core.tick(0.5)                                   # inputs 0.5 s old: zero
+    assert core.counters == {'ticks': 3, 'zero_ticks': 2, 'saturated': 1, 'singular': 0}
+
+
+def test_not_activated_is_a_plain_false_with_its_cause_and_t_zero():
+    result = make_core().tick(10.0)
+    assert result.ok is False
+    assert result.cause == 'not_activated'
+    assert result.reason == 'not activated (call the activate service)'
+    assert result.t == 0.0
+
+
+def test_a_zero_tick_after_activation_carries_the_time_since_activation():
+    core = make_core()
+    core.activate(10.0)
+    feed(core, Q0, 10.0)
+    stale = core.tick(10.75)                         # inputs 0.75 s old
+    assert stale.cause == 'stale_head_pose' and stale.t == pytest.approx(0.75)
+    core.set_head_pose(Q0[0], Q0[1], Q0[2], 10.75)
+    core.set_joint_state(core.joint_names[:-1], Q0[3:-1], 10.75)
+    missing = core.tick(10.75)
+    assert missing.cause == 'missing_joint' and missing.t == pytest.approx(0.75)
+
+
+def test_inputs_exactly_input_timeout_old_or_ahead_are_still_used():
+    core = make_core(SafetyLimits(input_timeout=0.25))
+    core.activate(0.0)
+    feed(core, Q0, 1.0)
+    assert core.tick(1.25).ok                        # age = +0.25 s exactly (binary fractions)
+    assert core.tick(0.75).ok                        # age = -0.25 s exactly
+
+
+def test_scale_to_limit_edges():
+    empty, factor = scale_to_limit(np.array([]), 1.0)
+    assert empty.size == 0 and factor == 1.0
+    inside, factor = scale_to_limit(np.array([0.25, -0.5]), 1.0)
+    assert factor == 1.0 and np.array_equal(inside, [0.25, -0.5])
+    scaled, factor = scale_to_limit(np.array([1.0, -0.5]), 0.5)  # peak exactly 1.0
+    assert factor == 0.5 and np.array_equal(scaled, [0.5, -0.25])
+
+
+def test_a_good_tick_reports_the_reference_error_and_the_pose_stamp_it_used():
+    core = make_core()
+    core.activate(100.0)
+    feed(core, Q0, 100.5)
+    result = core.tick(100.5)
+    w_desired = np.array([0.01, 0.0, np.pi])                      # [0.02 t, 0, pi] at t = 0.5
+    assert result.ok and result.reason == '' and result.cause == ''
+    assert np.allclose(result.w_desired, w_desired)
+    assert np.allclose(result.error, Q0[:3] - w_desired)           # no wrap needed here
+    assert result.head_pose_stamp == 100.5
+    assert not result.saturated and not result.singular and result.scale == 1.0
+
+
+def test_saturated_and_singular_scales_multiply_and_are_counted_each_tick():
+    q = np.r_[0.0, 0.0, np.pi, 0.3, 0.2, -0.2, 0.0, 0.0, 0.0]       # singular configuration
+    core = make_core(SafetyLimits(max_joint_velocity=0.05, singular_threshold=0.05,
+                                  singular_velocity_limit=0.01))
+    core.activate(0.0)
+    feed(core, q, 0.0)
+    first = core.tick(0.0)
+    peak = np.abs(first.law.u).max()
+    assert peak > 0.05
+    assert first.saturated and first.singular
+    assert first.scale == pytest.approx(0.01 / peak)               # (0.05 / peak) * (0.01 / 0.05)
+    assert np.allclose(first.velocities, first.law.u * first.scale)
+    core.tick(0.0)
+    assert core.counters['saturated'] == 2 and core.counters['singular'] == 2
+
+
+def test_manipulability_exactly_at_the_threshold_is_not_singular():
+    probe = make_core()
+    probe.activate(0.0)
+    feed(probe, Q0, 0.0)
+    level = probe.tick(0.0).law.manipulability_a
+    core = make_core(SafetyLimits(singular_threshold=level))
+    core.activate(0.0)
+    feed(core, Q0, 0.0)
+    assert not core.tick(0.0).singular
+
+
+class _NanTrajectory:
+    """A 3-component reference that is NaN: the law's output is then non-finite."""
+
+    def __len__(self):
+        return 3
+
+    def value_and_rate(self, t):
+        return np.full(3, np.nan), np.zeros(3)
+
+
+def test_a_non_finite_law_output_is_zero_with_its_own_cause():
+    robot = paper_robots()[0]
+    core = ControllerCore(robot, ControlGains(K=[3, 3, 3]), _NanTrajectory(), robot.joint_names)
+    core.activate(1.0)
+    feed(core, Q0, 1.5)
+    result = core.tick(1.5)
+    assert result.ok is False and np.array_equal(result.velocities, np.zeros(6))
+    assert result.cause == 'non_finite_command'
+    assert result.reason == 'the control law gave a non-finite command'
+    assert result.t == pytest.approx(0.5)

@@ -95,3 +95,27 @@ def test_beyond_the_limit_counts_as_at_it():
 def test_bad_limits_are_an_error():
     with pytest.raises(SettingsError, match='limits'):
         scale_to_limits([1.0], [0.0])
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def test_empty_command_message_is_exactly_the_field_and_the_joints_it_needs():
+    with pytest.raises(CommandRejected, match='name') as info:
+        validate_command([], [], ACTIVE, PASSIVE)
+    assert info.value.reason == ('name is empty: a command must name every active joint '
+                                 + str(list(ACTIVE)))
+
+
+def test_a_joint_at_its_limit_with_zero_velocity_is_not_held():
+    # Held means "a velocity pushing out was zeroed"; standing still at a limit is not that.
+    result, held = stop_at_position_limits([0.0, 0.0, 0.0], [1.0, -1.0, 1.5],
+                                           [-1.0] * 3, [1.0] * 3)
+    np.testing.assert_array_equal(result, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(held, [False, False, False])
+
+
+def test_integer_velocities_within_limits_come_back_as_floats():
+    scaled, factor = scale_to_limits(np.array([1, -2]), [3.0, 3.0])
+    assert factor == 1.0
+    assert scaled.dtype == np.float64
+    np.testing.assert_array_equal(scaled, [1.0, -2.0])

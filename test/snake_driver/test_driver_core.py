@@ -231,3 +231,48 @@ def test_tripped_watchdog_is_rearmed_and_hardware_errors_reported(running, emula
     assert core.watchdog_trips >= 1
     assert core.snapshot()['hardware_errors'] == {5: 0x20}
     assert any('overload error' in message for level, message in logs if level == 'error')
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def test_estop_reason_and_release_messages_are_reported(running):
+    core, clock, logs, _ = running
+    assert core.reset_estop() == 'e-stop was not engaged'
+    core.request_estop()
+    assert core.snapshot()['estop'] is True
+    assert core.snapshot()['estop_reason'] == 'e-stop service'
+    tick(core, clock)
+    assert ('warn', 'e-stop: zero velocity and torque off (e-stop service)') in logs
+    assert core.reset_estop() == ('e-stop released: torque on at the next cycle; '
+                                  'motion needs a new command')
+    snapshot = core.snapshot()
+    assert snapshot['estop'] is False and snapshot['estop_reason'] == ''
+    assert core.estopped is False
+
+
+def test_a_port_failure_is_counted_once_and_retried_after_the_backoff(table, emulator):
+    clock = FakeClock(50.0)
+    buses = []
+
+    def counting_factory(*args, **kwargs):
+        from snake_driver.bus import DynamixelBus
+        buses.append(DynamixelBus(*args, **kwargs))
+        return buses[-1]
+
+    settings = DriverSettings(port=emulator.port_path, latency_timer_ms=4.0, state_timeout=1.0,
+                              reconnect_backoff_min=0.05)
+    core = DriverCore(table, settings, clock=clock, bus_factory=counting_factory)
+    tick(core, clock)
+    assert core.connected and len(buses) == 1
+    emulator.close_port()
+    tick(core, clock)                                  # the read fails: port failure at t0
+    assert not core.connected
+    assert core.counts['port_failures'] == 1
+    failed_at = clock.now
+    while clock.now + PERIOD < failed_at + 0.05 - 1e-9:
+        tick(core, clock)                              # inside the back-off: no new attempt
+    assert len(buses) == 1
+    tick(core, clock, 2)                               # past it: one attempt
+    assert len(buses) == 2
+    assert core.counts['port_failures'] == 1           # a failed reconnect is not a port failure
+    core.shutdown()
