@@ -276,3 +276,76 @@ def test_a_port_failure_is_counted_once_and_retried_after_the_backoff(table, emu
     assert len(buses) == 2
     assert core.counts['port_failures'] == 1           # a failed reconnect is not a port failure
     core.shutdown()
+
+
+def test_bus_state_exactly_state_timeout_old_is_used_and_older_is_stale(running, emulator):
+    core, clock, _, _ = running
+    clock.now = 64.0                                   # binary fractions: exact differences
+    submit(core, clock)
+    core.cycle(clock.now)                              # the last good read, at 64.0
+    assert core.goal_state == 'command'
+    emulator.set_faults(drop_rate=1.0)                 # from now on every read times out
+    try:
+        clock.now = 65.0                               # state 1.0 s old = state_timeout
+        submit(core, clock)
+        core.cycle(clock.now)
+        assert core.goal_state == 'command'
+        clock.now = 65.25
+        submit(core, clock)
+        core.cycle(clock.now)
+        assert core.goal_state == 'bus state stale'
+        assert core.last_goal_raw == (0,) * 6
+    finally:
+        emulator.set_faults(drop_rate=0.0)
+
+
+def test_a_command_exactly_command_timeout_old_is_still_applied(table, emulator):
+    clock = FakeClock(64.0)
+    core, _, _ = make_core(table, emulator, clock, command_timeout=0.125)
+    core.cycle(clock.now)
+    assert core.connected
+    submit(core, clock)
+    clock.now = 64.125
+    core.cycle(clock.now)
+    assert core.goal_state == 'command' and list(core.last_goal_raw) == expected_raw()
+    clock.now = 64.25
+    core.cycle(clock.now)
+    assert core.goal_state == 'command timed out'
+    core.shutdown()
+
+
+class _TorqueOffFailsBus:
+    """A bus that opens and configures but whose port fails on the torque-off write."""
+
+    velocity_limit_raw = {}
+
+    def __init__(self, *args, **kwargs):
+        pass
+
+    def open(self):
+        pass
+
+    def configure(self, watchdog_units):
+        pass
+
+    def set_torque(self, enabled, motor_ids=None):
+        from snake_driver.errors import BusIOError
+        raise BusIOError('write failed on /dev/ttyFAKE')
+
+    def close(self):
+        pass
+
+
+def test_a_port_failure_repeating_while_estopped_is_logged_once_and_cycling_goes_on(table):
+    clock = FakeClock(64.0)
+    logs = []
+    settings = DriverSettings(port='/dev/ttyFAKE', reconnect_backoff_min=0.25)
+    core = DriverCore(table, settings, clock=clock, bus_factory=_TorqueOffFailsBus,
+                      log=lambda level, message: logs.append((level, message)))
+    core.request_estop('test')
+    core.cycle(64.0)                                   # connects, torque-off write fails
+    core.cycle(64.5)                                   # after the back-off: the same again
+    assert core.counts['port_failures'] == 2 and not core.connected
+    errors = [message for level, message in logs if level == 'error']
+    assert errors == ['serial port failure: write failed on /dev/ttyFAKE; reconnecting '
+                      '(commanding zero)']
