@@ -57,11 +57,15 @@ def module_of(pattern):
 def load_results(module):
     """``{mutant name: exit code or None}`` of one module, empty when mutmut has not run it."""
     path = os.path.join(MUTANTS, *module.split('.')) + '.py.meta'
-    try:
-        with open(path, encoding='utf-8') as stream:
-            return json.load(stream)['exit_code_by_key']
-    except FileNotFoundError:
-        return {}
+    for _ in range(5):          # a running mutmut rewrites the file: read again if cut short
+        try:
+            with open(path, encoding='utf-8') as stream:
+                return json.load(stream)['exit_code_by_key']
+        except FileNotFoundError:
+            return {}
+        except json.JSONDecodeError:
+            continue
+    raise SystemExit(f'{path}: not valid JSON (is mutmut still writing it?)')
 
 
 def tally(results, patterns, equivalent):
