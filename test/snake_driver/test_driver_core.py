@@ -349,3 +349,129 @@ def test_a_port_failure_repeating_while_estopped_is_logged_once_and_cycling_goes
     errors = [message for level, message in logs if level == 'error']
     assert errors == ['serial port failure: write failed on /dev/ttyFAKE; reconnecting '
                       '(commanding zero)']
+
+
+def _counting_factory(calls, fail_goal_writes=0):
+    """A bus factory whose buses count health checks and can report failed goal writes."""
+    from dynamixel_sdk import COMM_TX_FAIL
+    from snake_driver.bus import DynamixelBus
+
+    class CountingBus(DynamixelBus):
+        def read_watchdogs(self):
+            calls['health'] += 1
+            return super().read_watchdogs()
+
+        def write_goals(self, raw_velocities):
+            result = super().write_goals(raw_velocities)
+            if calls['failures_left'] > 0:
+                calls['failures_left'] -= 1
+                return COMM_TX_FAIL
+            return result
+
+    calls.update(health=0, failures_left=fail_goal_writes)
+    return CountingBus
+
+
+def test_health_checks_follow_health_period_and_goal_writes_are_counted(table, emulator):
+    clock = FakeClock(64.0)
+    calls = {}
+    settings = DriverSettings(port=emulator.port_path, latency_timer_ms=4.0, state_timeout=1.0,
+                              health_period=0.5)
+    core = DriverCore(table, settings, clock=clock, bus_factory=_counting_factory(calls, 2))
+    core.cycle(clock.now)                              # connects
+    for k in range(1, 21):                             # 20 cycles over 0.5 s - 1 ms
+        clock.now = 64.0 + k * 0.02495
+        core.cycle(clock.now)
+    assert calls['health'] == 1                        # the first connected cycle only
+    clock.now = 64.0 + 0.5 + 0.02495
+    core.cycle(clock.now)
+    assert calls['health'] == 2
+    assert core.counts['writes'] == 21
+    assert core.counts['write_errors'] == 2
+    assert core.snapshot()['cycles'] == 22
+    core.shutdown()
+
+
+def test_cycle_without_now_reads_the_clock_and_measures_its_own_time(table, emulator):
+    class StepClock:
+        """Advances 1/1024 s at each call."""
+
+        def __init__(self):
+            self.now = 64.0
+
+        def __call__(self):
+            self.now += 1.0 / 1024
+            return self.now
+
+    clock = StepClock()
+    core, _, _ = make_core(table, emulator, clock)
+    core.cycle()                                       # connects
+    core.submit_command(list(ACTIVE_COMMAND), list(ACTIVE_COMMAND.values()))
+    core.cycle()
+    assert core.goal_state == 'command' and list(core.last_goal_raw) == expected_raw()
+    # start, the reading's stamp and the end: two steps between start and end
+    assert core.snapshot()['cycle_time_max'] == 2.0 / 1024
+    core.shutdown()
+
+
+def test_a_cycle_given_now_decides_by_it_and_not_by_the_clock(running):
+    core, clock, _, _ = running
+    submit(core, clock)
+    given = clock.now + PERIOD
+    clock.now += 10.0                                  # the clock says the command is old
+    core.cycle(given)
+    assert core.goal_state == 'command'
+    assert core.snapshot()['cycle_time_max'] == 0.0    # the caller measures a given-now cycle
+
+
+def test_a_refused_torque_on_is_logged_once_and_the_driver_keeps_cycling(running, emulator):
+    core, clock, logs, _ = running
+    core.request_estop('test')
+    tick(core, clock)
+    emulator.set_hardware_error(5, 0x20)               # overload: torque-on is refused
+    core.reset_estop()
+    tick(core, clock, 3)
+    assert core.connected
+    errors = [message for level, message in logs
+              if level == 'error' and message.startswith('motor bus error: ')]
+    assert len(errors) == 1 and core.snapshot()['last_error'] == errors[0]
+
+
+def test_torque_on_after_release_is_logged(running):
+    core, clock, logs, _ = running
+    core.request_estop('test')
+    tick(core, clock)
+    core.reset_estop()
+    tick(core, clock)
+    assert ('info', 'torque on again (e-stop released)') in logs
+
+
+def test_every_tripped_watchdog_is_counted_and_named_once(running, emulator, table):
+    core, clock, logs, _ = running
+    active = [joint for joint in table.active]
+    wait_for(lambda: emulator.watchdog_errors()[[j.number - 1 for j in active]].all(), 5,
+             what='every active watchdog tripped')
+    clock.now += 1.0                                   # health check due
+    tick(core, clock)
+    assert core.watchdog_trips == len(active)
+    expected = [('warn', f'bus watchdog of motor ID {j.motor_id} tripped (no packet for > '
+                         f'100 ms); re-arming it') for j in active]
+    assert [entry for entry in logs if entry[1].startswith('bus watchdog of')] == expected
+
+
+def test_a_persisting_hardware_error_is_logged_once_also_for_bit_0(running, emulator):
+    core, clock, logs, _ = running
+    emulator.set_hardware_error(3, 0x01)               # input voltage error, no shutdown
+    for _ in range(3):
+        clock.now += 1.0                               # a health check each time
+        tick(core, clock)
+    errors = [message for level, message in logs if 'hardware error' in message]
+    assert len(errors) == 1 and 'motor ID 3' in errors[0]
+    assert core.snapshot()['hardware_errors'] == {3: 0x01}
+
+
+def test_after_a_port_loss_the_snapshot_says_not_connected_as_a_bool(running, emulator):
+    core, clock, _, _ = running
+    emulator.close_port()
+    tick(core, clock)
+    assert core.snapshot()['connected'] is False
