@@ -91,3 +91,17 @@ def test_closed_loop_error_decays_as_exp_minus_K_t(robot):
     assert np.allclose(result.error, expected, atol=1e-7 * np.abs(initial_error).max())
     # the joints did move (the check is not trivial)
     assert np.abs(split_state(robot, result.q[-1])[1] - split_state(robot, q0)[1]).max() > 0.05
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+@pytest.mark.parametrize('w_desired, w_rate', [
+    ([0.0, 0.0, np.pi], [0.0, 0.0]),              # the rate alone has the wrong length
+    ([0.0, 0.0], [0.0, 0.0, 0.0]),                # w_d alone
+    ([0.0, 0.0], [0.0, 0.0]),                     # both, equally wrong
+])
+def test_w_d_and_its_rate_must_both_have_3_plus_s_entries(w_desired, w_rate):
+    robot = paper_robots()[0]
+    q = np.r_[0.0, 0.0, np.pi, 0.1 * np.ones(robot.links - 1)]
+    with pytest.raises(ValueError, match=r"w_d and w_d' must have 3 \+ s = 3 entries"):
+        control_input(robot, q, w_desired, w_rate, ControlGains(K=[1.0]))
