@@ -26,7 +26,8 @@ ROOT = os.path.dirname(HERE)
 MUTANTS = os.path.join(ROOT, 'mutants')
 
 # mutmut's exit codes (mutmut.stats.status_by_exit_code, 3.10), grouped for the score.
-KILLED_CODES = {1, 3, 36, -24, 24, 152, 255}      # a test failed, pytest errored, or timeout
+TIMEOUT_CODES = {36, -24, 24, 152, 255}
+KILLED_CODES = {1, 3} | TIMEOUT_CODES             # a test failed, pytest errored, or timeout
 EQUIVALENT_LINE = re.compile(r'^- `?(?P<name>[\w.ǁ]+__mutmut_\d+)`?: (?P<reason>\S.*)$')
 
 
@@ -70,7 +71,7 @@ def load_results(module):
 
 def tally(results, patterns, equivalent):
     """Counts of one module's in-scope mutants, and its unexplained survivors ``[(name, status)]``."""
-    counts = dict(total=0, killed=0, equivalent=0, survived=0, not_run=0)
+    counts = dict(total=0, killed=0, timeouts=0, equivalent=0, survived=0, not_run=0)
     survivors = []
     for name, code in sorted(results.items()):
         if not any(fnmatch.fnmatchcase(name, pattern) for pattern in patterns):
@@ -78,6 +79,7 @@ def tally(results, patterns, equivalent):
         counts['total'] += 1
         if code in KILLED_CODES:
             counts['killed'] += 1
+            counts['timeouts'] += code in TIMEOUT_CODES
         elif name in equivalent:
             counts['equivalent'] += 1
         elif code is None:
@@ -111,7 +113,7 @@ def main(argv=None):
         value = score(counts)
         short = module.rsplit('.', 1)[-1]
         print(f'mutation_score_{short}: {value:.1f} %  (killed {counts["killed"]} of '
-              f'{counts["total"]}, equivalent {counts["equivalent"]}, survivors '
+              f'{counts["total"]}, {counts["timeouts"]} of them by timeout, equivalent {counts["equivalent"]}, survivors '
               f'{counts["survived"]}, not run {counts["not_run"]})')
         all_survivors += survivors
         if counts['total'] == 0 or (args.min is not None and value < args.min):

@@ -105,3 +105,25 @@ def test_w_d_and_its_rate_must_both_have_3_plus_s_entries(w_desired, w_rate):
     q = np.r_[0.0, 0.0, np.pi, 0.1 * np.ones(robot.links - 1)]
     with pytest.raises(ValueError, match=r"w_d and w_d' must have 3 \+ s = 3 entries"):
         control_input(robot, q, w_desired, w_rate, ControlGains(K=[1.0]))
+
+
+def test_the_result_carries_the_determinants_manipulabilities_and_cost_of_A_and_B():
+    robot = paper_robots()[0]
+    q = np.r_[0.0, 0.0, np.pi, np.pi / np.array([90, 120, 110, 100, 80, 70])]
+    gains = ControlGains(K=[3, 3, 3], alpha=0.005, a=5.0, b=1.0)
+    result = control_input(robot, q, [0.0, 0.0, np.pi], [0.02, 0.0, 0.0], gains)
+    A, B = constraint_matrices(robot, q)
+    det_ata, det_bbt = np.linalg.det(A.T @ A), np.linalg.det(B @ B.T)
+    l, m = robot.half_link_length, len(robot.wheeled_links)   # conventions section 2
+    assert result.det_ata == pytest.approx(det_ata, rel=1e-9)
+    assert result.det_bbt == pytest.approx(det_bbt, rel=1e-9)
+    assert result.manipulability_b == pytest.approx(np.sqrt(det_bbt) / l ** m, rel=1e-9)
+    expected_cost = 5.0 / l ** (2 * (3 - 2)) * det_ata + 1.0 / l ** (2 * m) * det_bbt
+    assert result.cost == pytest.approx(expected_cost, rel=1e-9)
+
+
+def test_a_zero_gain_is_rejected_and_gains_are_stored_as_floats():
+    with pytest.raises(GainError, match=r'K\[1\] must be a finite gain > 0'):
+        ControlGains(K=[1.0, 0.0, 1.0])
+    gains = ControlGains(K=[1, 2, 3])
+    assert gains.K == (1.0, 2.0, 3.0) and all(type(k) is float for k in gains.K)
