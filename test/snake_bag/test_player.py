@@ -201,3 +201,29 @@ def test_remap_syntax_errors_name_the_entry():
     assert parse_remaps(['/a:=/b']) == {'/a': '/b'}
     with pytest.raises(PlaybackError, match="'/a=/b'"):
         parse_remaps(['/a=/b'])
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def test_timeline_pause_and_resume_are_idempotent_and_toggle_alternates():
+    now = [10.0]
+    timeline = Timeline(1, clock=lambda: now[0])
+    assert timeline.rate == 1.0 and not timeline.paused
+    timeline.start(0)
+    now[0] = 11.0
+    timeline.pause()
+    now[0] = 12.0
+    timeline.pause()                                   # a second pause keeps the first one's time
+    assert timeline.bag_time_now() == 1_000_000_000
+    timeline.resume()                                  # at wall 12.0, bag 1 s
+    now[0] = 13.0
+    timeline.resume()                                  # not paused: no effect
+    assert timeline.bag_time_now() == 2_000_000_000
+    timeline.toggle()
+    assert timeline.paused
+    now[0] = 15.0
+    assert timeline.bag_time_now() == 2_000_000_000
+    timeline.toggle()
+    assert not timeline.paused
+    now[0] = 16.0
+    assert timeline.bag_time_now() == 3_000_000_000
