@@ -220,3 +220,17 @@ def test_a_non_finite_law_output_is_zero_with_its_own_cause():
     assert result.cause == 'non_finite_command'
     assert result.reason == 'the control law gave a non-finite command'
     assert result.t == pytest.approx(0.5)
+
+
+def test_a_future_stamp_is_reported_by_how_far_ahead_it_is():
+    core = make_core()
+    core.activate(99.0)
+    feed(core, Q0, 101.0)
+    result = core.tick(100.0)
+    assert result.cause == 'future_head_pose'
+    assert 'head pose is stamped 1.000 s in the future' in result.reason
+
+
+def test_an_empty_vector_is_never_scaled():
+    empty, factor = scale_to_limit(np.array([]), 0.5)
+    assert empty.size == 0 and factor == 1.0

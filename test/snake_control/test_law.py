@@ -127,3 +127,14 @@ def test_a_zero_gain_is_rejected_and_gains_are_stored_as_floats():
         ControlGains(K=[1.0, 0.0, 1.0])
     gains = ControlGains(K=[1, 2, 3])
     assert gains.K == (1.0, 2.0, 3.0) and all(type(k) is float for k in gains.K)
+
+
+def test_gain_checks_name_the_gain_and_store_floats():
+    with pytest.raises(GainError, match=r'^K must be a list of positive gains'):
+        ControlGains(K=[])
+    for name in ('alpha', 'a', 'b'):
+        with pytest.raises(GainError, match=rf'^{name} must be a finite number, got True'):
+            ControlGains(K=[1.0], **{name: True})
+    gains = ControlGains(K=[1.0], alpha=1, a=2, b=3)
+    assert (gains.alpha, gains.a, gains.b) == (1.0, 2.0, 3.0)
+    assert all(type(value) is float for value in (gains.alpha, gains.a, gains.b))

@@ -475,3 +475,52 @@ def test_after_a_port_loss_the_snapshot_says_not_connected_as_a_bool(running, em
     emulator.close_port()
     tick(core, clock)
     assert core.snapshot()['connected'] is False
+
+
+def test_after_an_estop_release_only_zero_goals_are_written_until_a_new_command(running,
+                                                                                  emulator):
+    core, clock, _, _ = running
+    core.request_estop('test')
+    tick(core, clock)
+    emulator.goal_log.clear()
+    core.reset_estop()
+    tick(core, clock, 3)
+    wait_for(lambda: len(emulator.goal_log) > 0, 5, what='goal writes after the release')
+    assert {value for _, _, value in emulator.goal_log} == {0}
+
+
+def test_an_unconnected_cycle_measures_its_own_time(table, tmp_path):
+    class StepClock:
+        """Advances 1/1024 s at each call."""
+
+        def __init__(self):
+            self.now = 64.0
+
+        def __call__(self):
+            self.now += 1.0 / 1024
+            return self.now
+
+    settings = DriverSettings(port=str(tmp_path / 'no_such_port'))
+    core = DriverCore(table, settings, clock=StepClock())
+    core.cycle()                                       # cannot connect
+    assert not core.connected
+    assert core.snapshot()['cycle_time_max'] == 1.0 / 1024
+
+
+def test_submit_checks_passive_joints_positions_and_efforts(running):
+    core, clock, _, _ = running
+    names, velocities = list(ACTIVE_COMMAND), list(ACTIVE_COMMAND.values())
+    assert core.submit_command(['joint_2'], [0.1], now=clock.now) == \
+        "name 'joint_2' is a passive joint; it cannot be commanded"
+    assert core.submit_command(names, velocities, positions=[0.0], now=clock.now) == \
+        'position has 1 values for 6 names (must be empty or equal)'
+    assert core.submit_command(names, velocities, efforts=[0.0], now=clock.now) == \
+        'effort has 1 values for 6 names (must be empty or equal)'
+
+
+def test_a_command_is_aged_from_the_time_given_with_it(running):
+    core, clock, _, _ = running
+    core.submit_command(list(ACTIVE_COMMAND), list(ACTIVE_COMMAND.values()),
+                        now=clock.now + PERIOD - 0.25)  # received 0.25 s before the next cycle
+    tick(core, clock)
+    assert core.goal_state == 'command timed out'
