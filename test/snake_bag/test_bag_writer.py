@@ -132,3 +132,64 @@ def test_every_completed_chunk_is_in_the_file_before_close(tmp_path):
             pass
     assert len(on_disk) > 250 and on_disk == messages[:len(on_disk)]
     writer.close()
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+import errno  # noqa: E402  (kept with the tests that use it)
+
+
+class _FailingFile:
+    """A file that takes ``budget`` bytes, then raises ``error`` on every write."""
+
+    def __init__(self, path, error, budget=2000):
+        self.path = path
+        self._file = open(path, 'wb')
+        self._error = error
+        self._budget = budget
+
+    def write(self, data):
+        if self._budget < len(data):
+            raise self._error
+        self._budget -= len(data)
+        return self._file.write(data)
+
+    def tell(self):
+        return self._file.tell()
+
+    def flush(self):
+        self._file.flush()
+
+    def close(self):
+        self._file.close()
+
+
+@pytest.mark.parametrize('error, reason', [
+    (OSError(errno.ENOSPC, 'No space left on device'), 'the disk is full (ENOSPC)'),
+    (OSError(errno.EIO, 'Input/output error'), 'Input/output error (EIO)'),
+    (OSError('the cable fell out'), 'the cable fell out ()'),
+])
+def test_a_write_failure_names_the_file_the_reason_and_the_errno(tmp_path, error, reason):
+    opened = []
+
+    def opener(path):
+        opened.append(_FailingFile(path, error))
+        return opened[-1]
+
+    writer = BagWriter(str(tmp_path / 'failing'), WriterOptions(chunk_size=1024), opener=opener)
+    with pytest.raises(BagWriteError) as raised:
+        write_sample_bag_into(writer)
+    assert str(raised.value) == f'writing {opened[-1].path} failed: {reason}'
+    assert writer.failed == str(raised.value)
+
+
+def test_a_write_failure_on_a_stream_without_a_path_names_the_bag_folder(tmp_path):
+    def opener(path):
+        stream = _FailingFile(path, OSError(errno.EIO, 'Input/output error'))
+        del stream.path
+        return stream
+
+    folder = str(tmp_path / 'failing')
+    writer = BagWriter(folder, WriterOptions(chunk_size=1024), opener=opener)
+    with pytest.raises(BagWriteError, match='writing') as raised:
+        write_sample_bag_into(writer)
+    assert str(raised.value) == f'writing {folder} failed: Input/output error (EIO)'

@@ -48,3 +48,53 @@ def test_queued_writer_counts_what_exceeds_the_backlog_bound(tmp_path):
     assert refused >= 20 - 6  # at most the bound (plus the one being written) was accepted
     assert queued.dropped_queue_full['/js'] == refused
     assert writer.topics['/js'].message_count == 20 - refused
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+class _RecordingWriter:
+    """Stands in for a BagWriter: records calls; ``fail_with`` makes write() raise it."""
+
+    def __init__(self, fail_with=None):
+        self.calls = []
+        self.fail_with = fail_with
+
+    def add_topic(self, *args, **kwargs):
+        self.calls.append(('topic', args))
+
+    def write(self, *args):
+        if self.fail_with is not None:
+            raise self.fail_with
+        self.calls.append(('msg', args))
+
+    def poll(self):
+        pass
+
+    def close(self):
+        self.calls.append(('close', ()))
+
+
+def test_a_failed_write_is_reported_once_and_later_writes_are_refused():
+    from snake_bag.errors import BagWriteError
+    writer = _RecordingWriter(fail_with=BagWriteError('writing x failed: the disk is full'))
+    queued = QueuedBagWriter(writer, write_period=0.005)
+    reported = []
+    queued.on_error = reported.append
+    assert queued.write('/js', b'abc', 1, 2) is True
+    wait_for(lambda: queued.error is not None, 5, what='the writer thread to fail')
+    assert queued.error == 'writing x failed: the disk is full'
+    assert queued.write('/js', b'abc', 3, 4) is False
+    assert queued.close() == 'writing x failed: the disk is full'
+    assert reported == ['writing x failed: the disk is full']
+
+
+def test_the_queue_takes_exactly_max_queue_bytes_and_passes_sequence_0_by_default():
+    writer = _RecordingWriter()
+    queued = QueuedBagWriter(writer, max_queue_bytes=6, write_period=60.0, wake_bytes=1 << 30)
+    assert queued.write('/js', b'abc', 1, 2) is True
+    assert queued.write('/js', b'def', 3, 4) is True         # 6 bytes = the bound: still taken
+    assert queued.write('/js', b'g', 5, 6) is False
+    assert queued.dropped_queue_full == {'/js': 1}
+    assert queued.close() is None
+    assert writer.calls == [('msg', ('/js', b'abc', 1, 2, 0)), ('msg', ('/js', b'def', 3, 4, 0)),
+                            ('close', ())]
