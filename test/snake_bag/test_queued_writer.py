@@ -98,3 +98,12 @@ def test_the_queue_takes_exactly_max_queue_bytes_and_passes_sequence_0_by_defaul
     assert queued.close() is None
     assert writer.calls == [('msg', ('/js', b'abc', 1, 2, 0)), ('msg', ('/js', b'def', 3, 4, 0)),
                             ('close', ())]
+
+
+def test_a_backlog_of_exactly_wake_bytes_wakes_the_writer_thread():
+    writer = _RecordingWriter()
+    queued = QueuedBagWriter(writer, write_period=3600.0, wake_bytes=6)
+    queued.write('/js', b'abc', 1, 2)                  # 3 bytes: the thread sleeps on
+    queued.write('/js', b'def', 3, 4)                  # 6 bytes = wake_bytes: wakes it
+    wait_for(lambda: len(writer.calls) == 2, 5, what='the woken thread to write both')
+    assert queued.close() is None
