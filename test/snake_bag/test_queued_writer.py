@@ -107,3 +107,50 @@ def test_a_backlog_of_exactly_wake_bytes_wakes_the_writer_thread():
     queued.write('/js', b'def', 3, 4)                  # 6 bytes = wake_bytes: wakes it
     wait_for(lambda: len(writer.calls) == 2, 5, what='the woken thread to write both')
     assert queued.close() is None
+
+
+class _FullRecordingWriter(_RecordingWriter):
+    """Also records add_topic's keywords; ``poll_error`` / ``close_error`` are raised there."""
+
+    def __init__(self, fail_with=None, poll_error=None, close_error=None):
+        super().__init__(fail_with)
+        self.poll_error, self.close_error = poll_error, close_error
+
+    def add_topic(self, *args, **kwargs):
+        self.calls.append(('topic', args, kwargs))
+
+    def poll(self):
+        if self.poll_error is not None:
+            raise self.poll_error
+
+    def close(self):
+        if self.close_error is not None:
+            raise self.close_error
+        super().close()
+
+
+def test_topics_pass_through_whole_and_written_bytes_leave_the_backlog():
+    writer = _FullRecordingWriter()
+    queued = QueuedBagWriter(writer, write_period=0.005)
+    queued.add_topic('/js', 'sensor_msgs/msg/JointState', serialization_format='cdr')
+    queued.write('/js', b'abcd', 1, 2, 7)
+    wait_for(lambda: len(writer.calls) == 2, 5, what='the topic and the message')
+    assert writer.calls == [('topic', ('/js', 'sensor_msgs/msg/JointState'),
+                             {'serialization_format': 'cdr'}),
+                            ('msg', ('/js', b'abcd', 1, 2, 7))]
+    assert queued.queued_bytes == 0
+    assert queued.close() is None
+
+
+def test_unexpected_poll_and_close_errors_stop_the_recording_with_their_message():
+    from snake_bag.errors import BagWriteError
+    crashing = _FullRecordingWriter(fail_with=ValueError('bad index'))
+    queued = QueuedBagWriter(crashing, write_period=0.005)
+    queued.write('/js', b'x', 1, 2)
+    assert queued.close() == 'bag writer failed: ValueError: bad index'
+    polling = _FullRecordingWriter(poll_error=BagWriteError('chunk flush failed'))
+    queued = QueuedBagWriter(polling, write_period=0.005)
+    wait_for(lambda: queued.error is not None, 5, what='the poll to fail')
+    assert queued.close() == 'chunk flush failed'
+    closing = _FullRecordingWriter(close_error=BagWriteError('summary write failed'))
+    assert QueuedBagWriter(closing, write_period=0.005).close() == 'summary write failed'
