@@ -51,3 +51,55 @@ def test_reindex_rebuilds_the_counts_of_metadata_yaml(tmp_path):
     assert rebuilt['message_count'] == original['message_count'] == len(written)
     assert rebuilt['relative_file_paths'] == original['relative_file_paths']
     assert fmt.read_metadata_yaml(str(folder))['message_count'] == len(written)
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def _chunk_spans(path):
+    """``[(start, end)]`` byte spans of the Chunk records of ``path``, in file order."""
+    spans = []
+    with open(path, 'rb') as handle:
+        reader = StreamReader(handle, emit_chunks=True)
+        start = 8
+        for record in reader.records:
+            end = handle.tell()
+            if isinstance(record, Chunk):
+                spans.append((start, end))
+            start = end
+    return spans
+
+
+def _sample_file(tmp_path, compression, chunk_crc=False):
+    folder = tmp_path / compression
+    write_sample_bag(str(folder), WriterOptions(compression=compression, chunk_size=2048,
+                                                chunk_crc=chunk_crc), count=200)
+    (name,) = [n for n in os.listdir(folder) if n.endswith('.mcap')]
+    return str(folder / name)
+
+
+def test_a_file_cut_at_a_record_boundary_keeps_its_chunks_as_chunks(tmp_path):
+    from snake_bag.recover import scan_complete_chunks
+    path = _sample_file(tmp_path, 'lz4')
+    spans = _chunk_spans(path)
+    cut = str(tmp_path / 'cut.mcap')
+    with open(path, 'rb') as source, open(cut, 'wb') as target:
+        target.write(source.read(spans[2][1]))          # ends right after the third chunk
+    _, _, _, items, end_offset, reason = scan_complete_chunks(cut)
+    assert reason.startswith('the file ends inside a record after byte')
+    assert end_offset == spans[2][1]
+    assert [kind for kind, _ in items] == ['chunk', 'chunk', 'chunk']
+
+
+def test_a_flipped_byte_inside_an_uncompressed_chunk_fails_its_crc(tmp_path):
+    from snake_bag.recover import scan_complete_chunks
+    path = _sample_file(tmp_path, 'none', chunk_crc=True)
+    spans = _chunk_spans(path)
+    with open(path, 'r+b') as handle:
+        handle.seek(spans[1][1] - 10)                   # inside the last message of chunk 2
+        byte = handle.read(1)
+        handle.seek(spans[1][1] - 10)
+        handle.write(bytes([byte[0] ^ 0x01]))
+    _, _, _, items, end_offset, reason = scan_complete_chunks(path)
+    assert [kind for kind, _ in items] == ['chunk']       # the damaged chunk is not kept
+    assert end_offset == spans[1][0]                      # after chunk 1 and its indexes
+    assert reason.startswith(f'damaged after byte {spans[1][0]}')
