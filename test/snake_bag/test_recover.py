@@ -103,3 +103,39 @@ def test_a_flipped_byte_inside_an_uncompressed_chunk_fails_its_crc(tmp_path):
     assert [kind for kind, _ in items] == ['chunk']       # the damaged chunk is not kept
     assert end_offset == spans[1][0]                      # after chunk 1 and its indexes
     assert reason.startswith(f'damaged after byte {spans[1][0]}')
+
+
+def test_a_complete_file_is_left_as_it_is_and_counted_per_topic(tmp_path):
+    from snake_bag.recover import recover_file
+    folder = tmp_path / 'whole'
+    written = write_sample_bag(str(folder), WriterOptions(compression='zstd'), count=40)
+    path = str(folder / 'whole_0.mcap')
+    with open(path, 'rb') as handle:
+        before = handle.read()
+    result = recover_file(path)
+    per_topic = {}
+    for topic, _, _ in written:
+        per_topic[topic] = per_topic.get(topic, 0) + 1
+    assert (result.path, result.was_complete, result.messages) == (path, True, len(written))
+    assert result.per_topic == per_topic == {'/js': 40, '/pose': 10}
+    with open(path, 'rb') as handle:
+        assert handle.read() == before
+    assert sorted(os.listdir(folder)) == ['metadata.yaml', 'whole_0.mcap']
+
+
+def test_recovery_replaces_a_stale_temporary_and_keeps_the_damaged_original(tmp_path):
+    from snake_bag.recover import recover_file
+    path = _sample_file(tmp_path, 'lz4')
+    with open(path, 'r+b') as handle:
+        handle.truncate(int(os.path.getsize(path) * 0.6))
+    with open(path, 'rb') as handle:
+        damaged = handle.read()
+    with open(path + '.recovering', 'wb') as stale:   # left by an earlier, killed recovery
+        stale.write(b'garbage')
+    result = recover_file(path)
+    assert not result.was_complete and result.messages > 0
+    assert not os.path.exists(path + '.recovering')
+    with open(path + '.damaged', 'rb') as handle:
+        assert handle.read() == damaged
+    with BagReader(os.path.dirname(path)) as bag:      # the recovered file is whole again
+        assert sum(1 for _ in bag.messages()) == result.messages
