@@ -27,3 +27,24 @@ def test_stuffed_status_packets_reach_the_sdk_intact(emulator, table):
         bus.close()
     assert reading.ok
     assert reading.velocities_raw[0] == -1 and reading.positions_ticks[0] == 253
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+from snake_driver import control_table as ct  # noqa: E402  (kept with the test that uses it)
+from test.support import wait_for  # noqa: E402
+
+
+def test_sync_writes_are_counted_and_an_unknown_id_does_not_stop_the_others(port, emulator,
+                                                                               table):
+    group = sdk.GroupSyncWrite(port, PH, ct.GOAL_VELOCITY.address, 4)
+    group.addParam(99, [5, 0, 0, 0])                           # no such motor, first in line
+    for joint in table.active:
+        group.addParam(joint.motor_id, [5, 0, 0, 0])
+    for joint in table.active:
+        emulator.servo(joint.number).write(ct.TORQUE_ENABLE.address, bytes([1]), 0.0)
+    before = emulator.stats['sync_writes']
+    group.txPacket()
+    group.txPacket()
+    wait_for(lambda: emulator.stats['sync_writes'] == before + 2, 5, what='two sync writes')
+    assert {motor_id for _, motor_id, value in emulator.goal_log if value == 5} == \
+        {joint.motor_id for joint in table.active}

@@ -73,3 +73,16 @@ def test_bus_watchdog_stops_the_motor_and_reports_minus_one(port, emulator, cloc
     assert PH.write4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, 10)[1] == 4
     assert PH.write1ByteTxRx(port, 1, ct.BUS_WATCHDOG.address, 0) == (sdk.COMM_SUCCESS, 0)
     assert PH.write4ByteTxRx(port, 1, ct.GOAL_VELOCITY.address, 10) == (sdk.COMM_SUCCESS, 0)
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def test_only_a_shutdown_bit_turns_torque_off(emulator):
+    servo = emulator.servo(1)
+    servo.write(ct.TORQUE_ENABLE.address, bytes([1]), 0.0)
+    shutdown = servo.get(ct.SHUTDOWN)
+    harmless = next(bit for bit in (0x01, 0x02, 0x04, 0x08, 0x10, 0x20) if not bit & shutdown)
+    servo.set_hardware_error(harmless)
+    assert servo.torque_enabled
+    servo.set_hardware_error(shutdown & -shutdown)            # the lowest shutdown bit
+    assert not servo.torque_enabled
