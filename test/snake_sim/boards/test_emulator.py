@@ -48,3 +48,13 @@ def test_sync_writes_are_counted_and_an_unknown_id_does_not_stop_the_others(port
     wait_for(lambda: emulator.stats['sync_writes'] == before + 2, 5, what='two sync writes')
     assert {motor_id for _, motor_id, value in emulator.goal_log if value == 5} == \
         {joint.motor_id for joint in table.active}
+
+
+def test_goal_log_entries_carry_the_emulator_clock_time(port, emulator, table, clock):
+    group = sdk.GroupSyncWrite(port, PH, ct.GOAL_VELOCITY.address, 4)
+    for joint in table.active:
+        group.addParam(joint.motor_id, [3, 0, 0, 0])
+        emulator.servo(joint.number).write(ct.TORQUE_ENABLE.address, bytes([1]), 0.0)
+    group.txPacket()
+    wait_for(lambda: len(emulator.goal_log) == len(table.active), 5, what='the sync write')
+    assert {t for t, _, _ in emulator.goal_log} == {clock.now}
