@@ -58,3 +58,10 @@ def test_goal_log_entries_carry_the_emulator_clock_time(port, emulator, table, c
     group.txPacket()
     wait_for(lambda: len(emulator.goal_log) == len(table.active), 5, what='the sync write')
     assert {t for t, _, _ in emulator.goal_log} == {clock.now}
+
+
+def test_every_received_packet_is_counted(port, emulator):
+    before = emulator.stats['packets_received']
+    for _ in range(3):
+        assert PH.ping(port, 1)[1] == sdk.COMM_SUCCESS
+    assert emulator.stats['packets_received'] == before + 3

@@ -66,3 +66,27 @@ def test_corrupted_status_packets_fail_their_crc():
 def test_bad_fault_settings_name_the_field_and_value(config, fragment):
     with pytest.raises(EmulatorError, match=fragment.replace('.', r'\.')):
         config.validate()
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def test_each_drop_and_corruption_is_counted():
+    stats = new_stats()
+    injector = FaultInjector(FaultConfig(drop_rate=1.0), random.Random(0), stats)
+    (packet,) = proto.PacketParser().feed(proto.encode_packet(1, proto.INST_PING))
+    injector.receive(packet)
+    injector.receive(packet)
+    assert stats['dropped_in'] == 2
+    injector.faults = FaultConfig(corrupt_rate=1.0)
+    injector.transmit([proto.encode_status(1), proto.encode_status(2)])
+    assert stats['corrupted_out'] == 2 and stats['statuses_sent'] == 2
+
+
+def test_a_corrupted_status_differs_in_exactly_one_bit_of_its_crc():
+    status = proto.encode_status(3, 0, b'\x01\x02\x03')
+    for seed in range(40):
+        injector = FaultInjector(FaultConfig(corrupt_rate=1.0), random.Random(seed), new_stats())
+        sent = injector.transmit([status])
+        changed = [i - len(status) for i, (a, b) in enumerate(zip(sent, status)) if a != b]
+        assert len(sent) == len(status) and len(changed) == 1 and changed[0] in (-1, -2), seed
+        assert bin(sent[changed[0]] ^ status[changed[0]]).count('1') == 1, seed

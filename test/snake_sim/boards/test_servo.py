@@ -86,3 +86,24 @@ def test_only_a_shutdown_bit_turns_torque_off(emulator):
     assert servo.torque_enabled
     servo.set_hardware_error(shutdown & -shutdown)            # the lowest shutdown bit
     assert not servo.torque_enabled
+
+
+def test_write_limits_are_inclusive_and_range_checked(emulator):
+    from snake_driver import protocol as proto
+    servo = emulator.servo(1)
+    limit = servo.get(ct.VELOCITY_LIMIT)
+    servo.write(ct.TORQUE_ENABLE.address, bytes([1]), 0.0)
+    assert servo.write(ct.GOAL_VELOCITY.address, limit.to_bytes(4, 'little'), 0.0) == 0
+    assert servo.write(ct.BUS_WATCHDOG.address, bytes([1]), 0.0) == 0
+    assert servo.write(ct.BUS_WATCHDOG.address, bytes([127]), 0.0) == 0
+    assert servo.write(ct.BUS_WATCHDOG.address, bytes([128]), 0.0) == proto.ERR_DATA_RANGE
+    assert servo.write(ct.LED.address, bytes([2]), 0.0) == proto.ERR_DATA_RANGE
+    assert servo.get(ct.LED) == 0
+
+
+def test_arming_the_watchdog_starts_its_interval_at_the_write(emulator):
+    servo = emulator.servo(1)
+    servo.write(ct.TORQUE_ENABLE.address, bytes([1]), 10.0)
+    servo.write(ct.BUS_WATCHDOG.address, bytes([5]), 10.0)    # 100 ms, armed at t = 10 s
+    assert servo.check_watchdog(10.25)                         # silent for 250 ms: trips
+    assert servo.watchdog_error
