@@ -193,3 +193,63 @@ def test_a_write_failure_on_a_stream_without_a_path_names_the_bag_folder(tmp_pat
     with pytest.raises(BagWriteError, match='writing') as raised:
         write_sample_bag_into(writer)
     assert str(raised.value) == f'writing {folder} failed: Input/output error (EIO)'
+
+
+def _files(metadata):
+    return [(f['starting_time']['nanoseconds_since_epoch'], f['duration']['nanoseconds'],
+             f['message_count']) for f in metadata['files']]
+
+
+def test_split_by_duration_starts_a_file_when_max_bag_duration_is_reached(tmp_path):
+    writer = BagWriter(str(tmp_path / 'timed'), WriterOptions(max_bag_duration=1.0))
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    second = 1_000_000_000
+    for t in (T0, T0 + second // 2, T0 + second, T0 + 3 * second // 2, T0 + second + 1):
+        writer.write('/js', joint_state_cdr(t, 0), t, t)
+    writer.close()
+    # t0 + 1 s is exactly max_bag_duration after the first file's start: it opens file 2
+    assert _files(writer.metadata()) == [(T0, second // 2, 2), (T0 + second, second // 2, 3)]
+    assert len(writer.file_paths) == 2
+
+
+def test_out_of_order_log_times_widen_the_file_and_bag_ranges(tmp_path):
+    writer = BagWriter(str(tmp_path / 'unordered'))
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    for t in (T0 + 50, T0 + 30, T0 + 70, T0 + 30, T0 + 70, T0 + 60):
+        writer.write('/js', joint_state_cdr(t, 0), t, t)
+    writer.close()
+    metadata = writer.metadata()
+    assert _files(metadata) == [(T0 + 30, 40, 6)]
+    assert metadata['starting_time']['nanoseconds_since_epoch'] == T0 + 30
+    assert metadata['duration']['nanoseconds'] == 40
+
+
+def test_publish_time_and_sequence_are_stored_as_given(tmp_path):
+    folder = tmp_path / 'stamps'
+    writer = BagWriter(str(folder))
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    writer.write('/js', joint_state_cdr(T0, 0), T0, T0 - 5, (1 << 32) + 7)  # wraps to 7
+    writer.write('/js', joint_state_cdr(T0, 1), T0 + 1, T0 - 4)             # default 0
+    writer.close()
+    with open(writer.file_paths[0], 'rb') as stream:
+        messages = [(m.log_time, m.publish_time, m.sequence)
+                    for _, _, m in make_reader(stream).iter_messages()]
+    assert messages == [(T0, T0 - 5, 7), (T0 + 1, T0 - 4, 0)]
+
+
+def test_a_closed_or_failed_writer_refuses_writes_with_the_reason(tmp_path):
+    folder = str(tmp_path / 'closed')
+    writer = BagWriter(folder)
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    with pytest.raises(KeyError, match="topic '/nope' was not added to the bag"):
+        writer.write('/nope', b'', T0, T0)
+    writer.close()
+    writer.close()                                     # a second close does nothing
+    with pytest.raises(BagWriteError, match=f'^bag {folder} is closed$'):
+        writer.write('/js', joint_state_cdr(T0, 0), T0, T0)
+    failing = BagWriter(str(tmp_path / 'failing'), WriterOptions(chunk_size=1024),
+                        opener=lambda path: _FailingFile(path, OSError(errno.EIO, 'I/O')))
+    with pytest.raises(BagWriteError):
+        write_sample_bag_into(failing)
+    with pytest.raises(BagWriteError, match='^writing .* failed: I/O'):
+        failing.write('/js', joint_state_cdr(T0, 0), T0, T0)
