@@ -383,7 +383,7 @@ def test_health_checks_follow_health_period_and_goal_writes_are_counted(table, e
         clock.now = 64.0 + k * 0.02495
         core.cycle(clock.now)
     assert calls['health'] == 1                        # the first connected cycle only
-    clock.now = 64.0 + 0.5 + 0.02495
+    clock.now = 64.0 + 0.5 + 0.03                      # past first check + health_period
     core.cycle(clock.now)
     assert calls['health'] == 2
     assert core.counts['writes'] == 21
