@@ -263,7 +263,8 @@ def test_a_port_failure_is_counted_once_and_retried_after_the_backoff(table, emu
                               reconnect_backoff_min=0.05)
     core = DriverCore(table, settings, clock=clock, bus_factory=counting_factory)
     tick(core, clock)
-    assert core.connected and len(buses) == 1
+    assert core.connected, 'the emulator did not answer in time (machine overloaded?)'
+    assert len(buses) == 1
     emulator.close_port()
     tick(core, clock)                                  # the read fails: port failure at t0
     assert not core.connected
