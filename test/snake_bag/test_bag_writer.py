@@ -125,3 +125,124 @@ def test_every_completed_chunk_is_in_the_file_before_close(tmp_path):
     on_disk = [data for _, data in messages_of_complete_chunks(writer.file_paths[0])]
     assert len(on_disk) > 250 and on_disk == messages[:len(on_disk)]
     writer.close()
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+import errno  # noqa: E402  (kept with the tests that use it)
+
+
+class _FailingFile:
+    """A file that takes ``budget`` bytes, then raises ``error`` on every write."""
+
+    def __init__(self, path, error, budget=2000):
+        self.path = path
+        self._file = open(path, 'wb')
+        self._error = error
+        self._budget = budget
+
+    def write(self, data):
+        if self._budget < len(data):
+            raise self._error
+        self._budget -= len(data)
+        return self._file.write(data)
+
+    def tell(self):
+        return self._file.tell()
+
+    def flush(self):
+        self._file.flush()
+
+    def close(self):
+        self._file.close()
+
+
+@pytest.mark.parametrize('error, reason', [
+    (OSError(errno.ENOSPC, 'No space left on device'), 'the disk is full (ENOSPC)'),
+    (OSError(errno.EIO, 'Input/output error'), 'Input/output error (EIO)'),
+    (OSError('the cable fell out'), 'the cable fell out ()'),
+])
+def test_a_write_failure_names_the_file_the_reason_and_the_errno(tmp_path, error, reason):
+    opened = []
+
+    def opener(path):
+        opened.append(_FailingFile(path, error))
+        return opened[-1]
+
+    writer = BagWriter(str(tmp_path / 'failing'), WriterOptions(chunk_size=1024), opener=opener)
+    with pytest.raises(BagWriteError) as raised:
+        write_sample_bag_into(writer)
+    assert str(raised.value) == f'writing {opened[-1].path} failed: {reason}'
+    assert writer.failed == str(raised.value)
+
+
+def test_a_write_failure_on_a_stream_without_a_path_names_the_bag_folder(tmp_path):
+    def opener(path):
+        stream = _FailingFile(path, OSError(errno.EIO, 'Input/output error'))
+        del stream.path
+        return stream
+
+    folder = str(tmp_path / 'failing')
+    writer = BagWriter(folder, WriterOptions(chunk_size=1024), opener=opener)
+    with pytest.raises(BagWriteError, match='writing') as raised:
+        write_sample_bag_into(writer)
+    assert str(raised.value) == f'writing {folder} failed: Input/output error (EIO)'
+
+
+def _files(metadata):
+    return [(f['starting_time']['nanoseconds_since_epoch'], f['duration']['nanoseconds'],
+             f['message_count']) for f in metadata['files']]
+
+
+def test_split_by_duration_starts_a_file_when_max_bag_duration_is_reached(tmp_path):
+    writer = BagWriter(str(tmp_path / 'timed'), WriterOptions(max_bag_duration=1.0))
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    second = 1_000_000_000
+    for t in (T0, T0 + second // 2, T0 + second, T0 + 3 * second // 2, T0 + second + 1):
+        writer.write('/js', joint_state_cdr(t, 0), t, t)
+    writer.close()
+    # t0 + 1 s is exactly max_bag_duration after the first file's start: it opens file 2
+    assert _files(writer.metadata()) == [(T0, second // 2, 2), (T0 + second, second // 2, 3)]
+    assert len(writer.file_paths) == 2
+
+
+def test_out_of_order_log_times_widen_the_file_and_bag_ranges(tmp_path):
+    writer = BagWriter(str(tmp_path / 'unordered'))
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    for t in (T0 + 50, T0 + 30, T0 + 70, T0 + 30, T0 + 70, T0 + 60):
+        writer.write('/js', joint_state_cdr(t, 0), t, t)
+    writer.close()
+    metadata = writer.metadata()
+    assert _files(metadata) == [(T0 + 30, 40, 6)]
+    assert metadata['starting_time']['nanoseconds_since_epoch'] == T0 + 30
+    assert metadata['duration']['nanoseconds'] == 40
+
+
+def test_publish_time_and_sequence_are_stored_as_given(tmp_path):
+    folder = tmp_path / 'stamps'
+    writer = BagWriter(str(folder))
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    writer.write('/js', joint_state_cdr(T0, 0), T0, T0 - 5, (1 << 32) + 7)  # wraps to 7
+    writer.write('/js', joint_state_cdr(T0, 1), T0 + 1, T0 - 4)             # default 0
+    writer.close()
+    with open(writer.file_paths[0], 'rb') as stream:
+        messages = [(m.log_time, m.publish_time, m.sequence)
+                    for _, _, m in make_reader(stream).iter_messages()]
+    assert messages == [(T0, T0 - 5, 7), (T0 + 1, T0 - 4, 0)]
+
+
+def test_a_closed_or_failed_writer_refuses_writes_with_the_reason(tmp_path):
+    folder = str(tmp_path / 'closed')
+    writer = BagWriter(folder)
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    with pytest.raises(KeyError, match="topic '/nope' was not added to the bag"):
+        writer.write('/nope', b'', T0, T0)
+    writer.close()
+    writer.close()                                     # a second close does nothing
+    with pytest.raises(BagWriteError, match=f'^bag {folder} is closed$'):
+        writer.write('/js', joint_state_cdr(T0, 0), T0, T0)
+    failing = BagWriter(str(tmp_path / 'failing'), WriterOptions(chunk_size=1024),
+                        opener=lambda path: _FailingFile(path, OSError(errno.EIO, 'I/O')))
+    with pytest.raises(BagWriteError):
+        write_sample_bag_into(failing)
+    with pytest.raises(BagWriteError, match='^writing .* failed: I/O'):
+        failing.write('/js', joint_state_cdr(T0, 0), T0, T0)

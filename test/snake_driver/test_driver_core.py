@@ -271,3 +271,298 @@ def test_tripped_watchdog_is_rearmed_and_hardware_errors_reported(running, emula
     assert core.snapshot()['hardware_errors'] == {5: 0x20}
     assert any('overload error' in message for level, message in logs if level == 'error')
 
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def test_estop_reason_and_release_messages_are_reported(running):
+    core, clock, logs, _ = running
+    assert core.reset_estop() == 'e-stop was not engaged'
+    core.request_estop()
+    assert core.snapshot()['estop'] is True
+    assert core.snapshot()['estop_reason'] == 'e-stop service'
+    tick(core, clock)
+    assert ('warn', 'e-stop: zero velocity and torque off (e-stop service)') in logs
+    assert core.reset_estop() == ('e-stop released: torque on at the next cycle; '
+                                  'motion needs a new command')
+    snapshot = core.snapshot()
+    assert snapshot['estop'] is False and snapshot['estop_reason'] == ''
+    assert core.estopped is False
+
+
+def test_a_port_failure_is_counted_once_and_retried_after_the_backoff(table, emulator):
+    clock = FakeClock(50.0)
+    buses = []
+
+    def counting_factory(*args, **kwargs):
+        from snake_driver.bus import DynamixelBus
+        buses.append(DynamixelBus(*args, **kwargs))
+        return buses[-1]
+
+    settings = DriverSettings(port=emulator.port_path, latency_timer_ms=4.0, state_timeout=1.0,
+                              reconnect_backoff_min=0.05)
+    core = DriverCore(table, settings, clock=clock, bus_factory=counting_factory)
+    tick(core, clock)
+    assert core.connected, 'the emulator did not answer in time (machine overloaded?)'
+    assert len(buses) == 1
+    emulator.close_port()
+    tick(core, clock)                                  # the read fails: port failure at t0
+    assert not core.connected
+    assert core.counts['port_failures'] == 1
+    failed_at = clock.now
+    while clock.now + PERIOD < failed_at + 0.05 - 1e-9:
+        tick(core, clock)                              # inside the back-off: no new attempt
+    assert len(buses) == 1
+    tick(core, clock, 2)                               # past it: one attempt
+    assert len(buses) == 2
+    assert core.counts['port_failures'] == 1           # a failed reconnect is not a port failure
+    core.shutdown()
+
+
+def test_bus_state_exactly_state_timeout_old_is_used_and_older_is_stale(running, emulator):
+    core, clock, _, _ = running
+    clock.now = 64.0                                   # binary fractions: exact differences
+    submit(core, clock)
+    core.cycle(clock.now)                              # the last good read, at 64.0
+    assert core.goal_state == 'command'
+    emulator.set_faults(drop_rate=1.0)                 # from now on every read times out
+    try:
+        clock.now = 65.0                               # state 1.0 s old = state_timeout
+        submit(core, clock)
+        core.cycle(clock.now)
+        assert core.goal_state == 'command'
+        clock.now = 65.25
+        submit(core, clock)
+        core.cycle(clock.now)
+        assert core.goal_state == 'bus state stale'
+        assert core.last_goal_raw == (0,) * 6
+    finally:
+        emulator.set_faults(drop_rate=0.0)
+
+
+def test_a_command_exactly_command_timeout_old_is_still_applied(table, emulator):
+    clock = FakeClock(64.0)
+    core, _, _ = make_core(table, emulator, clock, command_timeout=0.125)
+    core.cycle(clock.now)
+    assert core.connected
+    submit(core, clock)
+    clock.now = 64.125
+    core.cycle(clock.now)
+    assert core.goal_state == 'command' and list(core.last_goal_raw) == expected_raw()
+    clock.now = 64.25
+    core.cycle(clock.now)
+    assert core.goal_state == 'command timed out'
+    core.shutdown()
+
+
+class _TorqueOffFailsBus:
+    """A bus that opens and configures but whose port fails on the torque-off write."""
+
+    velocity_limit_raw = {}
+
+    def __init__(self, *args, **kwargs):
+        pass
+
+    def open(self):
+        pass
+
+    def configure(self, watchdog_units):
+        pass
+
+    def set_torque(self, enabled, motor_ids=None):
+        from snake_driver.errors import BusIOError
+        raise BusIOError('write failed on /dev/ttyFAKE')
+
+    def close(self):
+        pass
+
+
+def test_a_port_failure_repeating_while_estopped_is_logged_once_and_cycling_goes_on(table):
+    clock = FakeClock(64.0)
+    logs = []
+    settings = DriverSettings(port='/dev/ttyFAKE', reconnect_backoff_min=0.25)
+    core = DriverCore(table, settings, clock=clock, bus_factory=_TorqueOffFailsBus,
+                      log=lambda level, message: logs.append((level, message)))
+    core.request_estop('test')
+    core.cycle(64.0)                                   # connects, torque-off write fails
+    core.cycle(64.5)                                   # after the back-off: the same again
+    assert core.counts['port_failures'] == 2 and not core.connected
+    errors = [message for level, message in logs if level == 'error']
+    assert errors == ['serial port failure: write failed on /dev/ttyFAKE; reconnecting '
+                      '(commanding zero)']
+
+
+def _counting_factory(calls, fail_goal_writes=0):
+    """A bus factory whose buses count health checks and can report failed goal writes."""
+    from dynamixel_sdk import COMM_TX_FAIL
+    from snake_driver.bus import DynamixelBus
+
+    class CountingBus(DynamixelBus):
+        def read_watchdogs(self):
+            calls['health'] += 1
+            return super().read_watchdogs()
+
+        def write_goals(self, raw_velocities):
+            result = super().write_goals(raw_velocities)
+            if calls['failures_left'] > 0:
+                calls['failures_left'] -= 1
+                return COMM_TX_FAIL
+            return result
+
+    calls.update(health=0, failures_left=fail_goal_writes)
+    return CountingBus
+
+
+def test_health_checks_follow_health_period_and_goal_writes_are_counted(table, emulator):
+    clock = FakeClock(64.0)
+    calls = {}
+    settings = DriverSettings(port=emulator.port_path, latency_timer_ms=4.0, state_timeout=1.0,
+                              health_period=0.5)
+    core = DriverCore(table, settings, clock=clock, bus_factory=_counting_factory(calls, 2))
+    core.cycle(clock.now)                              # connects
+    for k in range(1, 21):                             # 20 cycles over 0.5 s - 1 ms
+        clock.now = 64.0 + k * 0.02495
+        core.cycle(clock.now)
+    assert calls['health'] == 1                        # the first connected cycle only
+    clock.now = 64.0 + 0.5 + 0.03                      # past first check + health_period
+    core.cycle(clock.now)
+    assert calls['health'] == 2
+    assert core.counts['writes'] == 21
+    assert core.counts['write_errors'] == 2
+    assert core.snapshot()['cycles'] == 22
+    core.shutdown()
+
+
+def test_cycle_without_now_reads_the_clock_and_measures_its_own_time(table, emulator):
+    class StepClock:
+        """Advances 1/1024 s at each call."""
+
+        def __init__(self):
+            self.now = 64.0
+
+        def __call__(self):
+            self.now += 1.0 / 1024
+            return self.now
+
+    clock = StepClock()
+    core, _, _ = make_core(table, emulator, clock)
+    core.cycle()                                       # connects
+    core.submit_command(list(ACTIVE_COMMAND), list(ACTIVE_COMMAND.values()))
+    core.cycle()
+    assert core.goal_state == 'command' and list(core.last_goal_raw) == expected_raw()
+    # start, the reading's stamp and the end: two steps between start and end
+    assert core.snapshot()['cycle_time_max'] == 2.0 / 1024
+    core.shutdown()
+
+
+def test_a_cycle_given_now_decides_by_it_and_not_by_the_clock(running):
+    core, clock, _, _ = running
+    submit(core, clock)
+    given = clock.now + PERIOD
+    clock.now += 10.0                                  # the clock says the command is old
+    core.cycle(given)
+    assert core.goal_state == 'command'
+    assert core.snapshot()['cycle_time_max'] == 0.0    # the caller measures a given-now cycle
+
+
+def test_a_refused_torque_on_is_logged_once_and_the_driver_keeps_cycling(running, emulator):
+    core, clock, logs, _ = running
+    core.request_estop('test')
+    tick(core, clock)
+    emulator.set_hardware_error(5, 0x20)               # overload: torque-on is refused
+    core.reset_estop()
+    tick(core, clock, 3)
+    assert core.connected
+    errors = [message for level, message in logs
+              if level == 'error' and message.startswith('motor bus error: ')]
+    assert len(errors) == 1 and core.snapshot()['last_error'] == errors[0]
+
+
+def test_torque_on_after_release_is_logged(running):
+    core, clock, logs, _ = running
+    core.request_estop('test')
+    tick(core, clock)
+    core.reset_estop()
+    tick(core, clock)
+    assert ('info', 'torque on again (e-stop released)') in logs
+
+
+def test_every_tripped_watchdog_is_counted_and_named_once(running, emulator, table):
+    core, clock, logs, _ = running
+    active = [joint for joint in table.active]
+    drain(core)
+    clock.now += 0.2                                   # silence past the 100 ms watchdog
+    emulator.step(0.0)                                 # (the emulator runs on the same clock)
+    assert emulator.watchdog_errors()[[j.number - 1 for j in active]].all()
+    clock.now += 1.0                                   # health check due
+    tick(core, clock)
+    assert core.watchdog_trips == len(active)
+    expected = [('warn', f'bus watchdog of motor ID {j.motor_id} tripped (no packet for > '
+                         f'100 ms); re-arming it') for j in active]
+    assert [entry for entry in logs if entry[1].startswith('bus watchdog of')] == expected
+
+
+def test_a_persisting_hardware_error_is_logged_once_also_for_bit_0(running, emulator):
+    core, clock, logs, _ = running
+    emulator.set_hardware_error(3, 0x01)               # input voltage error, no shutdown
+    for _ in range(3):
+        clock.now += 1.0                               # a health check each time
+        tick(core, clock)
+    errors = [message for level, message in logs if 'hardware error' in message]
+    assert len(errors) == 1 and 'motor ID 3' in errors[0]
+    assert core.snapshot()['hardware_errors'] == {3: 0x01}
+
+
+def test_after_a_port_loss_the_snapshot_says_not_connected_as_a_bool(running, emulator):
+    core, clock, _, _ = running
+    emulator.close_port()
+    tick(core, clock)
+    assert core.snapshot()['connected'] is False
+
+
+def test_after_an_estop_release_only_zero_goals_are_written_until_a_new_command(running,
+                                                                                  emulator):
+    core, clock, _, _ = running
+    core.request_estop('test')
+    tick(core, clock)
+    emulator.goal_log.clear()
+    core.reset_estop()
+    tick(core, clock, 3)
+    wait_for(lambda: len(emulator.goal_log) > 0, 5, what='goal writes after the release')
+    assert {value for _, _, value in emulator.goal_log} == {0}
+
+
+def test_an_unconnected_cycle_measures_its_own_time(table, tmp_path):
+    class StepClock:
+        """Advances 1/1024 s at each call."""
+
+        def __init__(self):
+            self.now = 64.0
+
+        def __call__(self):
+            self.now += 1.0 / 1024
+            return self.now
+
+    settings = DriverSettings(port=str(tmp_path / 'no_such_port'))
+    core = DriverCore(table, settings, clock=StepClock())
+    core.cycle()                                       # cannot connect
+    assert not core.connected
+    assert core.snapshot()['cycle_time_max'] == 1.0 / 1024
+
+
+def test_submit_checks_passive_joints_positions_and_efforts(running):
+    core, clock, _, _ = running
+    names, velocities = list(ACTIVE_COMMAND), list(ACTIVE_COMMAND.values())
+    assert core.submit_command(['joint_2'], [0.1], now=clock.now) == \
+        "name 'joint_2' is a passive joint; it cannot be commanded"
+    assert core.submit_command(names, velocities, positions=[0.0], now=clock.now) == \
+        'position has 1 values for 6 names (must be empty or equal)'
+    assert core.submit_command(names, velocities, efforts=[0.0], now=clock.now) == \
+        'effort has 1 values for 6 names (must be empty or equal)'
+
+
+def test_a_command_is_aged_from_the_time_given_with_it(running):
+    core, clock, _, _ = running
+    core.submit_command(list(ACTIVE_COMMAND), list(ACTIVE_COMMAND.values()),
+                        now=clock.now + PERIOD - 0.25)  # received 0.25 s before the next cycle
+    tick(core, clock)
+    assert core.goal_state == 'command timed out'
