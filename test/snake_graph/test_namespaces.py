@@ -25,6 +25,10 @@ RUN_SECONDS = 12.0
 #: Two robots at the demo's rates (1 kHz physics, 60 Hz cameras, 200 Hz bus cycle each) need
 #: more than this machine's 2 cores; at half those rates (30 Hz is a common camera rate) the two
 #: loops fit beside the test run.
+#: Not a paper figure: a margin over what two robots give on a quiet 2-core machine, where the
+#: two graphs saturate both cores (measured 16 mm RMS each at full rates, against 0.26 mm for one
+#: robot alone, docs/graph.md); a robot not tracking, standing still, ends 120 mm behind.
+TRACKING_BOUND_MM = 30.0
 LIGHTER_RATES = {'sim': {'camera_rate': 30.0, 'physics_rate': 500.0},
                  'driver': {'cycle_rate': 100.0}}
 ROBOTS = (('/snake_a', 'case2'), ('/snake_b', 'case4'))
@@ -136,7 +140,11 @@ def test_two_robots_in_one_domain_track_without_cross_talk_into_one_bag(tmp_path
         assert names == {frozenset(experiment.robot.joint_names)}, (space, names)
         series = build_series(experiment, data[space], graph.activation_times[space])
         summary = summarize(series, transient=5.0)
-        assert summary['tracking_rms_position_mm'] < 10.0, (space, summary)
+        assert summary['tracking_rms_position_mm'] < TRACKING_BOUND_MM, (space, summary)
+        # It moved with its own w_d (y_h falls at 0.01 m/s in both experiments): a robot that
+        # stood still would be 0.12 m behind after the run.
+        travel = series.true_head[0, 1] - series.true_head[-1, 1]
+        assert travel > 0.6 * 0.01 * series.t[-1], (space, travel)
     assert len(robots[0][1].robot.joint_names) != len(robots[1][1].robot.joint_names)
 
     from rosbags.highlevel import AnyReader
