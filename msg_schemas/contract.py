@@ -1,4 +1,5 @@
-"""The project's topic contract: the one place where topic names, types, QoS and rates live.
+"""
+The project's topic contract: the one place where topic names, types, QoS and rates live.
 
 Conventions (``docs/conventions.md``): standard message types only, SI units, radians, frame
 ``world`` = the floor with z up.  ``type_name`` is the ROS 2 type string ``pkg/msg/Type``.
@@ -44,7 +45,8 @@ VOLATILE = 'volatile'
 
 @dataclass(frozen=True)
 class TopicSpec:
-    """One topic of the graph.
+    """
+    One topic of the graph.
 
     ``rate_hz`` is the nominal publish rate (0 = event driven); ``depth`` is the history depth
     publishers and subscribers use, sized so that a Python subscriber does not drop at that rate.
@@ -65,17 +67,24 @@ class TopicSpec:
 
     @property
     def relative_name(self):
-        """The name a node creates the topic with: relative (resolved in the node's
-        namespace), except for the global topics ``/diagnostics`` and ``/clock``."""
+        """
+        Return the name a node creates the topic with.
+
+        Relative (resolved in the node's namespace), except for the global topics ``/diagnostics``
+        and ``/clock``.
+        """
         return self.name if self.key in GLOBAL_TOPICS else self.name.lstrip('/')
 
     def resolved_name(self, namespace='/'):
-        """The full topic name for nodes in ``namespace`` (absolute, e.g. ``/snake2``;
-        ``/`` is the root namespace, where ``name`` is the result)."""
+        """
+        Return the full topic name for nodes in ``namespace`` (absolute, e.g.
+
+        ``/snake2``; ``/`` is the root namespace, where ``name`` is the result).
+        """
         return resolve_in_namespace(self.relative_name, namespace)
 
     def message_class(self):
-        """The rclpy message class, e.g. ``sensor_msgs.msg.JointState``."""
+        """Return the rclpy message class, e.g. ``sensor_msgs.msg.JointState``."""
         return message_class(self.type_name)
 
     def qos_dict(self):
@@ -84,12 +93,15 @@ class TopicSpec:
                                 durability=self.durability)
 
     def qos_profile(self):
-        """The ``rclpy.qos.QoSProfile`` publishers offer (imports rclpy)."""
+        """Return the ``rclpy.qos.QoSProfile`` publishers offer (imports rclpy)."""
         return profile_from_dict(self.qos_dict())
 
     def subscription_qos_dict(self):
-        """The QoS subscribers request, in the rosbag2 form: the offer's depth and durability
-        (volatile matches every durability offered) with ``subscription_reliability``.
+        """
+        Return the QoS subscribers request, in the rosbag2 form.
+
+        The offer's depth and durability (volatile matches every durability offered) with
+        ``subscription_reliability``.
 
         >>> TOPICS['left_image'].subscription_qos_dict()['reliability']
         'best_effort'
@@ -101,7 +113,7 @@ class TopicSpec:
                                 durability=self.durability)
 
     def subscription_qos_profile(self):
-        """The ``rclpy.qos.QoSProfile`` subscribers request (imports rclpy)."""
+        """Return the ``rclpy.qos.QoSProfile`` subscribers request (imports rclpy)."""
         return profile_from_dict(self.subscription_qos_dict())
 
 
@@ -110,8 +122,10 @@ GLOBAL_TOPICS = frozenset({'diagnostics', 'clock'})
 
 
 def resolve_in_namespace(name, namespace='/'):
-    """ROS 2 name resolution of a topic ``name`` for a node in ``namespace`` (no remapping,
-    no ``~``): an absolute name stays, a relative one is put under the namespace.
+    """
+    ROS 2 name resolution of a topic ``name`` for a node in ``namespace`` (no remapping, no ``~``).
+
+    An absolute name stays, a relative one is put under the namespace.
 
     >>> resolve_in_namespace('snake/head_pose', '/robot_b'), resolve_in_namespace('/clock', '/b')
     ('/robot_b/snake/head_pose', '/clock')
@@ -126,8 +140,11 @@ def resolve_in_namespace(name, namespace='/'):
 
 
 def contract_topic(topic_name):
-    """``(key, namespace)`` of the contract topic that ``topic_name`` is in some namespace,
-    or ``None`` (e.g. ``'/robot_b/snake/joint_states'`` -> ``('joint_states', '/robot_b')``)."""
+    """
+    ``(key, namespace)`` of the contract topic that ``topic_name`` is in some namespace.
+
+    Or ``None`` (e.g. ``'/robot_b/snake/joint_states'`` -> ``('joint_states', '/robot_b')``).
+    """
     for spec in _SPECS:
         if spec.key in GLOBAL_TOPICS:
             if topic_name == spec.name:
@@ -143,7 +160,8 @@ def contract_topic(topic_name):
 
 
 def message_class(type_name):
-    """The installed message class of a ROS 2 type name ``pkg/msg/Type``.
+    """
+    Return the installed message class of a ROS 2 type name ``pkg/msg/Type``.
 
     :class:`msg_schemas.errors.UnknownMessageTypeError` (a ``LookupError``) names the type when
     it is malformed or not installed here.

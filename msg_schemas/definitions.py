@@ -1,4 +1,5 @@
-"""Message definitions (schema texts) exactly as rosbag2 writes them into MCAP, and type hashes.
+"""
+Message definitions (schema texts) exactly as rosbag2 writes them into MCAP, and type hashes.
 
 rosbag2's MCAP storage plugin (``rosbag2_storage_mcap/src/message_definition_cache.cpp``) builds
 the schema of a channel like this, and so does :func:`message_definition`:
@@ -47,8 +48,11 @@ _PRIMITIVE_TYPES = frozenset({
 
 @dataclass(frozen=True)
 class MessageDefinition:
-    """A schema as stored in an MCAP Schema record: ``name`` (``pkg/msg/Type``), ``encoding``
-    (``ros2msg`` or ``ros2idl``) and ``text`` (the full definition, dependencies included)."""
+    """
+    A schema as stored in an MCAP Schema record: ``name`` (``pkg/msg/Type``), ``encoding``.
+
+    ``ros2msg`` or ``ros2idl``) and ``text`` (the full definition, dependencies included.
+    """
 
     name: str
     encoding: str
@@ -56,14 +60,18 @@ class MessageDefinition:
 
     @property
     def data(self):
-        """The schema bytes (UTF-8)."""
+        """Return the schema bytes (UTF-8)."""
         return self.text.encode('utf-8')
 
 
 def ament_prefixes(prefixes=None):
-    """The ament prefixes to search: ``prefixes`` if given, else ``AMENT_PREFIX_PATH``, else the
-    prefix of this Python environment when it holds an ament index (a venv with the ROS 2
-    wheels: the message definitions are installed there, so nothing needs to be exported)."""
+    """
+    Return the ament prefixes to search.
+
+    ``prefixes`` if given, else ``AMENT_PREFIX_PATH``, else the prefix of this Python environment
+    when it holds an ament index (a venv with the ROS 2 wheels: the message definitions are
+    installed there, so nothing needs to be exported).
+    """
     if prefixes is not None:
         return [str(p) for p in prefixes]
     value = os.environ.get('AMENT_PREFIX_PATH', '')
@@ -159,7 +167,7 @@ class DefinitionCache:
         return append_recursive(root, MAX_RECURSION_DEPTH)
 
     def definition(self, type_name):
-        """The :class:`MessageDefinition` of ``type_name`` (``pkg/msg/Type``)."""
+        """Return the :class:`MessageDefinition` of ``type_name`` (``pkg/msg/Type``)."""
         if type_name not in self._full:
             _split_type_name(type_name)
             try:
@@ -171,7 +179,7 @@ class DefinitionCache:
         return self._full[type_name]
 
     def type_hash(self, type_name):
-        """The ``RIHS01_...`` hash of ``type_name`` from its installed ``Type.json``."""
+        """Return the ``RIHS01_...`` hash of ``type_name`` from its installed ``Type.json``."""
         package, namespace, short = _split_type_name(type_name)
         path = os.path.join(package_share_directory(package, self._prefixes), namespace,
                             short + '.json')
@@ -201,7 +209,8 @@ def _default_cache():
 
 
 def message_definition(type_name, prefixes=None):
-    """rosbag2's schema for ``type_name``: a :class:`MessageDefinition` (name, encoding, text).
+    """
+    rosbag2's schema for ``type_name``: a :class:`MessageDefinition` (name, encoding, text).
 
     >>> lines = message_definition('std_msgs/msg/Header').text.split('\\n')
     >>> lines[lines.index('=' * 80) + 1]
@@ -212,6 +221,6 @@ def message_definition(type_name, prefixes=None):
 
 
 def type_description_hash(type_name, prefixes=None):
-    """The RIHS01 type hash of ``type_name`` as installed (e.g. ``RIHS01_a13e...``)."""
+    """Return the RIHS01 type hash of ``type_name`` as installed (e.g. ``RIHS01_a13e...``)."""
     cache = _default_cache() if prefixes is None else DefinitionCache(prefixes)
     return cache.type_hash(type_name)

@@ -1,4 +1,5 @@
-"""The errors of :mod:`msg_schemas`: each names the type, field or value at fault.
+"""
+The errors of :mod:`msg_schemas`: each names the type, field or value at fault.
 
 Every one derives from :class:`MsgSchemaError`, and from the built-in error that callers already
 catch (``LookupError`` for an unknown type, ``ValueError`` for a bad QoS value).

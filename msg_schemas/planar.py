@@ -1,4 +1,5 @@
-"""Planar poses in standard messages: the head pose ``(x_h, y_h, theta_h)`` as a PoseStamped.
+"""
+Planar poses in standard messages: the head pose ``(x_h, y_h, theta_h)`` as a PoseStamped.
 
 Convention (docs/conventions.md, section 4): frame ``world`` = the floor, z up; the position is
 ``(x_h, y_h, 0)`` and the orientation a rotation by ``theta_h`` about z.  Pure functions on message
@@ -26,7 +27,7 @@ def quaternion_yaw(orientation):
 
 
 def stamp_seconds(stamp):
-    """A ``builtin_interfaces/Time`` as float seconds."""
+    """Return a ``builtin_interfaces/Time`` as float seconds."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 

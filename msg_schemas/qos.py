@@ -1,4 +1,5 @@
-"""QoS in the two forms the project meets, and history depth from a rate: the one copy of each.
+"""
+QoS in the two forms the project meets, and history depth from a rate: the one copy of each.
 
 - the rosbag2 form (``metadata.yaml`` version 9, the MCAP channel metadata
   ``offered_qos_profiles``): a dict with policies as rmw names (``keep_last``, ``reliable``,
@@ -72,7 +73,7 @@ def qos_profile_dict(history='keep_last', depth=10, reliability='reliable',
 
 
 def _policy_name(value, names, field):
-    """A policy as its rmw name, from the name or (version <= 8) the rmw enum integer."""
+    """Return a policy as its rmw name, from the name or (version <= 8) the rmw enum integer."""
     if isinstance(value, int) and not isinstance(value, bool):
         by_int = _LIVELINESS_BY_INT if names is LIVELINESS_NAMES else dict(enumerate(names))
         if value not in by_int:
@@ -121,7 +122,8 @@ def depth_for_rate(rate_hz, seconds=1.0, minimum=10, maximum=5000):
 
 
 def profile_from_dict(qos):
-    """An ``rclpy.qos.QoSProfile`` from the rosbag2 form (``depth`` 0 is taken as 1).
+    """
+    Return an ``rclpy.qos.QoSProfile`` from the rosbag2 form (``depth`` 0 is taken as 1).
 
     Only what rmw can take is set: keep-last history of ``depth``, reliability and durability
     (best effort / transient local where named, else reliable / volatile), the finite deadline,
@@ -130,8 +132,13 @@ def profile_from_dict(qos):
     liveliness: an offer made from a recorded one is reported back as it was recorded.
     """
     from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
+    from rclpy.qos import (
+        DurabilityPolicy,
+        HistoryPolicy,
+        LivelinessPolicy,
+        QoSProfile,
+        ReliabilityPolicy,
+    )
     profile = QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=max(1, int(qos.get('depth', 10))),
         reliability=(ReliabilityPolicy.BEST_EFFORT if qos.get('reliability') == 'best_effort'

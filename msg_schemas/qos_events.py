@@ -1,4 +1,5 @@
-"""Incompatible-QoS events of one node's publishers and subscriptions, made visible.
+"""
+Incompatible-QoS events of one node's publishers and subscriptions, made visible.
 
 A publisher and a subscription whose profiles do not match never connect and the middleware says
 nothing on the topic itself; rmw raises an incompatible-QoS event on both endpoints instead.
@@ -14,15 +15,18 @@ Imports rclpy when a reporter is made, not on import.
     ...                   'history': 'keep_last'})
     'best_effort/volatile/keep_last 5'
 """
-from collections import OrderedDict, deque
+from collections import deque, OrderedDict
 
 from msg_schemas.qos import INFINITE_SEC, profile_to_dict
 
 
 def describe_profile(qos):
-    """A short text of a profile in the rosbag2 form: reliability/durability/history depth (the
-    history left out where unknown, as in a remote endpoint's graph info), then any set deadline,
-    lifespan or liveliness lease [s] (0 and infinite mean unset) and a non-automatic liveliness.
+    """
+    Return a short text of a profile in the rosbag2 form.
+
+    Reliability/durability/history depth (the history left out where unknown, as in a remote
+    endpoint's graph info), then any set deadline, lifespan or liveliness lease [s] (0 and infinite
+    mean unset) and a non-automatic liveliness.
     """
     text = f'{qos["reliability"]}/{qos["durability"]}'
     if qos.get('history') not in (None, 'unknown', 'system_default'):
@@ -37,7 +41,8 @@ def describe_profile(qos):
 
 
 class IncompatibleQosReporter:
-    """Collects a node's incompatible-QoS events; ``node_name`` names the diagnostics status.
+    """
+    Collects a node's incompatible-QoS events; ``node_name`` names the diagnostics status.
 
     ``events`` maps ``(endpoint, topic)`` (``endpoint`` = ``'subscription'`` or
     ``'publisher'``) to the latest report text and the total count rmw gave; ``logged`` holds
@@ -67,8 +72,11 @@ class IncompatibleQosReporter:
             incompatible_qos=lambda status: self.report('publisher', topic, profile, status))
 
     def report(self, endpoint, topic, profile, status):
-        """Record one event (``status`` has ``last_policy_kind`` and ``total_count``), log it
-        throttled; returns the text."""
+        """
+        Record one event (``status`` has ``last_policy_kind`` and ``total_count``).
+
+        Log it throttled; returns the text.
+        """
         from rclpy.qos import qos_policy_name_from_kind
         policy = qos_policy_name_from_kind(status.last_policy_kind)
         self._raw[(endpoint, topic)] = (profile, policy, status.total_count)
@@ -88,9 +96,12 @@ class IncompatibleQosReporter:
             self._node.get_logger().warning(text)
 
     def _describe(self, endpoint, topic):
-        """The text of the latest event of an endpoint with the peers the graph now holds, and
-        whether it holds any."""
-        from rclpy.qos import QoSCompatibility, qos_check_compatible
+        """
+        Return the text of the latest event of an endpoint with the peers the graph now holds.
+
+        And whether it holds any.
+        """
+        from rclpy.qos import qos_check_compatible, QoSCompatibility
         profile, policy, count = self._raw[(endpoint, topic)]
         own = describe_profile(profile_to_dict(profile))
         if endpoint == 'subscription':

@@ -1,10 +1,12 @@
-"""The topic contract: every topic's type is installed and its QoS is a valid profile; unknown
-type names give an error that names them."""
-import pytest
+"""
+The topic contract: every topic's type is installed and its QoS is a valid profile.
 
-from msg_schemas.contract import TOPICS, message_class
+Unknown type names give an error that names them.
+"""
+from msg_schemas.contract import message_class, TOPICS
 from msg_schemas.errors import MsgSchemaError, UnknownMessageTypeError
 from msg_schemas.qos import profile_to_dict
+import pytest
 
 
 @pytest.mark.parametrize('key', sorted(TOPICS))
@@ -37,7 +39,7 @@ SENSOR_STREAMS = ('joint_states', 'left_image', 'right_image', 'left_camera_info
 
 @pytest.mark.parametrize('key', sorted(TOPICS))
 def test_every_subscription_qos_matches_the_contract_offer_at_the_same_depth(key):
-    from rclpy.qos import QoSCompatibility, qos_check_compatible
+    from rclpy.qos import qos_check_compatible, QoSCompatibility
     spec = TOPICS[key]
     requested = spec.subscription_qos_profile()
     assert requested.depth == spec.depth
@@ -49,7 +51,7 @@ def test_every_subscription_qos_matches_the_contract_offer_at_the_same_depth(key
 @pytest.mark.parametrize('key', SENSOR_STREAMS)
 def test_a_sensor_stream_subscription_matches_a_sensor_data_publisher_too(key):
     """REP 2003: sensor data may be published best effort (``qos_profile_sensor_data``)."""
-    from rclpy.qos import QoSCompatibility, qos_check_compatible, qos_profile_sensor_data
+    from rclpy.qos import qos_check_compatible, qos_profile_sensor_data, QoSCompatibility
     spec = TOPICS[key]
     assert spec.subscription_qos_dict()['reliability'] == 'best_effort'
     assert qos_check_compatible(qos_profile_sensor_data,

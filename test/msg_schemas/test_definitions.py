@@ -2,13 +2,16 @@
 import os
 import re
 
-import pytest
-from rosbags.typesys import Stores, get_typestore
-from rosbags.typesys.msg import get_types_from_msg
-
-from msg_schemas.definitions import (DELIMITER_LINE, DefinitionCache, message_definition,
-                                     type_description_hash)
+from msg_schemas.definitions import (
+    DefinitionCache,
+    DELIMITER_LINE,
+    message_definition,
+    type_description_hash,
+)
 from msg_schemas.errors import DefinitionError
+import pytest
+from rosbags.typesys import get_typestore, Stores
+from rosbags.typesys.msg import get_types_from_msg
 
 
 def _types_from_schema(text, root):

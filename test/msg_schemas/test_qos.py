@@ -1,16 +1,26 @@
 """QoS between the rosbag2 form and rclpy's QoSProfile, and history depth from a rate."""
 import math
 
+from msg_schemas.errors import MsgSchemaError, QosError
+from msg_schemas.qos import (
+    depth_for_rate,
+    duration_from_yaml,
+    INFINITE_NSEC,
+    INFINITE_SEC,
+    profile_from_dict,
+    profile_to_dict,
+    qos_profile_dict,
+    qos_profile_dict_from_yaml,
+)
 import pytest
 from rclpy.duration import Duration
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                       ReliabilityPolicy)
-
-from msg_schemas.errors import MsgSchemaError, QosError
-from msg_schemas.qos import (INFINITE_NSEC, INFINITE_SEC, depth_for_rate, duration_from_yaml,
-                             profile_from_dict, profile_to_dict, qos_profile_dict,
-                             qos_profile_dict_from_yaml)
-
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
 #: Offers as rmw reports a publisher's QoS (``get_publishers_info_by_topic``): history and depth
 #: are not reported (``unknown``, 0), durations are explicit (infinite when unset).
@@ -28,9 +38,9 @@ REPORTED_OFFERS = {
 @pytest.mark.parametrize('name', list(REPORTED_OFFERS))
 def test_an_offer_made_from_the_rosbag2_form_is_reported_back_as_that_form(name):
     """What the player offers from a bag is what the recorder would record of it."""
-    from std_msgs.msg import String
-
     from test.support import RosTestNode
+
+    from std_msgs.msg import String
     form = REPORTED_OFFERS[name]
     topic = f'/qos_round_trip/{name}'
     with RosTestNode('qos_round_trip') as ros:

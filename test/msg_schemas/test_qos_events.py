@@ -1,13 +1,16 @@
-"""The incompatible-QoS reporter: each event gives a throttled log line and one diagnostics
-status naming the topic, the policy and both sides' profiles; publisher and subscription
-sides alike, between two nodes in one context."""
+"""
+The incompatible-QoS reporter.
+
+Each event gives a throttled log line and one diagnostics status naming the topic, the policy and
+both sides' profiles; publisher and subscription sides alike, between two nodes in one context.
+"""
+from test.support import RosTestNode
+
+from msg_schemas.qos import qos_profile_dict
+from msg_schemas.qos_events import describe_profile, IncompatibleQosReporter
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-
-from msg_schemas.qos import qos_profile_dict
-from msg_schemas.qos_events import IncompatibleQosReporter, describe_profile
-from test.support import RosTestNode
 
 
 def test_describe_profile_names_set_durations_and_leaves_unset_ones_out():
