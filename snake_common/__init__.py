@@ -1,4 +1,5 @@
-"""What every part of the project shares, and nothing else: it imports no other package of it.
+"""
+What every part of the project shares, and nothing else: it imports no other package of it.
 
 - :mod:`snake_common.node_runtime` - ``main()`` of every ROS node: --help, signals, executor
 - :mod:`snake_common.warning_throttle` - one warning per cause per period

@@ -1,4 +1,5 @@
-"""Where the package's configuration files are, and the one rule that turns a reference into a file.
+"""
+Where the package's configuration files are, and the one rule that turns a reference into a file.
 
 The configuration folder is the first of these that exists:
 
@@ -36,7 +37,7 @@ class ConfigError(ValueError):
 
 
 def config_candidates():
-    """The folders :func:`config_dir` looks in, in order (module docstring)."""
+    """Return the folders :func:`config_dir` looks in, in order (module docstring)."""
     share = os.path.join('share', PACKAGE, 'config')
     # <prefix>/lib/pythonX.Y/site-packages/ -> <prefix>
     installed_prefix = os.path.dirname(os.path.dirname(os.path.dirname(_PACKAGE_ROOT)))
@@ -48,7 +49,8 @@ def config_candidates():
 
 
 def config_dir():
-    """The directory holding ``robots/``, ``scenarios/`` and the nodes' parameter files.
+    """
+    Return the directory holding ``robots/``, ``scenarios/`` and the nodes' parameter files.
 
     :class:`ConfigError` lists where it looked when none of the places exists.
     """
@@ -75,7 +77,8 @@ def shipped_names(folder):
 
 
 def resolve_config(reference, folder, relative_to=None, field='reference'):
-    """The absolute path of the file that ``reference`` names (module docstring: the rule).
+    """
+    Return the absolute path of the file that ``reference`` names (module docstring: the rule).
 
     ``folder`` is the sub-folder of ``config/`` for bare names; ``relative_to`` the folder of
     the referring file (``None``: the current directory).  The file must exist; otherwise

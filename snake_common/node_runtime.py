@@ -1,4 +1,5 @@
-"""``main()`` of every ROS executable of the project: --help without ROS, one start-up and shutdown.
+"""
+``main()`` of every ROS executable of the project: --help without ROS, one start-up and shutdown.
 
     def main(argv=None):
         return run_node(DriverNode, 'driver_node', __doc__, argv,
@@ -33,7 +34,8 @@ _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
 
 
 def keep_large_buffers_in_the_heap(mmap_threshold=32 << 20, trim_threshold=256 << 20):
-    """Let glibc reuse freed image-sized buffers instead of mapping fresh pages for each.
+    """
+    Let glibc reuse freed image-sized buffers instead of mapping fresh pages for each.
 
     Blocks above the mmap threshold stay in a heap that keeps up to ``trim_threshold`` bytes free
     (why, and what it saves: docs/runtime.md).  Returns False where this is not glibc (nothing
@@ -60,8 +62,12 @@ def parse_help(name, description, argv):
 
 
 def make_executor(context=None, kind=None):
-    """The executor a node spins: ``kind`` ``'events'`` or ``'single'``; ``None`` = the project's
-    default (``SNAKE_ROS_EXECUTOR``, else ``'events'``; see the module docstring)."""
+    """
+    Return the executor a node spins: ``kind`` ``'events'`` or ``'single'``.
+
+    ``None`` = the project's default (``SNAKE_ROS_EXECUTOR``, else ``'events'``; see the module
+    docstring).
+    """
     kind = kind or os.environ.get('SNAKE_ROS_EXECUTOR', 'events')
     if kind not in ('events', 'single'):
         raise ValueError(f'executor kind {kind!r} must be events or single')
@@ -84,8 +90,10 @@ def stop_on_signals(stop):
 
 
 def spin_until_stopped(node, executor, stop, context_ok=lambda: True):
-    """Call ``node.on_start()``, then run spin steps until ``stop`` is set, ``node.finished()``
-    is true or ``context_ok()`` is false.
+    """
+    Call ``node.on_start()``, then run spin steps until ``stop`` is set.
+
+    ``node.finished()`` is true or ``context_ok()`` is false.
 
     A step is ``node.spin_step()`` if the node has one, else ``executor.spin_once`` waiting at
     most :data:`SPIN_TIMEOUT`.  A node's own step must return within a few tens of milliseconds
@@ -114,7 +122,8 @@ def spin_until_stopped(node, executor, stop, context_ok=lambda: True):
 
 
 def parameter_files(argv):
-    """The ``--params-file`` paths of a command line's ROS arguments, in order.
+    """
+    Return the ``--params-file`` paths of a command line's ROS arguments, in order.
 
     >>> parameter_files(['--ros-args', '--params-file', 'a.yaml', '-p', 'x:=1',
     ...                  '--params-file', 'b.yaml'])
@@ -125,7 +134,8 @@ def parameter_files(argv):
 
 def run_node(build_node, name, description, argv=None, startup_errors=(ValueError,), *,
              executor_kind=None):
-    """Build the node with ``build_node()`` (after ``rclpy.init``), spin it, return the exit code.
+    """
+    Build the node with ``build_node()`` (after ``rclpy.init``), spin it, return the exit code.
 
     ``argv`` is the command line after the program name (``sys.argv[1:]`` when ``None``): own
     options (only ``--help``), then ``--ros-args ...`` for rcl.  A tool that parsed its own

@@ -1,4 +1,5 @@
-"""ROS parameter descriptors and diagnostic levels, built one way for every node of the project.
+"""
+ROS parameter descriptors and diagnostic levels, built one way for every node of the project.
 
 ``kind`` names a parameter's type: ``'string'``, ``'string_array'``, ``'double'``,
 ``'double_array'``, ``'integer'`` or ``'bool'``.  A range (``low``, ``high``, both inclusive) is an
@@ -14,8 +15,7 @@
     True
 """
 from diagnostic_msgs.msg import DiagnosticStatus
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
 PARAMETER_TYPES = {'string': ParameterType.PARAMETER_STRING,
                    'string_array': ParameterType.PARAMETER_STRING_ARRAY,
@@ -30,9 +30,12 @@ DIAGNOSTIC_LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
 
 
 def parameter_descriptor(description, kind=None, low=None, high=None, *, read_only=False):
-    """The ``ParameterDescriptor`` of a parameter: its ``description``, type ``kind`` (module
-    docstring; ``None``: the type of the declared default), the inclusive range
-    ``[low, high]`` when both are given, and ``read_only`` (rclpy refuses changes after start)."""
+    """
+    Return the ``ParameterDescriptor`` of a parameter: its ``description``, type ``kind``.
+
+    Module docstring; ``None``: the type of the declared default), the inclusive range ``[low,
+    high]`` when both are given, and ``read_only`` (rclpy refuses changes after start.
+    """
     if kind is not None and kind not in PARAMETER_TYPES:
         raise ValueError(f'kind: must be one of {", ".join(PARAMETER_TYPES)}, got {kind!r}')
     descriptor = ParameterDescriptor(description=description, read_only=read_only)
@@ -49,8 +52,11 @@ def parameter_descriptor(description, kind=None, low=None, high=None, *, read_on
 
 
 def diagnostic_level(name):
-    """The ``DiagnosticStatus`` level called ``name`` (OK, WARN, ERROR or STALE, in any case);
-    as the message class defines it, a one-byte ``bytes``."""
+    """
+    Return the ``DiagnosticStatus`` level called ``name`` (OK, WARN, ERROR or STALE, in any case).
+
+    As the message class defines it, a one-byte ``bytes``.
+    """
     try:
         return DIAGNOSTIC_LEVELS[str(name).upper()]
     except KeyError:
@@ -59,9 +65,12 @@ def diagnostic_level(name):
 
 
 def status_name_prefix(node):
-    """The node part of its ``DiagnosticStatus`` names: the fully qualified node name without
-    the leading ``/``, so that the statuses of two robots' nodes on the one global
-    ``/diagnostics`` stay apart, while a node in the root namespace keeps its plain name.
+    """
+    Return the node part of its ``DiagnosticStatus`` names.
+
+    The fully qualified node name without the leading ``/``, so that the statuses of two robots'
+    nodes on the one global ``/diagnostics`` stay apart, while a node in the root namespace keeps
+    its plain name.
 
     >>> from types import SimpleNamespace
     >>> status_name_prefix(SimpleNamespace(get_fully_qualified_name=lambda: '/driver_node'))

@@ -3,8 +3,10 @@ from collections import Counter
 
 
 class WarningThrottle:
-    """At most one warning per cause per ``period`` seconds, carrying how many occurrences the
-    silent ones were.
+    """
+    At most one warning per cause per ``period`` seconds.
+
+    Carrying how many occurrences the silent ones were.
 
     ``cause`` is a stable key of the problem ('marker_missing', 'stale_head_pose'); the text may
     change every time (an age, a value), which is why the key is not the text.

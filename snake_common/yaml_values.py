@@ -1,4 +1,5 @@
-"""Numbers in YAML files: plain numbers or small arithmetic expressions with ``pi``.
+"""
+Numbers in YAML files: plain numbers or small arithmetic expressions with ``pi``.
 
 The paper writes its initial states as ``pi/90`` and ``pi - 0.05``; YAML has no such numbers, so the
 configuration files may write them as strings, evaluated here by a restricted parser (numbers,
@@ -64,7 +65,7 @@ def number(value, field='value'):
 
 
 def numbers(values, field='values', length=None):
-    """A list of :func:`number` s; ``length`` (if given) is checked, naming ``field``."""
+    """Return a list of :func:`number` s; ``length`` (if given) is checked, naming ``field``."""
     if not isinstance(values, (list, tuple)):
         raise ValueError(f'{field}: expected a list, got {values!r}')
     if length is not None and len(values) != length:
@@ -73,8 +74,12 @@ def numbers(values, field='values', length=None):
 
 
 def read_yaml(path, error_type, what):
-    """The parsed YAML document at ``path``; an unreadable file or bad YAML raises ``error_type``
-    with a message naming ``what`` (e.g. ``'robot description'``) and the path."""
+    """
+    Return the parsed YAML document at ``path``.
+
+    An unreadable file or bad YAML raises ``error_type`` with a message naming ``what`` (e.g.
+    ``'robot description'``) and the path.
+    """
     import yaml
     path = os.fspath(path)
     try:
@@ -87,7 +92,11 @@ def read_yaml(path, error_type, what):
 
 
 def read_yaml_section(path, key, error_type, what):
-    """The mapping under the top-level ``key:`` of the YAML file at ``path`` (see :func:`read_yaml`)."""
+    """
+    Return the mapping under the top-level ``key:`` of the YAML file at ``path``.
+
+    See :func:`read_yaml`.
+    """
     document = read_yaml(path, error_type, what)
     if not isinstance(document, dict) or not isinstance(document.get(key), dict):
         raise error_type(f'{what} {os.fspath(path)!r} has no top-level "{key}:" mapping')

@@ -2,8 +2,7 @@
 import os
 
 import pytest
-
-from snake_common.config import ConfigError, config_dir, config_path, resolve_config, shipped_names
+from snake_common.config import config_dir, config_path, ConfigError, resolve_config, shipped_names
 
 
 def test_a_bare_name_is_a_shipped_file_with_or_without_its_suffix(tmp_path):

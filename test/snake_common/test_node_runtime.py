@@ -1,16 +1,19 @@
-"""Every ROS executable runs through ``snake_common.node_runtime.run_node``: started as a child
-process with minimal valid parameters and stopped with SIGINT or SIGTERM once its node is in the
-ROS graph, it exits 0 and prints no traceback.  Also the runner's loop and executor choice."""
+"""
+Every ROS executable runs through ``snake_common.node_runtime.run_node``.
+
+Started as a child process with minimal valid parameters and stopped with SIGINT or SIGTERM once
+its node is in the ROS graph, it exits 0 and prints no traceback.  Also the runner's loop and
+executor choice.
+"""
 import signal
 import subprocess
 import sys
+from test.support import RosTestNode, wait_for
 import threading
 
 import pytest
-
 from snake_common.config import config_path
 from snake_common.node_runtime import make_executor, spin_until_stopped
-from test.support import RosTestNode, wait_for
 
 #: executable -> (python -m arguments after the module, node name in the graph)
 #: and, for some, what their ``on_shutdown()`` prints (the proof it ran)
@@ -42,7 +45,7 @@ def graph():
 
 @pytest.fixture(scope='module')
 def motor_bus(tmp_path_factory):
-    """The seven-link motor boards, emulated in this process, for the driver."""
+    """Return the seven-link motor boards, emulated in this process, for the driver."""
     from snake_driver.joint_table import load_joint_table
     from snake_sim.boards.emulator import MotorBoardEmulator
     table = load_joint_table(config_path('driver', 'seven_link_joints.yaml'))

@@ -1,8 +1,7 @@
 """snake_common.parameters: the descriptor every node declares with, and diagnostic levels."""
-import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+import pytest
 from rcl_interfaces.msg import ParameterType
-
 from snake_common.parameters import diagnostic_level, parameter_descriptor
 
 

@@ -1,24 +1,30 @@
-"""Properties of the YAML numbers (snake_common.yaml_values): a number or an arithmetic expression
-with pi, written into a YAML document, parses to the value a reference evaluator gives, or fails
-with a ValueError naming the field; never another exception.
+"""
+Properties of the YAML numbers (snake_common.yaml_values).
+
+A number or an arithmetic expression with pi, written into a YAML document, parses to the value a
+reference evaluator gives, or fails with a ValueError naming the field; never another exception.
 
 The reference value of a generated expression is computed while the expression is built, with
 Python's float arithmetic (no parsing): numbers, pi, + - * / ** and parentheses.
 """
 import math
 
-from hypothesis import example, given, strategies as st
+from hypothesis import example, given
+from hypothesis import strategies as st
 import pytest
-import yaml
-
 from snake_common.yaml_values import number, numbers
+import yaml
 
 FIELD = 'robot.initial_q[3]'
 
 
 def _apply(operator, left, right):
-    """``left operator right`` with Python's float arithmetic; ``None``: no real finite value
-    comes out (division by zero, overflow of ``**``, a complex power; checked at the end)."""
+    """
+    ``left operator right`` with Python's float arithmetic; ``None``.
+
+    No real finite value comes out (division by zero, overflow of ``**``, a complex power; checked
+    at the end).
+    """
     if left is None or right is None:
         return None
     try:
@@ -38,8 +44,11 @@ literals = st.one_of(
 
 
 def expressions():
-    """``(text, value)``: an expression tree and its value, computed while it is built (every
-    sub-expression parenthesized, so the text's precedence is the tree's)."""
+    """
+    ``(text, value)``: an expression tree and its value, computed while it is built.
+
+    Every sub-expression parenthesized, so the text's precedence is the tree's.
+    """
     return st.recursive(
         literals,
         lambda inner: st.one_of(
@@ -60,7 +69,11 @@ FORBIDDEN = 'ghklmnqrstuvwyz%@[];,&|<>~^!?$=`"{}'
 
 
 def from_yaml(text):
-    """The value YAML gives for ``value: <text>`` quoted as a string, as the configs write it."""
+    """
+    Return the value YAML gives for ``value: <text>`` quoted as a string.
+
+    As the configs write it.
+    """
     return yaml.safe_load(f'value: {yaml.safe_dump(text, default_style=chr(34)).strip()}')['value']
 
 
