@@ -1,4 +1,5 @@
-"""Model and control of the redundancy-controllable wheeled snake, and the controller node.
+"""
+Model and control of the redundancy-controllable wheeled snake, and the controller node.
 
 Pure (numpy and YAML only, no rclpy, matplotlib or ament; checked by test/test_package_graph.py):
 

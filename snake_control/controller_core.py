@@ -1,4 +1,5 @@
-"""The controller node's logic without ROS: inputs -> checks -> law (8) -> a safe command.
+"""
+The controller node's logic without ROS: inputs -> checks -> law (8) -> a safe command.
 
 The node (:mod:`snake_control.controller_node`) feeds this class the latest head pose and joint
 state and calls :meth:`ControllerCore.tick` at the control rate; everything it decides is here so
@@ -21,8 +22,7 @@ from dataclasses import dataclass, field
 import math
 
 import numpy as np
-
-from snake_control.law import ControlGains, control_input
+from snake_control.law import control_input, ControlGains
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,11 @@ class _Stamped:
 
 
 def scale_to_limit(velocities, limit):
-    """``(scaled, factor)``: the whole vector scaled so that ``max |v| <= limit`` (``factor <= 1``)."""
+    """
+    ``(scaled, factor)``: the whole vector scaled so that ``max |v| <= limit``.
+
+    ``factor <= 1``.
+    """
     peak = float(np.max(np.abs(velocities))) if velocities.size else 0.0
     if peak <= limit or peak == 0.0:
         return velocities, 1.0
@@ -72,7 +76,8 @@ def scale_to_limit(velocities, limit):
 
 @dataclass
 class ControllerCore:
-    """State and decisions of the controller (see the module docstring).
+    """
+    State and decisions of the controller (see the module docstring).
 
     ``joint_names[j - 1]`` is the name, in JointState messages, of the robot's joint ``j``.
     """
@@ -137,8 +142,12 @@ class ControllerCore:
         return '', ''
 
     def configuration(self):
-        """``(q, cause, reason)`` from the latest inputs; ``q`` is None when they cannot be
-        trusted, and then ``cause`` is a stable key of the problem, ``reason`` its description."""
+        """
+        ``(q, cause, reason)`` from the latest inputs.
+
+        ``q`` is None when they cannot be trusted, and then ``cause`` is a stable key of the
+        problem, ``reason`` its description.
+        """
         x, y, yaw = self._pose.value
         positions = self._joints.value
         missing = [name for name in self.joint_names if name not in positions]

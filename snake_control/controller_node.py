@@ -1,4 +1,5 @@
-"""``controller_node``: the redundancy control law (8) as a ROS 2 node.
+"""
+``controller_node``: the redundancy control law (8) as a ROS 2 node.
 
 Subscribes to the head pose (``geometry_msgs/PoseStamped``, frame ``world``) and the joint states
 (``sensor_msgs/JointState``); at ``control_rate`` publishes the joint-velocity command
@@ -29,26 +30,31 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped
+from msg_schemas.contract import TOPICS
+from msg_schemas.planar import fill_planar_pose, planar_pose, stamp_seconds
+from msg_schemas.qos_events import IncompatibleQosReporter
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from std_srvs.srv import SetBool
-from visualization_msgs.msg import Marker, MarkerArray
-
-from msg_schemas.contract import TOPICS
-from msg_schemas.planar import fill_planar_pose, planar_pose, stamp_seconds
-from msg_schemas.qos_events import IncompatibleQosReporter
 from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor, status_name_prefix
 from snake_common.warning_throttle import WarningThrottle
 from snake_control.controller_core import ControllerCore, null_space_share, passive_reference_names
-from snake_control.controller_params import (DEPRECATED_NAMES, PARAMETERS, SPECS,
-                                             ControllerParams, load_robot_reference,
-                                             renamed_parameters, robot_defaults)
+from snake_control.controller_params import (
+    ControllerParams,
+    DEPRECATED_NAMES,
+    load_robot_reference,
+    PARAMETERS,
+    renamed_parameters,
+    robot_defaults,
+    SPECS,
+)
 from snake_control.errors import ControlError
 from snake_control.kinematics import forward_kinematics
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import SetBool
+from visualization_msgs.msg import Marker, MarkerArray
 
 #: labels of the controller_metrics entries (msg_schemas.contract)
 METRIC_LABELS = ('manipulability_a,manipulability_b,V,null_space_share,t,head_pose_stamp,'
@@ -56,7 +62,7 @@ METRIC_LABELS = ('manipulability_a,manipulability_b,V,null_space_share,t,head_po
 
 
 def _descriptor(spec):
-    """The ROS descriptor of a :class:`~snake_control.controller_params.ParameterSpec`."""
+    """Return the ROS descriptor of a :class:`~snake_control.controller_params.ParameterSpec`."""
     return parameter_descriptor(spec.description, spec.kind, spec.low, spec.high,
                                 read_only=spec.read_only)
 
@@ -166,8 +172,11 @@ class ControllerNode(Node):
         return response
 
     def _on_set_parameters(self, parameters):
-        """Validate the change as a whole (:meth:`ControllerParams.with_changes`); apply or
-        reject with the reason.  Read-only parameters never get here (rclpy rejects them)."""
+        """
+        Validate the change as a whole (:meth:`ControllerParams.with_changes`).
+
+        Apply or reject with the reason.  Read-only parameters never get here (rclpy rejects them).
+        """
         try:
             params = self.params.with_changes({parameter.name: parameter.value
                                                for parameter in parameters

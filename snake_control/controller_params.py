@@ -1,5 +1,8 @@
-"""The controller's parameters: one table (name, type, default, range, description, read-only or
-live) and :class:`ControllerParams`, a complete, validated set of values.
+"""
+The controller's parameters.
+
+One table (name, type, default, range, description, read-only or live) and
+:class:`ControllerParams`, a complete, validated set of values.
 
 ``controller_node`` declares its ROS parameters from :data:`PARAMETERS` and checks every change
 with :meth:`ControllerParams.with_changes`; ``snake bag rerun`` reads a params YAML with
@@ -32,16 +35,19 @@ import math
 import os
 import warnings
 
-import yaml
-
 from snake_common.config import resolve_config
 from snake_common.yaml_values import number, read_yaml
 from snake_control.controller_core import SafetyLimits
-from snake_control.errors import (ControllerParameterError, GainError, RobotDescriptionError,
-                                  TrajectoryError)
+from snake_control.errors import (
+    ControllerParameterError,
+    GainError,
+    RobotDescriptionError,
+    TrajectoryError,
+)
 from snake_control.law import ControlGains
 from snake_control.robot import load_robot
 from snake_control.trajectory import trajectory_from_config
+import yaml
 
 DEFAULT_ROBOT = 'seven_link'
 #: the paper's experiment w_d = [0.5, 1.0 - 0.01 t, pi/2] (section VII.A) for x_h, y_h, theta_h
@@ -57,10 +63,13 @@ DEPRECATED_NAMES = {'robot_description': 'robot'}
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One controller parameter.  ``kind``: 'string', 'string_array', 'double', 'double_array' or
-    'bool'.  ``low``/``high`` bound a double (inclusive; also each element of a double array);
-    ``positive`` requires > 0 (K's elements).  ``default`` is ``None`` where it depends on the
-    robot (module docstring)."""
+    """
+    One controller parameter.
+
+    ``kind``: 'string', 'string_array', 'double', 'double_array' or 'bool'.  ``low``/``high`` bound
+    a double (inclusive; also each element of a double array); ``positive`` requires > 0 (K's
+    elements).  ``default`` is ``None`` where it depends on the robot (module docstring).
+    """
 
     name: str
     kind: str
@@ -117,8 +126,12 @@ def _error_type(name):
 
 
 def _coerce(spec, value, where, expressions):
-    """``value`` as the type of ``spec`` (tuples for arrays); ints are taken for doubles, and
-    with ``expressions`` also arithmetic strings with pi (:mod:`snake_common.yaml_values`)."""
+    """
+    ``value`` as the type of ``spec`` (tuples for arrays).
+
+    Ints are taken for doubles, and with ``expressions`` also arithmetic strings with pi
+    (:mod:`snake_common.yaml_values`).
+    """
     label = where + spec.name
     error = _error_type(spec.name)
 
@@ -167,21 +180,29 @@ def _check_range(spec, value, label):
 
 
 def default_trajectory(robot):
-    """The ``trajectory`` default for ``robot`` (module docstring: the rule), as YAML text."""
+    """
+    Return the ``trajectory`` default for ``robot`` (module docstring: the rule).
+
+    As YAML text.
+    """
     passive = ('{type: constant, value: 0.0}',) * len(robot.passive_joints)
     return '[' + ', '.join(EXPERIMENT_HEAD_TRAJECTORY + passive) + ']'
 
 
 def robot_defaults(robot):
-    """The defaults that depend on ``robot``: ``{'joint_names', 'K', 'trajectory'}``."""
+    """Return the defaults that depend on ``robot``: ``{'joint_names', 'K', 'trajectory'}``."""
     return {'joint_names': tuple(robot.joint_names),
             'K': (DEFAULT_GAIN,) * robot.controlled_dim,
             'trajectory': default_trajectory(robot)}
 
 
 def trajectory_document(text, relative_to=None, where=''):
-    """The component list that the ``trajectory`` text gives: YAML text of the list, or a
-    reference to a YAML file holding that list (or a ``scenario:`` with a ``trajectory:``)."""
+    """
+    Return the component list that the ``trajectory`` text gives.
+
+    YAML text of the list, or a reference to a YAML file holding that list (or a ``scenario:`` with
+    a ``trajectory:``).
+    """
     label = where + 'trajectory'
     text = text.strip()
     if text.endswith(('.yaml', '.yml')) and '\n' not in text:
@@ -233,7 +254,7 @@ def renamed_parameters(values, where='', warn=None):
 
 
 def load_robot_reference(reference, relative_to=None, where=''):
-    """The robot a ``robot`` value names (empty: seven_link)."""
+    """Return the robot a ``robot`` value names (empty: seven_link)."""
     reference = reference.strip() or DEFAULT_ROBOT
     try:
         return load_robot(resolve_config(reference, 'robots', relative_to,
@@ -246,7 +267,8 @@ def load_robot_reference(reference, relative_to=None, where=''):
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """Every controller parameter, validated against each other and the robot.
+    """
+    Every controller parameter, validated against each other and the robot.
 
     Build it with :meth:`from_mapping`; change it with :meth:`with_changes` (a new object).
     ``robot_model`` is the loaded ``robot``; ``desired_trajectory`` the parsed
@@ -304,11 +326,15 @@ class ControllerParams:
     @classmethod
     def from_mapping(cls, values, relative_to=None, where='', expressions=False,
                      robot_model=None, warn=None):
-        """From ``{parameter name: value}`` (a ROS parameter mapping, a params YAML's
-        ``ros__parameters``); missing parameters take their defaults.  ``expressions``: numbers
-        may be strings with pi (experiment files).  ``robot_model``: the robot ``robot``
-        names, when the caller loaded it already.  Unknown names are an error; a deprecated
-        name is renamed and reported to ``warn`` (:func:`renamed_parameters`)."""
+        """
+        From ``{parameter name: value}``.
+
+        A ROS parameter mapping, a params YAML's ``ros__parameters``); missing parameters take
+        their defaults.  ``expressions``: numbers may be strings with pi (experiment files).
+        ``robot_model``: the robot ``robot`` names, when the caller loaded it already.  Unknown
+        names are an error; a deprecated name is renamed and reported to ``warn``
+        (:func:`renamed_parameters`.
+        """
         values = renamed_parameters(values, where, warn)
         unknown = sorted(set(values) - set(SPECS) - set(ROS_COMMON_PARAMETERS))
         if unknown:
@@ -325,10 +351,13 @@ class ControllerParams:
         return cls(**merged, robot_model=robot_model, relative_to=relative_to, where=where)
 
     def with_changes(self, changes, expressions=False, warn=None):
-        """A new :class:`ControllerParams` with ``{name: value}`` changed (validated as a whole).
-        Changing ``robot`` reloads the robot (robot defaults are not re-derived); the
-        trajectory is parsed again only when ``trajectory`` or the robot changes.  A deprecated
-        name is renamed and reported to ``warn`` (:func:`renamed_parameters`)."""
+        """
+        Return a new :class:`ControllerParams` with ``{name: value}`` changed.
+
+        Validated as a whole). Changing ``robot`` reloads the robot (robot defaults are not
+        re-derived); the trajectory is parsed again only when ``trajectory`` or the robot changes.
+        A deprecated name is renamed and reported to ``warn`` (:func:`renamed_parameters`.
+        """
         changes = renamed_parameters(changes, self.where, warn)
         unknown = sorted(set(changes) - set(SPECS))
         if unknown:
@@ -345,14 +374,18 @@ class ControllerParams:
         return replace(self, robot_model=robot_model, **coerced)
 
     def ros_parameters(self):
-        """``{name: value}`` of every parameter, in table order, as ROS takes them (lists of
-        floats / strings, floats, bools, strings): a params file's ``ros__parameters``."""
+        """
+        ``{name: value}`` of every parameter, in table order.
+
+        As ROS takes them (lists of floats / strings, floats, bools, strings): a params file's
+        ``ros__parameters``.
+        """
         return {spec.name: (list(getattr(self, spec.name)) if spec.kind.endswith('_array')
                             else getattr(self, spec.name)) for spec in PARAMETERS}
 
     @property
     def active_joint_names(self):
-        """The ``joint_names`` of the robot's active joints, in the order of ``u``."""
+        """Return the ``joint_names`` of the robot's active joints, in the order of ``u``."""
         return [self.joint_names[j - 1] for j in self.robot_model.active_joints]
 
     @property
@@ -365,9 +398,12 @@ class ControllerParams:
 
 
 def ros_parameters_of(document, source='params', node_name='controller_node'):
-    """The ``ros__parameters`` of ``node_name`` in a params-file document: the ``/**`` and
-    ``[/]node_name`` entries merged in file order (as ROS applies them); a file with a single
-    entry of another name is taken too."""
+    """
+    Return the ``ros__parameters`` of ``node_name`` in a params-file document.
+
+    The ``/**`` and ``[/]node_name`` entries merged in file order (as ROS applies them); a file
+    with a single entry of another name is taken too.
+    """
     if not isinstance(document, dict):
         raise ControllerParameterError(f'{source}: expected <node>: {{ros__parameters: {{...}}}}, '
                                        f'got {document!r}')
@@ -387,9 +423,12 @@ def ros_parameters_of(document, source='params', node_name='controller_node'):
 
 
 def load_params_file(path, warn=None):
-    """:class:`ControllerParams` from a params YAML (``config/controller.yaml``'s format);
-    relative references are resolved against the file's folder; a deprecated name is reported
-    to ``warn`` (:func:`renamed_parameters`)."""
+    """
+    :class:`ControllerParams` from a params YAML (``config/controller.yaml``'s format).
+
+    Relative references are resolved against the file's folder; a deprecated name is reported to
+    ``warn`` (:func:`renamed_parameters`).
+    """
     document = read_yaml(path, ControllerParameterError, 'params')
     values = ros_parameters_of(document, f'params {path}')
     return ControllerParams.from_mapping(values, os.path.dirname(os.path.abspath(path)),

@@ -1,4 +1,5 @@
-"""Manipulabilities, the cost ``V`` of the paper's eq. (12), and its analytic gradient ``eta``.
+"""
+Manipulabilities, the cost ``V`` of the paper's eq. (12), and its analytic gradient ``eta``.
 
     V(q) = a' det(A^T A) + b' det(B B^T),   a' = a / l^(2 (q - 2)),   b' = b / l^(2 m)
 
@@ -37,9 +38,13 @@ Example::
 from dataclasses import dataclass
 
 import numpy as np
-
-from snake_control.kinematics import (constraint_jacobian_derivatives, constraint_matrices,
-                         evaluate_constraints, index_structure, state_indices)
+from snake_control.kinematics import (
+    constraint_jacobian_derivatives,
+    constraint_matrices,
+    evaluate_constraints,
+    index_structure,
+    state_indices,
+)
 
 
 @dataclass(frozen=True)
@@ -60,7 +65,8 @@ def cost_weights(robot, a, b):
 
 
 def _gram_adjugate(gram):
-    """``(det, adj)`` of a symmetric positive semi-definite matrix, stable when it is singular.
+    """
+    ``(det, adj)`` of a symmetric positive semi-definite matrix, stable when it is singular.
 
     Well-conditioned: ``adj = det * inv``.  Near-singular (``det`` below ``1e-10`` of the scale
     ``(trace / size)^size``): from ``gram = U diag(lambda) U^T``,
@@ -101,7 +107,8 @@ def cost_value(robot, q, a, b, matrices=None):
 
 
 def cost_gradient_and_measures(robot, q, a, b, evaluation=None):
-    """``(eta, Manipulabilities, V)`` at ``q``; ``eta = dV/dtheta`` over the active joints.
+    """
+    ``(eta, Manipulabilities, V)`` at ``q``; ``eta = dV/dtheta`` over the active joints.
 
     ``evaluation``: the :class:`~snake_control.kinematics.ConstraintEvaluation` at ``q`` if the
     caller already has it.
@@ -125,7 +132,8 @@ class GradientTerms:
 
 
 def gradient_terms(robot, evaluation, A, B, a, b):
-    """``eta``, the Gram determinants, ``adj(B B^T)`` and ``V`` from ``J``'s evaluation and ``A, B``.
+    """
+    ``eta``, the Gram determinants, ``adj(B B^T)`` and ``V`` from ``J``'s evaluation and ``A, B``.
 
     The contraction ``eta_j = < G, dJ/dphi_j >_F`` is evaluated in closed form: for joint ``j``
     (1-based) only the links behind it turn, so with ``T_i = -G_ix cos theta_i - G_iy sin theta_i``,
@@ -155,13 +163,20 @@ def gradient_terms(robot, evaluation, A, B, a, b):
 
 
 def cost_gradient(robot, q, a, b):
-    """``eta = dV/dtheta`` (active joints ascending), analytic; see :func:`cost_gradient_and_measures`."""
+    """
+    ``eta = dV/dtheta`` (active joints ascending), analytic.
+
+    See :func:`cost_gradient_and_measures`.
+    """
     return cost_gradient_and_measures(robot, q, a, b)[0]
 
 
 def cost_gradient_from_derivatives(robot, q, a, b):
-    """``eta`` by contracting ``dV/dJ`` with the full analytic tensor ``dJ/dq`` (reference,
-    O(m n^2)): ``dV = a' tr(adj(A^T A) d(A^T A)) + b' tr(adj(B B^T) d(B B^T))``."""
+    """
+    ``eta`` by contracting ``dV/dJ`` with the full analytic tensor ``dJ/dq`` (reference, O(m n^2)).
+
+    ``dV = a' tr(adj(A^T A) d(A^T A)) + b' tr(adj(B B^T) d(B B^T))``.
+    """
     A, B = constraint_matrices(robot, q)
     weight_a, weight_b = cost_weights(robot, a, b)
     adj_ata = _gram_adjugate(A.T @ A)[1]
@@ -178,7 +193,8 @@ def cost_gradient_from_derivatives(robot, q, a, b):
 
 
 def cost_gradient_finite_difference(robot, q, a, b, step=1e-4):
-    """``eta`` by central finite differences of :func:`cost_value` (reference for tests, benchmarks).
+    """
+    ``eta`` by central finite differences of :func:`cost_value` (reference for tests, benchmarks).
 
     ``step`` is in radians (accuracy against the analytic gradient, measured: docs/control.md).
     """

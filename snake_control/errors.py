@@ -1,4 +1,5 @@
-"""Errors of :mod:`snake_control`: one base, :class:`ControlError`, for a caller to catch them all.
+"""
+Errors of :mod:`snake_control`: one base, :class:`ControlError`, for a caller to catch them all.
 
 Each derives from ``ValueError`` (through the base) because callers catch bad configuration as
 ``ValueError``; every message names the field and the value.
@@ -14,7 +15,8 @@ class RobotDescriptionError(ControlError):
 
 
 class RedundancyConditionError(RobotDescriptionError):
-    """A well-formed description that violates one of the paper's conditions 1-4 or inequality (7).
+    """
+    A well-formed description that violates one of the paper's conditions 1-4 or inequality (7).
 
     ``condition`` is ``'condition 1'`` .. ``'condition 4'`` or ``'inequality (7)'``.
     """

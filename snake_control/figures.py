@@ -1,4 +1,5 @@
-"""Paper-style figures (matplotlib, non-interactive): time responses and body snapshots.
+"""
+Paper-style figures (matplotlib, non-interactive): time responses and body snapshots.
 
 - :func:`plot_time_responses`: in the manner of the paper's Figs. 5, 6, 8 and 11: head pose
   ``x_h, y_h, theta_h`` (with the reference), joint angles ``phi_j``, the normalized
@@ -14,14 +15,14 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
 from snake_control.kinematics import forward_kinematics  # noqa: E402
 
 
 def plot_time_responses(path, title, times, head_pose, joint_angles, manipulability_a,
                         manipulability_b, inputs, head_reference=None, joint_labels=None,
                         input_labels=None):
-    """Write the time-response figure to ``path`` (PNG).
+    """
+    Write the time-response figure to ``path`` (PNG).
 
     ``head_pose``: ``(N, 3)`` = ``x_h, y_h, theta_h``; ``joint_angles``: ``(N, n - 1)``;
     ``inputs``: ``(N', p)`` (may be sampled at its own times if given as ``(times_u, u)``);
@@ -86,7 +87,8 @@ def plot_time_responses(path, title, times, head_pose, joint_angles, manipulabil
 
 def plot_body_snapshots(path, title, robot, times, configurations, snapshot_times,
                         head_path=None):
-    """Write the body at ``snapshot_times`` (nearest samples of ``configurations``) to ``path``.
+    """
+    Write the body at ``snapshot_times`` (nearest samples of ``configurations``) to ``path``.
 
     ``configurations``: ``(N, n + 2)`` generalized coordinates ``q``; ``head_path``: optional
     ``(N, 2)`` trace of the head point (default: from ``configurations``).

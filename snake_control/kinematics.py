@@ -1,4 +1,5 @@
-"""Kinematics of the wheeled snake: body points, the no-side-slip constraint J(q) q' = 0, A and B.
+"""
+Kinematics of the wheeled snake: body points, the no-side-slip constraint J(q) q' = 0, A and B.
 
 Conventions (docs/conventions.md, section 1):
 
@@ -41,7 +42,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class BodyPoints:
-    """Forward kinematics in the floor frame ``world`` (metres).
+    """
+    Forward kinematics in the floor frame ``world`` (metres).
 
     ``joint_points``: ``P_0 .. P_n`` (head point, the joints, tail end), shape ``(n + 1, 2)``;
     ``link_midpoints``: ``C_1 .. C_n``, shape ``(n, 2)``; ``wheel_points``: ``C_i`` of the wheeled
@@ -108,7 +110,11 @@ def link_angles(robot, q):
 
 
 def forward_kinematics(robot, q):
-    """Joint points, link midpoints and wheel points of configuration ``q`` (see :class:`BodyPoints`)."""
+    """
+    Joint points, link midpoints and wheel points of configuration ``q``.
+
+    See :class:`BodyPoints`.
+    """
     q = _as_configuration(robot, q)
     angles = link_angles(robot, q)
     directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -122,14 +128,19 @@ def forward_kinematics(robot, q):
 
 
 def _reverse_cumsum(matrix):
-    """``out[:, c] = sum_{k >= c} matrix[:, k]``: right-multiplication by the lower-triangular
-    ones matrix that maps ``[theta_h', phi'] -> theta'`` (absolute link rates)."""
+    """
+    ``out[:, c] = sum_{k >= c} matrix[:, k]``.
+
+    Right-multiplication by the lower-triangular ones matrix that maps ``[theta_h', phi'] ->
+    theta'`` (absolute link rates).
+    """
     return np.cumsum(matrix[:, ::-1], axis=1)[:, ::-1]
 
 
 @dataclass(frozen=True)
 class ConstraintEvaluation:
-    """``J(q)`` with the trigonometry it was built from, reused by :mod:`snake_control.cost`.
+    """
+    ``J(q)`` with the trigonometry it was built from, reused by :mod:`snake_control.cost`.
 
     ``angles``: ``theta_1..theta_n``; ``wheel_angles``: those of the wheeled links (rows of ``J``);
     ``sin_differences[r, k] = sin(theta_{i_r} - theta_k)`` masked to ``k < i_r`` (else 0).
@@ -161,13 +172,17 @@ def evaluate_constraints(robot, q):
 
 
 def constraint_jacobian(robot, q):
-    """``J(q)``, shape ``(m, n + 2)``: the no-side-slip constraints ``J q' = 0`` (rows: wheeled
-    links ascending; columns: the entries of ``q``)."""
+    """
+    ``J(q)``, shape ``(m, n + 2)``: the no-side-slip constraints ``J q' = 0``.
+
+    Rows: wheeled links ascending; columns: the entries of ``q``.
+    """
     return evaluate_constraints(robot, q).jacobian
 
 
 def constraint_jacobian_derivatives(robot, q):
-    """Analytic ``dJ/dq``: array of shape ``(n + 2, m, n + 2)``, entry ``[c]`` is ``dJ/dq_c``.
+    """
+    Analytic ``dJ/dq``: array of shape ``(n + 2, m, n + 2)``, entry ``[c]`` is ``dJ/dq_c``.
 
     ``J`` depends on the angles only, so ``[0]`` and ``[1]`` (``x_h``, ``y_h``) are zero.  With
     ``d_i = d theta_i / d q_c`` (1 for every link when ``q_c = theta_h``; ``[i > j]`` when
@@ -226,7 +241,11 @@ def compose_state(robot, w, theta):
 
 
 def constraint_matrices(robot, q, jacobian=None):
-    """``(A, B)`` with ``A = -J_w`` (``m x (3 + s)``) and ``B = J_theta`` (``m x p``): ``A w' = B u``."""
+    """
+    ``(A, B)`` with ``A = -J_w`` (``m x (3 + s)``) and ``B = J_theta`` (``m x p``).
+
+    ``A w' = B u``.
+    """
     if jacobian is None:
         jacobian = constraint_jacobian(robot, q)
     w_index, theta_index = state_indices(robot)
@@ -234,7 +253,8 @@ def constraint_matrices(robot, q, jacobian=None):
 
 
 def plant_w_rate(robot, q, u, perturb=None):
-    """``w'`` for active joint velocities ``u``: ``A w' = B u`` solved in the least-squares sense.
+    """
+    ``w'`` for active joint velocities ``u``: ``A w' = B u`` solved in the least-squares sense.
 
     Exact whenever ``B u`` lies in the range of ``A`` (as under the control law (8)); otherwise the
     motion that minimizes the sum of squared lateral wheel slip velocities.  ``perturb``, if given,
@@ -248,8 +268,11 @@ def plant_w_rate(robot, q, u, perturb=None):
 
 
 def plant_rate(robot, q, u):
-    """``q'`` of the ideal kinematic plant for active joint velocities ``u``: ``w'`` from
-    :func:`plant_w_rate`, and ``theta' = u``."""
+    """
+    ``q'`` of the ideal kinematic plant for active joint velocities ``u``.
+
+    ``w'`` from :func:`plant_w_rate`, and ``theta' = u``.
+    """
     w_rate = plant_w_rate(robot, q, u)
     rate = np.empty(robot.links + 2)
     w_index, theta_index = state_indices(robot)

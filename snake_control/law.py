@@ -1,4 +1,5 @@
-"""The redundancy control law, eq. (8) of the paper.
+"""
+The redundancy control law, eq. (8) of the paper.
 
     u = B+ A (w_d' - K (w - w_d)) + (I - B+ B) alpha eta,    B+ = B^T (B B^T)^-1,  eta = dV/dtheta
 
@@ -32,14 +33,14 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-
 from snake_control.cost import gradient_terms, manipulabilities_from_determinants
 from snake_control.errors import GainError
 from snake_control.kinematics import constraint_matrices, evaluate_constraints, state_indices
 
 
 def wrap_angle(angle):
-    """Wrap radians to ``(-pi, pi]`` (element-wise).
+    """
+    Wrap radians to ``(-pi, pi]`` (element-wise).
 
     The rounding of ``angle - 2 pi k`` can land a hair outside, e.g. at ``-11 pi`` (as a float):
     a result above ``pi`` (at or below ``-pi``) takes one more turn off (on).
@@ -55,7 +56,11 @@ def wrap_angle(angle):
 
 @dataclass(frozen=True)
 class ControlGains:
-    """Gains of law (8): ``K`` (positive, one per component of ``w``), ``alpha >= 0``, ``a, b > 0``."""
+    """
+    Gains of law (8).
+
+    ``K`` (positive, one per component of ``w``), ``alpha >= 0``, ``a, b > 0``.
+    """
 
     K: tuple
     alpha: float = 0.0
@@ -94,7 +99,8 @@ class ControlGains:
 
 @dataclass(frozen=True)
 class ControlResult:
-    """``u`` and its parts, with the diagnostics a user plots.
+    """
+    ``u`` and its parts, with the diagnostics a user plots.
 
     ``error = w - w_d`` (angles wrapped), ``eta = dV/dtheta``; ``cost`` is ``V``.
     """
@@ -119,7 +125,11 @@ def tracking_error(robot, w, w_desired):
 
 
 def control_input(robot, q, w_desired, w_desired_rate, gains):
-    """Law (8) at configuration ``q`` for the desired ``w_d``, ``w_d'``; returns :class:`ControlResult`."""
+    """
+    Law (8) at configuration ``q`` for the desired ``w_d``, ``w_d'``.
+
+    Returns :class:`ControlResult`.
+    """
     q = np.asarray(q, dtype=float)
     w_desired = np.asarray(w_desired, dtype=float)
     w_desired_rate = np.asarray(w_desired_rate, dtype=float)

@@ -1,4 +1,5 @@
-"""``snake paper``: reproduce the paper's simulations (section VI), CSV and figures per case.
+"""
+``snake paper``: reproduce the paper's simulations (section VI), CSV and figures per case.
 
     snake paper --case case2 --out out/paper        # one case
     snake paper --case all --out out/paper          # cases 1-4 and case1_as_printed
@@ -18,7 +19,7 @@ PAPER_CASES = ('case1', 'case2', 'case3', 'case4', 'case1_as_printed')
 
 
 def csv_header(robot):
-    """The CSV header for ``robot``: q, then u, then the diagnostics."""
+    """Return the CSV header for ``robot``: q, then u, then the diagnostics."""
     return (['t', 'x_h', 'y_h', 'theta_h'] + [f'phi_{j}' for j in range(1, robot.links)]
             + [f'u_{k}' for k in range(1, robot.input_dim + 1)]
             + ['manipulability_a', 'manipulability_b', 'V'])
@@ -39,8 +40,11 @@ def write_csv(path, result):
 
 
 def summarize(name, result):
-    """Figures of merit of one run: manipulability of A (final, min, mean over 20-30 s),
-    head tracking error after 5 s."""
+    """
+    Figures of merit of one run.
+
+    Manipulability of A (final, min, mean over 20-30 s), head tracking error after 5 s.
+    """
     late = result.times >= 20.0 - 1e-9
     settled = result.times >= 5.0 - 1e-9
     return {

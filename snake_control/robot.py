@@ -1,4 +1,5 @@
-"""Description of a wheeled snake robot, and the paper's conditions for redundancy controllability.
+"""
+Description of a wheeled snake robot, and the paper's conditions for redundancy controllability.
 
 Conventions (docs/conventions.md, section 1), all indices 1-based as in the paper:
 
@@ -37,7 +38,8 @@ from snake_control.errors import RedundancyConditionError, RobotDescriptionError
 
 @dataclass(frozen=True)
 class RobotDescription:
-    """An n-link wheeled snake: geometry, wheels and passive joints (1-based indices).
+    """
+    An n-link wheeled snake: geometry, wheels and passive joints (1-based indices).
 
     ``joint_names`` defaults to ``joint_1 .. joint_{n-1}``; ``shape_controllable_points`` defaults
     to ``passive_joints`` (condition 4 checks that they agree when both are given).
@@ -86,7 +88,11 @@ class RobotDescription:
 
     @property
     def active_joints(self):
-        """Active joints (1-based, ascending): the inputs ``u`` are their velocities, in this order."""
+        """
+        Active joints (1-based, ascending).
+
+        The inputs ``u`` are their velocities, in this order.
+        """
         passive = set(self.passive_joints)
         return tuple(j for j in range(1, self.links) if j not in passive)
 
@@ -110,7 +116,8 @@ class RobotDescription:
 
     # -- validation --------------------------------------------------------------------------
     def validate(self):
-        """Check the fields, then conditions 1-4 and inequality (7); return ``self``.
+        """
+        Check the fields, then conditions 1-4 and inequality (7); return ``self``.
 
         Raises :class:`RobotDescriptionError` for a malformed field and
         :class:`RedundancyConditionError` (naming the condition and the link or joint) otherwise.

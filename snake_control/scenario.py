@@ -1,4 +1,5 @@
-"""Scenarios: a robot, an initial state, a desired trajectory, gains and run settings, from YAML.
+"""
+Scenarios: a robot, an initial state, a desired trajectory, gains and run settings, from YAML.
 
 ``config/scenarios/<name>.yaml``::
 
@@ -19,14 +20,13 @@ from dataclasses import dataclass
 import os
 
 import numpy as np
-
-from snake_control.kinematics import compose_state
-from snake_control.errors import GainError, ScenarioError, TrajectoryError
-from snake_control.law import ControlGains
 from snake_common.config import ConfigError, resolve_config
+from snake_common.yaml_values import number, numbers, read_yaml_section
+from snake_control.errors import GainError, ScenarioError, TrajectoryError
+from snake_control.kinematics import compose_state
+from snake_control.law import ControlGains
 from snake_control.robot import load_robot
 from snake_control.trajectory import trajectory_from_config
-from snake_common.yaml_values import number, numbers, read_yaml_section
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,11 @@ def parse_initial_state(robot, initial):
 
 
 def parse_gains(robot, config, where='gains'):
-    """:class:`ControlGains` from ``{K: [...], alpha: .., a: .., b: ..}``, checked against ``robot``."""
+    """
+    :class:`ControlGains` from ``{K: [...], alpha: .., a: .., b: ..}``.
+
+    Checked against ``robot``.
+    """
     if not isinstance(config, dict):
         raise ScenarioError(f'{where} must be a mapping, got {config!r}')
     unknown = sorted(set(config) - {'K', 'alpha', 'a', 'b'})

@@ -1,4 +1,5 @@
-"""Offline closed loop: law (8) driving the ideal kinematic plant, integrated with RK4.
+"""
+Offline closed loop: law (8) driving the ideal kinematic plant, integrated with RK4.
 
 The plant is ``A(q) w' = B(q) u``, solved for ``w'`` (:func:`snake_control.kinematics.plant_rate`),
 with ``theta' = u``; the controller sees the exact state.  Integration is the classical fixed-step
@@ -8,14 +9,14 @@ controller), so the result converges to the exact closed-loop solution as the st
 from dataclasses import dataclass
 
 import numpy as np
-
 from snake_control.kinematics import plant_rate, state_indices
 from snake_control.law import control_input
 
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Samples of a closed-loop run (row ``k`` at ``times[k]``).
+    """
+    Samples of a closed-loop run (row ``k`` at ``times[k]``).
 
     ``q``: ``(N, n + 2)``; ``u``: ``(N, p)`` (active joints ascending); ``w_desired``: ``(N, 3 + s)``;
     ``manipulability_a``, ``manipulability_b``, ``cost``: ``(N,)``; ``error``: ``(N, 3 + s)``.
@@ -52,7 +53,8 @@ def rk4_step(rate, t, q, step):
 
 
 def simulate(robot, initial_q, trajectory, gains, duration, step=0.02, sample_period=0.1):
-    """Integrate the closed loop over ``[0, duration]``; samples every ``sample_period``.
+    """
+    Integrate the closed loop over ``[0, duration]``; samples every ``sample_period``.
 
     ``sample_period`` must be a whole number of steps.
     """

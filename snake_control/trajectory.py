@@ -1,4 +1,5 @@
-"""Desired trajectories ``w_d(t)`` with their exact derivatives ``w_d'(t)``, from YAML.
+"""
+Desired trajectories ``w_d(t)`` with their exact derivatives ``w_d'(t)``, from YAML.
 
 A trajectory is a list with one *component* per entry of ``w = [x_h, y_h, theta_h, phi_p ...]``
 (metres, radians, time ``t`` in seconds from the trajectory's start).  Component types:
@@ -30,7 +31,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-
 from snake_common.yaml_values import number
 from snake_control.errors import TrajectoryError
 
@@ -175,7 +175,11 @@ class DesiredTrajectory:
 
 
 def trajectory_from_config(config, dimension=None, where='trajectory'):
-    """A :class:`DesiredTrajectory` from a list of component mappings (length ``dimension``)."""
+    """
+    Return a :class:`DesiredTrajectory` from a list of component mappings.
+
+    Length ``dimension``.
+    """
     if not isinstance(config, list) or not config:
         raise TrajectoryError(f'{where}: expected a list with one component per entry of w, got '
                               f'{config!r}')

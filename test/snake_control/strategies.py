@@ -1,6 +1,8 @@
-"""Hypothesis strategies: valid robots (the paper's conditions 1-4 and inequality (7)) and
-configurations away from their singular sets, with references written from the paper's
-formulas (independent of :mod:`snake_control`).
+"""
+Hypothesis strategies: valid robots.
+
+The paper's conditions 1-4 and inequality (7)) and configurations away from their singular sets,
+with references written from the paper's formulas (independent of :mod:`snake_control`.
 
 Valid robots are *constructed*, not filtered: ``n`` links (5..14 so that at least one layout
 exists), ``s`` passive joints among ``1 .. n - 2`` (joint ``n - 1`` cannot be passive: link ``n``
@@ -18,9 +20,9 @@ and ``B`` (theta) alike.  That keeps ``det(A^T A)`` and ``det(B B^T)`` away from
 """
 import math
 
-from hypothesis import assume, strategies as st
+from hypothesis import assume
+from hypothesis import strategies as st
 import numpy as np
-
 from snake_control.robot import RobotDescription
 
 MIN_LINKS, MAX_LINKS = 5, 14
@@ -29,7 +31,8 @@ SINGULAR_MARGIN = 0.05       # smallest singular value of l-normalized A and B
 
 
 def layout_violations(links, wheeled, passive):
-    """The paper's conditions that the layout breaks (empty list: redundancy controllable).
+    """
+    Return the paper's conditions that the layout breaks (empty list: redundancy controllable).
 
     Written from section IV without the project's code: 1 head wheelless, 2 tail wheeled,
     3 link j + 1 wheelless behind a shape-controllable (passive) joint j, 4 passive joints are the
@@ -68,9 +71,12 @@ def valid_robots(draw, max_links=MAX_LINKS):
 
 
 def wheel_centres(robot, q):
-    """``C_i`` of every link (``(n, 2)``), from the geometry of conventions section 1: the body
-    runs from ``(x_h, y_h)`` along ``+theta_h``, links ``2 l`` long, the wheel at the midpoint.
-    Works on complex ``q`` too (for complex-step derivatives)."""
+    """
+    ``C_i`` of every link (``(n, 2)``), from the geometry of conventions section 1.
+
+    The body runs from ``(x_h, y_h)`` along ``+theta_h``, links ``2 l`` long, the wheel at the
+    midpoint. Works on complex ``q`` too (for complex-step derivatives).
+    """
     length = robot.half_link_length
     x, y = q[0], q[1]
     angle = q[2]
@@ -89,10 +95,13 @@ def link_angle(robot, q, link):
 
 
 def lateral_velocities(robot, q, q_rate):
-    """``n_i . dC_i/dt`` of each wheeled link (ascending) for the motion ``q_rate`` at ``q``:
-    the wheel centre's velocity ``dC_i/dq q'`` by a complex step along ``q_rate`` (exact to
-    round-off), projected on the wheel axis ``n_i = (-sin theta_i, cos theta_i)`` (the
-    no-side-slip constraint says: zero)."""
+    """
+    ``n_i . dC_i/dt`` of each wheeled link (ascending) for the motion ``q_rate`` at ``q``.
+
+    The wheel centre's velocity ``dC_i/dq q'`` by a complex step along ``q_rate`` (exact to
+    round-off), projected on the wheel axis ``n_i = (-sin theta_i, cos theta_i)`` (the no-side-slip
+    constraint says: zero).
+    """
     q, q_rate = np.asarray(q, float), np.asarray(q_rate, float)
     step = 1e-30
     velocity = wheel_centres(robot, q + 1j * step * q_rate).imag / step

@@ -1,12 +1,14 @@
-"""Robots the model tests run on (the paper's two, and random valid descriptions), and the
-controller node built in-process."""
+"""
+Robots the model tests run on (the paper's two, and random valid descriptions).
+
+And the controller node built in-process.
+"""
 import contextlib
 import os
 
 import numpy as np
-
 from snake_control.errors import RedundancyConditionError
-from snake_control.robot import RobotDescription, load_robot
+from snake_control.robot import load_robot, RobotDescription
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), 'config', 'robots')
@@ -46,8 +48,11 @@ def all_test_robots():
 
 @contextlib.contextmanager
 def controller_node_in_process(*ros_arguments):
-    """A :class:`~snake_control.controller_node.ControllerNode` in its own rclpy context, built
-    with ``--ros-args *ros_arguments`` (not spun: its parameters are what a test reads)."""
+    """
+    Return a :class:`~snake_control.controller_node.ControllerNode` in its own rclpy context.
+
+    Built with ``--ros-args *ros_arguments`` (not spun: its parameters are what a test reads).
+    """
     import rclpy
     from snake_control.controller_node import ControllerNode
     context = rclpy.Context()

@@ -1,15 +1,14 @@
 """The controller's decisions without ROS: input checks, time base, limits, singular fallback."""
-import numpy as np
-import pytest
-
+from test.snake_control.support import paper_robots
 from types import SimpleNamespace
 
 from msg_schemas.planar import quaternion_yaw, yaw_quaternion
+import numpy as np
+import pytest
 from snake_control.controller_core import ControllerCore, SafetyLimits, scale_to_limit
 from snake_control.kinematics import constraint_matrices
-from snake_control.law import ControlGains, control_input
+from snake_control.law import control_input, ControlGains
 from snake_control.trajectory import trajectory_from_config
-from test.snake_control.support import paper_robots
 
 TRAJECTORY = [{'type': 'linear', 'initial': 0.0, 'rate': 0.02},
               {'type': 'constant', 'value': 0.0}, {'type': 'constant', 'value': 'pi'}]

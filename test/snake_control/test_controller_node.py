@@ -1,20 +1,23 @@
-"""controller_node as a separate process, through real DDS: activation, law output, input
-time-outs, live parameters; and built in-process: its declared parameters are ControllerParams'."""
+"""
+controller_node as a separate process, through real DDS.
+
+Activation, law output, input time-outs, live parameters; and built in-process: its declared
+parameters are ControllerParams'.
+"""
 import array
 import subprocess
 import sys
-
-import numpy as np
-import pytest
+from test.snake_control.support import controller_node_in_process
+from test.support import RosTestNode, start_process, stop_process
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import quaternion_yaw, stamp_seconds
-from snake_control.law import ControlGains, control_input
-from snake_control.robot import load_robot
+import numpy as np
+import pytest
 from snake_common.config import config_path, shipped_names
-from snake_control.controller_params import PARAMETERS, ControllerParams
-from test.snake_control.support import controller_node_in_process
-from test.support import RosTestNode, start_process, stop_process
+from snake_control.controller_params import ControllerParams, PARAMETERS
+from snake_control.law import control_input, ControlGains
+from snake_control.robot import load_robot
 
 Q = np.r_[0.02, -0.01, np.pi - 0.05, np.pi / np.array([90, 120, 110, 100, 80, 70])]
 TRAJECTORY = '[{type: constant, value: 0.0}, {type: constant, value: 0.0}, {type: constant, value: pi}]'

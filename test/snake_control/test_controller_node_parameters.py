@@ -1,19 +1,20 @@
-"""Every live parameter of controller_node, set through its SetParameters service from another
-node: a good value changes the published command or reference as law (8) with that value
-predicts, a bad value is refused with a reason naming the parameter (and changes nothing),
-every read-only parameter is refused.  The parameters are listed from the running node, so a
-new live parameter without a case here fails :func:`test_every_live_parameter_has_a_case`.
+"""
+Every live parameter of controller_node, set through its SetParameters service from another node.
+
+A good value changes the published command or reference as law (8) with that value predicts, a bad
+value is refused with a reason naming the parameter (and changes nothing), every read-only
+parameter is refused.  The parameters are listed from the running node, so a new live parameter
+without a case here fails :func:`test_every_live_parameter_has_a_case`.
 """
 import math
-
-import numpy as np
-import pytest
+from test.live_parameters import assert_refused_naming, LiveParameterHarness
 
 from msg_schemas.contract import TOPICS
+import numpy as np
+import pytest
 from snake_common.config import config_path
-from snake_control.law import ControlGains, control_input
+from snake_control.law import control_input, ControlGains
 from snake_control.robot import load_robot
-from test.live_parameters import LiveParameterHarness, assert_refused_naming
 
 ROBOT = load_robot(config_path('robots', 'seven_link.yaml'))
 #: a configuration well away from the singular set (manipulability of A about 7)
@@ -28,9 +29,12 @@ START = {'K': [2.0, 2.0, 2.0], 'alpha': 0.005, 'a': 5.0, 'b': 1.0, 'trajectory':
 
 
 def expected_command(values, w_desired=(0.0, 0.0, math.pi)):
-    """Law (8) at ``Q`` with ``values``, then the documented limits: the whole vector scaled to
-    ``max_joint_velocity``, and to ``singular_velocity_limit`` when the manipulability of A is
-    below ``singular_threshold``."""
+    """
+    Law (8) at ``Q`` with ``values``, then the documented limits.
+
+    The whole vector scaled to ``max_joint_velocity``, and to ``singular_velocity_limit`` when the
+    manipulability of A is below ``singular_threshold``.
+    """
     law = control_input(ROBOT, Q, list(w_desired), [0.0, 0.0, 0.0],
                         ControlGains(K=values['K'], alpha=values['alpha'], a=values['a'],
                                      b=values['b']))
@@ -48,11 +52,11 @@ def expected_command(values, w_desired=(0.0, 0.0, math.pi)):
 @pytest.fixture(scope='module')
 def controller():
     from geometry_msgs.msg import PoseStamped
+    from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
+    from snake_control.controller_node import ControllerNode
     from std_msgs.msg import Float64MultiArray
     from std_srvs.srv import SetBool
-    from rclpy.duration import Duration
-    from snake_control.controller_node import ControllerNode
 
     arguments = ['--ros-args', '-p', 'control_rate:=50.0']
     for name, value in START.items():

@@ -1,15 +1,27 @@
-"""ControllerParams: the defaults per robot, config/controller.yaml, each bad value rejected with
-its field named, params files in the ROS format, docs/control.md's table."""
+"""
+ControllerParams.
+
+The defaults per robot, config/controller.yaml, each bad value rejected with its field named,
+params files in the ROS format, docs/control.md's table.
+"""
 import os
 
 import numpy as np
 import pytest
-
 from snake_common.config import config_path, shipped_names
-from snake_control.controller_params import (PARAMETERS, ControllerParams, load_params_file,
-                                             ros_parameters_of)
-from snake_control.errors import (ControllerParameterError, ControlError, GainError,
-                                  RobotDescriptionError, TrajectoryError)
+from snake_control.controller_params import (
+    ControllerParams,
+    load_params_file,
+    PARAMETERS,
+    ros_parameters_of,
+)
+from snake_control.errors import (
+    ControlError,
+    ControllerParameterError,
+    GainError,
+    RobotDescriptionError,
+    TrajectoryError,
+)
 from snake_control.robot import load_robot
 
 

@@ -1,12 +1,16 @@
-"""The controller's subscriptions take the contract's subscription QoS: a best-effort joint-state
-publisher (the sensor-data profile) is heard; a best-effort head-pose publisher cannot match the
-reliable request and is named, with both profiles, in the controller's diagnostics and log."""
+"""
+The controller's subscriptions take the contract's subscription QoS.
+
+A best-effort joint-state publisher (the sensor-data profile) is heard; a best-effort head-pose
+publisher cannot match the reliable request and is named, with both profiles, in the controller's
+diagnostics and log.
+"""
+from test.support import RosTestNode, watch_diagnostics
+
 from diagnostic_msgs.msg import DiagnosticStatus
+from msg_schemas.contract import TOPICS
 from rclpy.qos import ReliabilityPolicy
 from sensor_msgs.msg import JointState
-
-from msg_schemas.contract import TOPICS
-from test.support import RosTestNode, watch_diagnostics
 
 
 def test_a_best_effort_joint_state_publisher_is_heard_a_best_effort_pose_is_reported():

@@ -1,12 +1,17 @@
 """Cost V, manipulabilities and the analytic gradient eta."""
+from test.snake_control.support import all_test_robots, paper_robots
+
 import numpy as np
 import pytest
-
-from snake_control.cost import (cost_gradient, cost_gradient_finite_difference,
-                                cost_gradient_from_derivatives, cost_value, cost_weights,
-                                manipulabilities)
+from snake_control.cost import (
+    cost_gradient,
+    cost_gradient_finite_difference,
+    cost_gradient_from_derivatives,
+    cost_value,
+    cost_weights,
+    manipulabilities,
+)
 from snake_control.kinematics import constraint_matrices
-from test.snake_control.support import all_test_robots, paper_robots
 
 ROBOTS = all_test_robots()
 

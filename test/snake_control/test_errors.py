@@ -2,7 +2,6 @@
 import inspect
 
 import pytest
-
 from snake_control import errors
 
 

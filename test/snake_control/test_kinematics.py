@@ -1,12 +1,18 @@
 """Kinematics: no side slip along null(J), analytic dJ/dq, the singular sets, B's row rank."""
+from test.snake_control.support import all_test_robots, paper_robots
+
 import numpy as np
 import pytest
 from scipy.linalg import null_space
-
-from snake_control.kinematics import (compose_state, constraint_jacobian,
-                                      constraint_jacobian_derivatives, constraint_matrices,
-                                      forward_kinematics, plant_rate, split_state)
-from test.snake_control.support import all_test_robots, paper_robots
+from snake_control.kinematics import (
+    compose_state,
+    constraint_jacobian,
+    constraint_jacobian_derivatives,
+    constraint_matrices,
+    forward_kinematics,
+    plant_rate,
+    split_state,
+)
 
 ROBOTS = all_test_robots()
 

@@ -1,25 +1,37 @@
-"""Properties of the kinematic model, the law (8) and the cost for random valid robots and
-configurations (hypothesis; strategies and margins: test/snake_control/strategies.py).
+"""
+Properties of the kinematic model, the law.
+
+8) and the cost for random valid robots and configurations (hypothesis; strategies and margins:
+test/snake_control/strategies.py.
 
 References are written here from the paper's formulas: ``J`` from the wheel centres'
 lateral velocities (complex step), ``V`` from ``det(A^T A)`` and ``det(B B^T)``, its gradient by central
 differences, ``B+`` by numpy's SVD pseudo-inverse.
 """
 import math
+from test.snake_control.strategies import (
+    layout_violations,
+    reference_indices,
+    reference_jacobian,
+    robots_and_configurations,
+    valid_robots,
+    vectors,
+)
 
-from hypothesis import example, find, given, strategies as st
+from hypothesis import example, find, given
+from hypothesis import strategies as st
 import numpy as np
 import pytest
-
 from snake_control.cost import cost_gradient, gradient_terms
 from snake_control.errors import RedundancyConditionError
-from snake_control.kinematics import (constraint_matrices, evaluate_constraints, plant_w_rate,
-                                      split_state)
-from snake_control.law import ControlGains, control_input, tracking_error, wrap_angle
+from snake_control.kinematics import (
+    constraint_matrices,
+    evaluate_constraints,
+    plant_w_rate,
+    split_state,
+)
+from snake_control.law import control_input, ControlGains, tracking_error, wrap_angle
 from snake_control.robot import RobotDescription
-from test.snake_control.strategies import (layout_violations, reference_indices,
-                                           reference_jacobian, robots_and_configurations,
-                                           valid_robots, vectors)
 
 
 @given(valid_robots())

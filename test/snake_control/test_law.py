@@ -1,13 +1,13 @@
 """Control law (8): null-space projection, main objective, wrapped errors, gains."""
+from test.snake_control.support import all_test_robots, paper_robots
+
 import numpy as np
 import pytest
-
-from snake_control.kinematics import constraint_matrices, plant_rate, split_state
 from snake_control.errors import GainError
-from snake_control.law import ControlGains, control_input, wrap_angle
+from snake_control.kinematics import constraint_matrices, plant_rate, split_state
+from snake_control.law import control_input, ControlGains, wrap_angle
 from snake_control.simulation import simulate
 from snake_control.trajectory import trajectory_from_config
-from test.snake_control.support import all_test_robots, paper_robots
 
 
 @pytest.mark.parametrize('robot', all_test_robots(), ids=lambda robot: robot.name)

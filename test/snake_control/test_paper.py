@@ -6,7 +6,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from snake_control.cost import manipulabilities
 from snake_control.scenario import load_scenario
 

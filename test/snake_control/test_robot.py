@@ -1,9 +1,9 @@
 """Robot descriptions: the paper's robots load; each violated condition is named."""
-import pytest
-
-from snake_control.errors import RedundancyConditionError, RobotDescriptionError
-from snake_control.robot import RobotDescription, robot_from_dict
 from test.snake_control.support import paper_robots
+
+import pytest
+from snake_control.errors import RedundancyConditionError, RobotDescriptionError
+from snake_control.robot import robot_from_dict, RobotDescription
 
 
 def test_paper_robots_load_with_the_papers_dimensions():

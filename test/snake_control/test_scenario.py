@@ -1,6 +1,5 @@
 """Scenario files: the shipped ones load; a bad field is named with the file."""
 import pytest
-
 from snake_common.config import shipped_names
 from snake_control.errors import ScenarioError
 from snake_control.scenario import load_scenario

@@ -1,7 +1,6 @@
 """The paper's simulations (section VI) reproduced: behaviour of cases 1-4 and case1_as_printed."""
 import numpy as np
 import pytest
-
 from snake_control.scenario import load_scenario
 from snake_control.simulation import simulate_scenario
 
@@ -13,8 +12,11 @@ def runs():
 
 
 def window_means(result, width=5.0):
-    """Mean normalized manipulability of A over consecutive ``width``-second windows [0, 5),
-    [5, 10), ... of the run (30 s: six windows)."""
+    """
+    Mean normalized manipulability of A over consecutive ``width``-second windows [0, 5), [5, 10).
+
+    ... of the run (30 s: six windows).
+    """
     t, m = result.times, result.manipulability_a
     starts = np.arange(0.0, t[-1] - 1e-9, width)
     return np.array([m[(t >= a - 1e-9) & (t < a + width - 1e-9)].mean() for a in starts])

@@ -1,10 +1,9 @@
 """Desired trajectories: values and exact derivatives; errors name the field."""
 import numpy as np
 import pytest
-
+from snake_common.yaml_values import number
 from snake_control.errors import TrajectoryError
 from snake_control.trajectory import trajectory_from_config
-from snake_common.yaml_values import number
 
 COMPONENTS = [
     {'type': 'constant', 'value': 'pi/2'},
