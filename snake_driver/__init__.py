@@ -1,4 +1,5 @@
-"""Driver of the snake's motor boards (ROBOTIS Dynamixel Protocol 2.0, X-series).
+"""
+Driver of the snake's motor boards (ROBOTIS Dynamixel Protocol 2.0, X-series).
 
 What runs on the real robot; the emulated boards are in :mod:`snake_sim.boards`.
 

@@ -12,11 +12,15 @@ import termios
 
 import dynamixel_sdk as sdk
 import serial
-
 from snake_driver import control_table as ct
 from snake_driver import units
-from snake_driver.errors import (BusIOError, MotorConfigError, MotorMissingError, MotorModelError,
-                                 PortUnavailable)
+from snake_driver.errors import (
+    BusIOError,
+    MotorConfigError,
+    MotorMissingError,
+    MotorModelError,
+    PortUnavailable,
+)
 from snake_driver.settings import SUPPORTED_BAUD_RATES
 
 _RESULT_NAMES = {
@@ -43,8 +47,11 @@ def status_error_name(error):
 
 
 class TunedPortHandler(sdk.PortHandler):
-    """``dynamixel_sdk.PortHandler`` with the workarounds of quirks 1 (blocking reads), 2 (status
-    timeout from ``latency_timer_ms``) and 7 (exclusive open), docs/driver.md."""
+    """
+    ``dynamixel_sdk.PortHandler`` with the workarounds of quirks 1 (blocking reads).
+
+    2 (status timeout from ``latency_timer_ms``) and 7 (exclusive open), docs/driver.md.
+    """
 
     def __init__(self, port_name, latency_timer_ms=16.0, read_block_s=0.001):
         super().__init__(port_name)
@@ -133,8 +140,11 @@ class DynamixelBus:
         return self.port is not None
 
     def _guard(self, function, *args):
-        """Run one SDK call; a pyserial/OS error becomes :class:`BusIOError` (quirk 4,
-        docs/driver.md)."""
+        """
+        Run one SDK call; a pyserial/OS error becomes :class:`BusIOError`.
+
+        Quirk 4, docs/driver.md.
+        """
         if self.port is None:
             raise BusIOError(f'serial port {self.port_name!r} is not open')
         try:
@@ -166,8 +176,12 @@ class DynamixelBus:
             f'{self.retries} attempts): check its ID, baud rate, power and cable')
 
     def write(self, motor_id, register, value):
-        """Write one register (with retries on timeouts); raise :class:`MotorConfigError` on a
-        status error, naming the register, the value and the error."""
+        """
+        Write one register (with retries on timeouts).
+
+        Raise :class:`MotorConfigError` on a status error, naming the register, the value and the
+        error.
+        """
         if register.size == 1:
             call, raw = self.packet.write1ByteTxRx, value & 0xFF
         elif register.size == 2:
@@ -208,8 +222,12 @@ class DynamixelBus:
 
     # -- start-up ------------------------------------------------------------------------------------
     def configure(self, watchdog_units):
-        """Ping and check every motor, put active ones in velocity mode with the bus watchdog armed
-        and torque on; passive ones torque off.  Returns ``{motor_id: model_number}``."""
+        """
+        Ping and check every motor.
+
+        Put active ones in velocity mode with the bus watchdog armed and torque on; passive ones
+        torque off.  Returns ``{motor_id: model_number}``.
+        """
         models = {}
         for joint in self.table.joints:
             model = self.ping(joint.motor_id)
@@ -285,8 +303,11 @@ class DynamixelBus:
         return result
 
     def read_watchdogs(self):
-        """Sync Read of Bus Watchdog (98) of the active joints: ``{id: value}`` (255 = tripped), or
-        ``None`` if the read failed."""
+        """
+        Sync Read of Bus Watchdog (98) of the active joints.
+
+        ``{id: value}`` (255 = tripped), or ``None`` if the read failed.
+        """
         group = sdk.GroupSyncRead(self.port, self.packet, ct.BUS_WATCHDOG.address, 1)
         for motor_id in self._active_ids:
             group.addParam(motor_id)

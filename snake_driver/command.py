@@ -1,4 +1,5 @@
-"""From a joint-velocity command message to safe goal velocities (pure functions, no ROS).
+"""
+From a joint-velocity command message to safe goal velocities (pure functions, no ROS).
 
 Order of operations in the driver, each cycle:
 
@@ -15,13 +16,13 @@ Vectors are ordered as the active joints of the joint table (ascending joint num
 import math
 
 import numpy as np
-
 from snake_driver.errors import CommandRejected, SettingsError
 
 
 def validate_command(names, velocities, active_names, passive_names=(), positions=(),
                      efforts=()):
-    """Check a ``sensor_msgs/JointState``-shaped command; return velocities in ``active_names`` order.
+    """
+    Check a ``sensor_msgs/JointState``-shaped command; return velocities in ``active_names`` order.
 
     ``positions`` and ``efforts`` are ignored (the contract leaves them empty) but must be empty or
     as long as ``names``, as a JointState requires.  Raises :class:`CommandRejected`.
@@ -63,7 +64,8 @@ def validate_command(names, velocities, active_names, passive_names=(), position
 
 
 def stop_at_position_limits(velocities, positions, lower, upper):
-    """Zero each velocity that pushes a joint at/over a limit further out.
+    """
+    Zero each velocity that pushes a joint at/over a limit further out.
 
     Returns ``(velocities, held)`` where ``held`` is a boolean array of the stopped joints.
     """
@@ -75,7 +77,8 @@ def stop_at_position_limits(velocities, positions, lower, upper):
 
 
 def scale_to_limits(velocities, limits):
-    """Scale the whole vector so that ``|v_i| <= limit_i`` for all i; return ``(scaled, factor)``.
+    """
+    Scale the whole vector so that ``|v_i| <= limit_i`` for all i; return ``(scaled, factor)``.
 
     ``factor`` is 1.0 when no joint exceeds its limit, otherwise ``min_i limit_i / |v_i|`` (< 1).
     """

@@ -1,4 +1,5 @@
-"""The part of the ROBOTIS X-series control table (Protocol 2.0) that the driver and the emulator use.
+"""
+The part of the ROBOTIS X-series control table (Protocol 2.0) that the driver and the emulator use.
 
 Addresses, sizes and access from the e-Manual (XM430-W350 page; the other X-series models listed in
 :data:`X_SERIES_MODELS` share this layout and these units).  ``EEPROM`` registers can only be

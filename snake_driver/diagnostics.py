@@ -1,4 +1,5 @@
-"""What the driver reports on ``diagnostics``, from a :meth:`DriverCore.snapshot` (pure, no ROS).
+"""
+What the driver reports on ``diagnostics``, from a :meth:`DriverCore.snapshot` (pure, no ROS).
 
 One status for the bus and one per motor; levels are the names of
 ``diagnostic_msgs/DiagnosticStatus`` levels (``'OK'``, ``'WARN'``, ``'ERROR'``); values are strings.
@@ -23,8 +24,11 @@ class Status:
 
 
 def bus_status(snapshot):
-    """``(level, message, values)`` of the motor bus; the first matching condition wins:
-    bus down, e-stop, a motor hardware error, read errors above :data:`READ_ERROR_RATE_WARN`."""
+    """
+    ``(level, message, values)`` of the motor bus; the first matching condition wins.
+
+    Bus down, e-stop, a motor hardware error, read errors above :data:`READ_ERROR_RATE_WARN`.
+    """
     if not snapshot['connected']:
         level, message = 'ERROR', f'bus down: {snapshot["last_error"]}'
     elif snapshot['estop']:
@@ -56,7 +60,7 @@ def bus_status(snapshot):
 
 
 def driver_statuses(snapshot, joint_table, node_name):
-    """The bus status, then one :class:`Status` per motor (joint order)."""
+    """Return the bus status, then one :class:`Status` per motor (joint order)."""
     level, message, values = bus_status(snapshot)
     statuses = [Status(level, f'{node_name}: motor bus', message, snapshot['port'], values)]
     for joint in joint_table.joints:

@@ -1,4 +1,5 @@
-"""The driver's cycle, watchdogs, e-stop and reconnection, without ROS (the node wires it up).
+"""
+The driver's cycle, watchdogs, e-stop and reconnection, without ROS (the node wires it up).
 
 One cycle (:meth:`DriverCore.cycle`), at ``cycle_rate``:
 
@@ -25,7 +26,6 @@ import time
 
 import dynamixel_sdk as sdk
 import numpy as np
-
 from snake_driver import control_table as ct
 from snake_driver import units
 from snake_driver.bus import DynamixelBus
@@ -44,9 +44,13 @@ class JointStateSample:
 
 
 class DriverCore:
-    """See the module docstring.  ``publish_state(sample)`` and ``log(level, message)`` are
-    callbacks (level: ``'info'``, ``'warn'``, ``'error'``); ``stamp()`` returns the stamp put on a
-    reading, taken just before its Sync Read is sent."""
+    """
+    See the module docstring.
+
+    ``publish_state(sample)`` and ``log(level, message)`` are callbacks (level: ``'info'``,
+    ``'warn'``, ``'error'``); ``stamp()`` returns the stamp put on a reading, taken just before its
+    Sync Read is sent.
+    """
 
     def __init__(self, joint_table, settings, *, clock=time.monotonic, stamp=None,
                  publish_state=None, log=None, bus_factory=DynamixelBus):
@@ -108,8 +112,11 @@ class DriverCore:
 
     # -- called from any thread --------------------------------------------------------------------
     def submit_command(self, names, velocities, positions=(), efforts=(), now=None):
-        """A received joint-velocity command.  Returns ``None`` if accepted, else the rejection
-        reason (the driver then commands zero)."""
+        """
+        Return a received joint-velocity command.
+
+        Returns ``None`` if accepted, else the rejection reason (the driver then commands zero).
+        """
         now = self.clock() if now is None else now
         try:
             vector = validate_command(names, velocities, self._active_names, self._passive_names,
@@ -141,8 +148,12 @@ class DriverCore:
         return self._estop_applied.wait(timeout)
 
     def reset_estop(self):
-        """Release the e-stop; torque comes back at the next cycle, motion with the next command
-        received after the reset.  Returns a message."""
+        """
+        Release the e-stop.
+
+        Torque comes back at the next cycle, motion with the next command received after the reset.
+        Returns a message.
+        """
         with self._lock:
             if not self._estop_requested:
                 return 'e-stop was not engaged'
@@ -159,8 +170,11 @@ class DriverCore:
 
     # -- the bus thread ------------------------------------------------------------------------------
     def _log_error(self, message, now, key=None):
-        """Log an error when it changes (``key``, default the message), or every 5 s while it
-        persists (throttled)."""
+        """
+        Log an error when it changes.
+
+        ``key``, default the message), or every 5 s while it persists (throttled.
+        """
         self._last_error = message
         key = message if key is None else key
         last_key, last_time = self._last_logged_error
@@ -290,7 +304,7 @@ class DriverCore:
             self.log('info', 'torque on again (e-stop released)')
 
     def _goal(self, now):
-        """The goal velocities [rad/s] for this cycle, and why."""
+        """Return the goal velocities [rad/s] for this cycle, and why."""
         zero = np.zeros(len(self._active))
         with self._lock:
             if self._estop_requested:

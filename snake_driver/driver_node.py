@@ -1,4 +1,7 @@
-"""ROS 2 driver node of the motor boards: wires parameters, topics, services and a bus thread to
+"""
+ROS 2 driver node of the motor boards.
+
+Wires parameters, topics, services and a bus thread to
 :class:`snake_driver.driver_core.DriverCore`.
 
 Topics (``msg_schemas.contract``): publishes ``joint_states`` (every joint, rad and rad/s, stamped
@@ -22,12 +25,10 @@ import sys
 import threading
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
-from std_srvs.srv import Trigger
-
 from msg_schemas.contract import TOPICS
 from msg_schemas.qos_events import IncompatibleQosReporter
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
 from snake_common.config import resolve_config
 from snake_common.node_runtime import run_node
 from snake_common.parameters import diagnostic_level, parameter_descriptor, status_name_prefix
@@ -35,7 +36,8 @@ from snake_driver.diagnostics import driver_statuses
 from snake_driver.driver_core import DriverCore
 from snake_driver.errors import DriverError, SettingsError
 from snake_driver.joint_table import load_joint_table
-from snake_driver.settings import RUNTIME_SETTINGS, SUPPORTED_BAUD_RATES, DriverSettings
+from snake_driver.settings import DriverSettings, RUNTIME_SETTINGS, SUPPORTED_BAUD_RATES
+from std_srvs.srv import Trigger
 
 NODE_NAME = 'driver_node'
 
@@ -179,8 +181,11 @@ class DriverNode(Node):
         return response
 
     def _on_set_parameters(self, parameters):
-        """Accept run-time changes of :data:`RUNTIME_SETTINGS` that keep the settings valid;
-        reject anything else with the reason (read-only parameters are refused by rclpy)."""
+        """
+        Accept run-time changes of :data:`RUNTIME_SETTINGS` that keep the settings valid.
+
+        Reject anything else with the reason (read-only parameters are refused by rclpy).
+        """
         changes = {p.name: p.value for p in parameters if p.name in RUNTIME_SETTINGS}
         try:
             self.core.settings.with_changes(**changes)

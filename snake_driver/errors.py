@@ -1,4 +1,5 @@
-"""The errors of the driver package; every one derives from :class:`DriverError`.
+"""
+The errors of the driver package; every one derives from :class:`DriverError`.
 
 Each message names the field, port, motor, register or value involved.  Two families keep the
 builtin base their callers catch: bus failures are ``RuntimeError`` s (:class:`BusError`), bad

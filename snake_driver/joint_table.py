@@ -1,4 +1,5 @@
-"""The driver's joint table: which motor drives which joint of a robot description (pure, no ROS).
+"""
+The driver's joint table: which motor drives which joint of a robot description (pure, no ROS).
 
 YAML layout (``config/driver/<robot>_joints.yaml``)::
 
@@ -38,7 +39,11 @@ _TABLE_FIELDS = ('robot', 'model_number', 'joints')
 
 @dataclass(frozen=True)
 class JointConfig:
-    """One joint: ``number`` is the 1-based joint index of the robot (joint j joins links j, j+1)."""
+    """
+    One joint: ``number`` is the 1-based joint index of the robot.
+
+    Joint j joins links j, j+1.
+    """
 
     name: str
     number: int

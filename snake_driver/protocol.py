@@ -1,4 +1,5 @@
-"""ROBOTIS Dynamixel Protocol 2.0 packets, written from the e-Manual (pure, no ROS, no SDK).
+"""
+ROBOTIS Dynamixel Protocol 2.0 packets, written from the e-Manual (pure, no ROS, no SDK).
 
 This is the *device side* used by the emulator.  It deliberately shares no code with
 ``dynamixel_sdk`` (which the driver uses on the host side), so that the two implementations check
@@ -94,7 +95,7 @@ def unstuff(body):
 
 
 def encode_packet(device_id, instruction, params=b''):
-    """A complete packet (header, stuffing, LEN, CRC) as bytes."""
+    """Return a complete packet (header, stuffing, LEN, CRC) as bytes."""
     if not 0 <= device_id <= 0xFE or device_id == 0xFD:
         raise ProtocolError(f'packet ID must be 0..252 or 254 (broadcast), got {device_id!r}')
     body = stuff(bytes([instruction]) + bytes(params))
@@ -106,14 +107,17 @@ def encode_packet(device_id, instruction, params=b''):
 
 
 def encode_status(device_id, error=0, data=b''):
-    """A status packet (INST 0x55): error byte, then ``data``."""
+    """Return a status packet (INST 0x55): error byte, then ``data``."""
     return encode_packet(device_id, INST_STATUS, bytes([error]) + bytes(data))
 
 
 @dataclass(frozen=True)
 class Packet:
-    """A received packet with valid CRC.  ``params`` is unstuffed; for a status packet the error
-    byte is ``params[0]``."""
+    """
+    A received packet with valid CRC.
+
+    ``params`` is unstuffed; for a status packet the error byte is ``params[0]``.
+    """
 
     device_id: int
     instruction: int
@@ -123,7 +127,8 @@ class Packet:
 
 
 class PacketParser:
-    """Streaming receiver: feed bytes in any chunking, get whole packets with a valid CRC.
+    """
+    Streaming receiver: feed bytes in any chunking, get whole packets with a valid CRC.
 
     A packet with a bad CRC is dropped silently, as devices do (counted in ``crc_errors``);
     bytes before a header are skipped.  After a bad CRC the search

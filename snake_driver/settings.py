@@ -1,4 +1,5 @@
-"""The driver's settings (the node's parameters) and the one check they pass (pure, no ROS).
+"""
+The driver's settings (the node's parameters) and the one check they pass (pure, no ROS).
 
 Times are seconds, rates Hz.  ``command_timeout`` and ``state_timeout`` may change while the
 driver runs (:data:`RUNTIME_SETTINGS`); the others are fixed once the bus is open.
@@ -45,7 +46,11 @@ class DriverSettings:
     health_period: float = 0.5
 
     def validate(self):
-        """Raise :class:`SettingsError` naming the first bad field and its value; return ``self``."""
+        """
+        Raise :class:`SettingsError` naming the first bad field and its value.
+
+        Return ``self``.
+        """
         if not isinstance(self.port, str) or not self.port:
             raise SettingsError(f'port must be a serial device path, got {self.port!r}')
         if self.baud_rate not in SUPPORTED_BAUD_RATES or isinstance(self.baud_rate, bool):
@@ -78,7 +83,7 @@ class DriverSettings:
         return self
 
     def with_changes(self, **changes):
-        """A validated copy with ``changes`` applied (only :data:`RUNTIME_SETTINGS`)."""
+        """Return a validated copy with ``changes`` applied (only :data:`RUNTIME_SETTINGS`)."""
         fixed = sorted(set(changes) - set(RUNTIME_SETTINGS))
         if fixed:
             raise SettingsError(f'{fixed[0]} is fixed while the driver runs (got '

@@ -1,4 +1,5 @@
-"""Unit conversions of the ROBOTIS X-series (pure functions, no ROS).
+"""
+Unit conversions of the ROBOTIS X-series (pure functions, no ROS).
 
 Facts (ROBOTIS e-Manual, XM430-W350 control table and the X-series register pages):
 
@@ -55,7 +56,8 @@ def raw_to_joint_velocity(raw, direction=1):
 
 
 def joint_velocity_to_raw(velocity, direction=1, raw_limit=None):
-    """Joint velocity [rad/s] -> Goal Velocity LSB (nearest integer).
+    """
+    Joint velocity [rad/s] -> Goal Velocity LSB (nearest integer).
 
     With ``raw_limit`` the result must lie in ``-raw_limit..raw_limit``: a value outside is a
     :class:`UnitConversionError`, never silently clipped (the caller scales the whole vector

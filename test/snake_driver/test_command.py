@@ -3,7 +3,6 @@ import math
 
 import numpy as np
 import pytest
-
 from snake_driver.command import scale_to_limits, stop_at_position_limits, validate_command
 from snake_driver.errors import CommandRejected, SettingsError
 

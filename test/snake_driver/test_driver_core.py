@@ -1,12 +1,16 @@
-"""The driver's cycle (snake_driver.driver_core) against the emulator, with a fake clock: start-up,
-command timeout, rejection, scaling, limits, e-stop, missing motor, faults, reconnection.
+"""
+The driver's cycle (snake_driver.driver_core) against the emulator, with a fake clock.
+
+Start-up, command timeout, rejection, scaling, limits, e-stop, missing motor, faults, reconnection.
 
 The driver and the emulator share one :class:`test.support.FakeClock`: the servos' Bus Watchdog
 counts the same seconds as the driver's cycle, so a stall of the machine between two cycles
-cannot trip it (only the test moving the clock can)."""
+cannot trip it (only the test moving the clock can).
+"""
+from test.support import FakeClock, wait_for
+
 import numpy as np
 import pytest
-
 from snake_common.config import config_path
 from snake_driver import control_table as ct
 from snake_driver import units
@@ -14,7 +18,6 @@ from snake_driver.driver_core import DriverCore
 from snake_driver.joint_table import load_joint_table
 from snake_driver.settings import DriverSettings
 from snake_sim.boards.emulator import MotorBoardEmulator
-from test.support import FakeClock, wait_for
 
 PERIOD = 0.005
 
@@ -57,9 +60,12 @@ ACTIVE_COMMAND = {'joint_1': 0.5, 'joint_3': -0.25, 'joint_4': 0.1, 'joint_5': 0
 
 
 def drain(core):
-    """Wait until the emulator has handled every packet sent so far: it serves them in order, so
-    the answer to a PING comes after the cycle's Sync Write (which has no answer) was applied and
-    stamped with the clock's current time."""
+    """
+    Wait until the emulator has handled every packet sent so far.
+
+    It serves them in order, so the answer to a PING comes after the cycle's Sync Write (which has
+    no answer) was applied and stamped with the clock's current time.
+    """
     core.bus.ping(1)
 
 

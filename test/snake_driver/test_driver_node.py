@@ -1,4 +1,5 @@
-"""The driver node and the emulator in separate processes, exchanging Protocol 2.0 bytes over a pty.
+"""
+The driver node and the emulator in separate processes, exchanging Protocol 2.0 bytes over a pty.
 
 The emulator runs in this test process (so its servo state can be inspected); the driver node is a
 child process (``python -m snake_driver.driver_node``).  Commands go over the ROS topic, joint
@@ -8,16 +9,15 @@ import os
 import signal
 import subprocess
 import sys
-
-import pytest
-import rclpy
+from test.support import RosTestNode, wait_for
 
 from msg_schemas.contract import TOPICS
+import pytest
+import rclpy
 from snake_common.config import config_path
 from snake_driver import units
 from snake_driver.joint_table import load_joint_table
 from snake_sim.boards.emulator import MotorBoardEmulator
-from test.support import RosTestNode, wait_for
 
 ACTIVE = ['joint_1', 'joint_3', 'joint_4', 'joint_5', 'joint_6', 'joint_7']
 VELOCITIES = [0.4, -0.2, 0.1, 0.05, 0.3, -0.5]
@@ -26,8 +26,11 @@ ACTIVE_INDEX = [0, 2, 3, 4, 5, 6]
 
 
 class Probe(RosTestNode):
-    """The test's ROS node: publishes commands, collects joint states and diagnostics
-    (``spin_until(..., publish=probe.command)`` keeps the command coming while it waits)."""
+    """
+    The test's ROS node: publishes commands, collects joint states and diagnostics.
+
+    ``spin_until(..., publish=probe.command)`` keeps the command coming while it waits.
+    """
 
     def __init__(self):
         super().__init__('driver_test_probe')
@@ -265,7 +268,6 @@ def test_sigkill_leaves_the_motors_to_the_bus_watchdog(rig, ros_env_module):
 def test_run_time_parameters_are_checked_and_fixed_ones_refused():
     """In process, without a bus (the bus thread is not started): the on-set callback."""
     from rclpy.parameter import Parameter
-
     from snake_driver.driver_node import DriverNode
     context = rclpy.Context()
     rclpy.init(context=context)

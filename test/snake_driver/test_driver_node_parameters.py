@@ -1,18 +1,20 @@
-"""Every live parameter of driver_node, set through its SetParameters service from another node,
-with the emulated motor boards on a pty: a good value changes the goals the motors get, a bad
-value is refused with a reason naming the parameter, every read-only parameter is refused.
-The parameters are listed from the running node (:func:`test_every_live_parameter_has_a_case`).
+"""
+Every live parameter of driver_node, set through its SetParameters service from another node.
+
+With the emulated motor boards on a pty: a good value changes the goals the motors get, a bad value
+is refused with a reason naming the parameter, every read-only parameter is refused. The parameters
+are listed from the running node (:func:`test_every_live_parameter_has_a_case`).
 
 Time is counted in bus cycles (the emulator's Sync Writes, 200 per second), not on the clock.
 """
-import pytest
+from test.live_parameters import assert_refused_naming, LiveParameterHarness
 
 from msg_schemas.contract import TOPICS
+import pytest
 from snake_common.config import config_path
 from snake_driver import units
 from snake_driver.joint_table import load_joint_table
 from snake_sim.boards.emulator import MotorBoardEmulator
-from test.live_parameters import LiveParameterHarness, assert_refused_naming
 
 ACTIVE = ['joint_1', 'joint_3', 'joint_4', 'joint_5', 'joint_6', 'joint_7']
 VELOCITIES = [0.4, -0.2, 0.1, 0.05, 0.3, -0.5]

@@ -2,12 +2,12 @@
 a sensor stream); a best-effort commanding publisher never matches it and is named, with both
 profiles, in the driver's diagnostics and log.  The driver is built in-process without its bus
 thread: only the ROS side is under test."""
+from test.support import RosTestNode, watch_diagnostics
+
 from diagnostic_msgs.msg import DiagnosticStatus
+from msg_schemas.contract import TOPICS
 from rclpy.parameter import Parameter
 from rclpy.qos import ReliabilityPolicy
-
-from msg_schemas.contract import TOPICS
-from test.support import RosTestNode, watch_diagnostics
 
 
 def test_a_best_effort_command_publisher_is_reported_with_both_profiles():

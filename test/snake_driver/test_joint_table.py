@@ -2,12 +2,11 @@
 import copy
 
 import pytest
-import yaml
-
 from snake_common.config import config_path
 from snake_control.robot import load_robot
 from snake_driver.errors import JointTableError
 from snake_driver.joint_table import joint_table_from_dict, load_joint_table
+import yaml
 
 
 @pytest.mark.parametrize('robot_file, table_file', [

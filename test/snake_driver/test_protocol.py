@@ -1,10 +1,13 @@
-"""Device-side Protocol 2.0 (snake_driver.protocol) against the e-Manual's examples and against
-the host side of dynamixel_sdk (two independent implementations checking each other)."""
+"""
+Device-side Protocol 2.0.
+
+Snake_driver.protocol) against the e-Manual's examples and against the host side of dynamixel_sdk
+(two independent implementations checking each other.
+"""
 import random
 
 import dynamixel_sdk as sdk
 import pytest
-
 from snake_driver import protocol as proto
 from snake_driver.errors import ProtocolError
 
@@ -34,7 +37,7 @@ def test_crc_and_encoding_reproduce_the_emanual_examples(text):
 
 
 def crc16_bitwise(data, crc=0):
-    """The Protocol 2.0 CRC computed bit by bit: the reference for the table-driven one."""
+    """Return the Protocol 2.0 CRC computed bit by bit: the reference for the table-driven one."""
     for byte in data:
         crc ^= byte << 8
         for _ in range(8):

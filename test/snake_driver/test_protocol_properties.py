@@ -1,20 +1,36 @@
-"""Properties of the Protocol 2.0 packets (snake_driver.protocol): encode/parse round trips in
-any chunking, byte stuffing, and the CRC against the e-Manual's bitwise definition written here.
 """
-from hypothesis import assume, given, strategies as st
-import pytest
+Properties of the Protocol 2.0 packets (snake_driver.protocol).
 
+Encode/parse round trips in any chunking, byte stuffing, and the CRC against the e-Manual's bitwise
+definition written here.
+"""
+from hypothesis import assume, given
+from hypothesis import strategies as st
+import pytest
 from snake_driver.errors import ProtocolError
-from snake_driver.protocol import (HEADER, INST_STATUS, INST_SYNC_WRITE, PacketParser, crc16,
-                                   decode_sync_write, encode_packet, encode_status, stuff,
-                                   unstuff)
+from snake_driver.protocol import (
+    crc16,
+    decode_sync_write,
+    encode_packet,
+    encode_status,
+    HEADER,
+    INST_STATUS,
+    INST_SYNC_WRITE,
+    PacketParser,
+    stuff,
+    unstuff,
+)
 
 HEADER_PREFIX = b'\xff\xff\xfd'
 
 
 def bitwise_crc16(data):
-    """CRC-16 of the e-Manual: polynomial 0x8005 (x^16 + x^15 + x^2 + 1), initial 0, each byte
-    MSB first, no reflection, no final XOR; one bit at a time, no table."""
+    """
+    CRC-16 of the e-Manual.
+
+    Polynomial 0x8005 (x^16 + x^15 + x^2 + 1), initial 0, each byte MSB first, no reflection, no
+    final XOR; one bit at a time, no table.
+    """
     crc = 0
     for byte in data:
         for bit in range(7, -1, -1):

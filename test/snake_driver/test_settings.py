@@ -1,7 +1,10 @@
-"""The driver's settings (snake_driver.settings): every bad value is refused naming the field and
-the value; only the run-time settings may change while the driver runs."""
-import pytest
+"""
+The driver's settings (snake_driver.settings).
 
+Every bad value is refused naming the field and the value; only the run-time settings may change
+while the driver runs.
+"""
+import pytest
 from snake_driver.errors import SettingsError
 from snake_driver.settings import DriverSettings
 

@@ -3,9 +3,9 @@ import math
 import struct
 
 import pytest
-
 from snake_driver import units
 from snake_driver.errors import UnitConversionError
+
 
 def test_ticks_resolution_and_centre_match_the_x_series():
     # 0.088 deg per tick, 4096 ticks per revolution, 2048 = centre (e-Manual)
