@@ -1,4 +1,5 @@
-"""Bags: the MCAP recorder node, the player and the bag tools (info, plot, rerun, recover).
+"""
+Bags: the MCAP recorder node, the player and the bag tools (info, plot, rerun, recover).
 
 Bags follow rosbag2's conventions exactly (Jazzy, metadata version 9, MCAP storage plugin), so
 ``ros2 bag info/play``, Foxglove and the ``rosbags`` library open them unchanged.

@@ -1,4 +1,5 @@
-"""Time series of this system's topics, extracted from a bag (for ``plot`` and ``rerun``).
+"""
+Time series of this system's topics, extracted from a bag (for ``plot`` and ``rerun``).
 
 Topic names come from the contract (:mod:`msg_schemas.contract`).  Times are the MCAP log
 times [s] relative to the first message of the bag; angles in radians; the head yaw is the
@@ -7,10 +8,9 @@ deserializer (exact, no rclpy needed).
 """
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import quaternion_yaw
+import numpy as np
 from snake_bag.errors import BagReadError
 from snake_bag.reader import BagReader
 
@@ -39,7 +39,7 @@ class RunSeries:
 
 
 def _typestore():
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import get_typestore, Stores
     return get_typestore(Stores.ROS2_JAZZY)
 
 
@@ -105,8 +105,11 @@ def read_run(path):
 
 
 def unwrap_finite(angles):
-    """``np.unwrap`` of the finite entries of ``angles`` [rad]; NaN stays NaN (and does not
-    spread to what follows, as it would through ``np.unwrap``)."""
+    """
+    ``np.unwrap`` of the finite entries of ``angles`` [rad]; NaN stays NaN.
+
+    And does not spread to what follows, as it would through ``np.unwrap``.
+    """
     angles = np.array(angles, dtype=float)
     finite = np.isfinite(angles)
     angles[finite] = np.unwrap(angles[finite])

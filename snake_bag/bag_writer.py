@@ -1,4 +1,5 @@
-"""Writing rosbag2-compatible MCAP bag folders, crash-safely (no rclpy).
+"""
+Writing rosbag2-compatible MCAP bag folders, crash-safely (no rclpy).
 
 A bag is a folder ``<name>/`` holding ``<name>_0.mcap``, ``<name>_1.mcap``, ... (one per split)
 and ``metadata.yaml`` (:mod:`snake_bag.rosbag2_format`).  Each MCAP file has profile ``ros2``,
@@ -27,7 +28,6 @@ import os
 import time
 
 from mcap.writer import Writer as McapWriter
-
 from snake_bag import rosbag2_format as fmt
 from snake_bag.direct_file import DirectFile
 from snake_bag.errors import BagError, BagExistsError, BagWriteError
@@ -58,8 +58,10 @@ class FileStatistics:
 
 
 class BagWriter:
-    """Writes one bag folder.  Not thread-safe: one thread writes (see
-    :class:`snake_bag.queued_writer.QueuedBagWriter`).
+    """
+    Writes one bag folder.
+
+    Not thread-safe: one thread writes (see :class:`snake_bag.queued_writer.QueuedBagWriter`).
 
     ``opener(path) -> file object`` replaces the crash-safe file (tests use it to simulate a full
     disk).
@@ -173,8 +175,11 @@ class BagWriter:
         return topic
 
     def write(self, topic_name, data, log_time_ns, publish_time_ns, sequence=0):
-        """Append one message (CDR bytes as received, any bytes-like object) to the current
-        file; split if due."""
+        """
+        Append one message (CDR bytes as received, any bytes-like object) to the current file.
+
+        Split if due.
+        """
         topic = self.topics.get(topic_name)
         if topic is None:
             raise KeyError(f'topic {topic_name!r} was not added to the bag')

@@ -1,4 +1,5 @@
-"""``snake bag info|play|plot|rerun|recover|reindex``: the bag tools.
+"""
+``snake bag info|play|plot|rerun|recover|reindex``: the bag tools.
 
 Registered in ``snake_cli/main.py`` as ``'bag': 'snake_bag.cli'``.  Heavy imports (rclpy,
 matplotlib) happen inside the tools, so registering them costs little.  A bad input (missing,
@@ -15,9 +16,9 @@ def _error(tool, error, code=2):
 
 
 def run_info(args):
+    from snake_bag.errors import BagError
     from snake_bag.info import info_text
     from snake_bag.reader import BagReader
-    from snake_bag.errors import BagError
     try:
         with BagReader(args.bag) as reader:
             print(info_text(reader))
@@ -27,8 +28,8 @@ def run_info(args):
 
 
 def run_recover(args):
-    from snake_bag.recover import recover_bag
     from snake_bag.errors import BagError
+    from snake_bag.recover import recover_bag
     try:
         results, metadata = recover_bag(args.bag, keep_damaged=not args.discard_damaged)
     except (BagError, OSError) as error:
@@ -47,8 +48,8 @@ def run_recover(args):
 
 
 def run_reindex(args):
-    from snake_bag.recover import reindex
     from snake_bag.errors import BagError
+    from snake_bag.recover import reindex
     try:
         metadata = reindex(args.bag)
     except (BagError, OSError) as error:
@@ -115,7 +116,8 @@ def add_parser(subparsers):
 
 
 def main(argv=None):
-    """``python -m snake_bag.cli TOOL ...``: deprecated, the same as ``snake bag TOOL ...``.
+    """
+    ``python -m snake_bag.cli TOOL ...``: deprecated, the same as ``snake bag TOOL ...``.
 
     Kept for scripts written against an earlier release; it says so on stderr once.  It builds
     its own parser, so that this package does not import the ``snake`` command (the package

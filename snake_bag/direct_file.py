@@ -1,4 +1,5 @@
-"""The crash-safe file the bag writer writes to (no rclpy).
+"""
+The crash-safe file the bag writer writes to (no rclpy).
 
 Every ``write`` goes to the kernel at once (no user-space buffer), so after SIGKILL
 the page cache holds everything written; the file is fsync'ed at most every ``fsync_period``
@@ -20,8 +21,12 @@ import time
 
 
 class DirectFile:
-    """A write-only file object (``write``, ``tell``, ``flush``, ``sync``, ``close``) over a
-    new file ``path`` (``FileExistsError`` if it exists)."""
+    """
+    A write-only file object.
+
+    ``write``, ``tell``, ``flush``, ``sync``, ``close``) over a new file ``path``
+    (``FileExistsError`` if it exists.
+    """
 
     def __init__(self, path, fsync_period):
         self.path = path

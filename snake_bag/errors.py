@@ -1,6 +1,8 @@
-"""The errors of the bag package: one base, :class:`BagError`; every message is meant for the
-user as is (it names the file, option or field and the value), so the tools print it as one
-line instead of a traceback.
+"""
+The errors of the bag package: one base, :class:`BagError`.
+
+Every message is meant for the user as is (it names the file, option or field and the value), so
+the tools print it as one line instead of a traceback.
 
 The errors of options and files that callers caught as ``ValueError`` before this module
 existed (metadata.yaml, recorder options, playback options, rerun parameters) keep

@@ -17,7 +17,7 @@ def _stamp(ns):
 
 
 def info_text(reader):
-    """The report for an open :class:`snake_bag.reader.BagReader`."""
+    """Return the report for an open :class:`snake_bag.reader.BagReader`."""
     files = ', '.join(h.path.rsplit('/', 1)[-1] for h in reader.files)
     lines = [
         f'Files:             {files}',

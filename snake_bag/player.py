@@ -1,4 +1,5 @@
-"""``snake bag play``: publishes a bag's recorded bytes with the recorded timing.
+"""
+``snake bag play``: publishes a bag's recorded bytes with the recorded timing.
 
 Usage::
 
@@ -63,7 +64,7 @@ class PlaybackPlan:
 
 def plan_playback(reader, topics=None, exclude=None, remaps=None, start_offset=0.0,
                   duration=None, rate=1.0):
-    """A :class:`PlaybackPlan` for an open :class:`snake_bag.reader.BagReader`."""
+    """Return a :class:`PlaybackPlan` for an open :class:`snake_bag.reader.BagReader`."""
     if not (rate > 0 and math.isfinite(rate)):
         raise PlaybackError(f'--rate {rate} must be a positive number')
     if start_offset < 0:
@@ -139,9 +140,12 @@ def progress_line(bag_ns, plan, rate, paused, width=30):
 
 
 def feed_messages(reader, plan, out, stop, loop):
-    """Put the plan's messages into the queue ``out``, then ``('end',)`` (``('loop',)`` before
-    each repetition with ``loop``; ``('error', text)`` if the bag cannot be read); returns early
-    once ``stop`` is set.  Runs in a thread of its own."""
+    """
+    Put the plan's messages into the queue ``out``.
+
+    Then ``('end',)`` (``('loop',)`` before each repetition with ``loop``; ``('error', text)`` if
+    the bag cannot be read); returns early once ``stop`` is set.  Runs in a thread of its own.
+    """
     from snake_bag.errors import BagError
 
     def put(item):

@@ -1,4 +1,5 @@
-"""The ROS node of ``snake bag play``: publishes a plan's recorded bytes at their recorded times.
+"""
+The ROS node of ``snake bag play``: publishes a plan's recorded bytes at their recorded times.
 
 Started by :func:`run_player` through :func:`snake_common.node_runtime.run_node`;
 the timing rule, the QoS offered and the pause controls are described in :mod:`snake_bag.player`.
@@ -13,17 +14,23 @@ import sys
 import threading
 import time
 
-from rclpy.node import Node
-from std_srvs.srv import Trigger
-
-from msg_schemas.contract import TOPICS, message_class
+from msg_schemas.contract import message_class, TOPICS
 from msg_schemas.qos import depth_for_rate, profile_from_dict
+from rclpy.node import Node
 from snake_bag import rosbag2_format as fmt
 from snake_bag.errors import BagError, PlaybackError
-from snake_bag.player import (SPIN_WINDOW, KeyReader, Timeline, feed_messages, parse_remaps,
-                              plan_playback, progress_line)
+from snake_bag.player import (
+    feed_messages,
+    KeyReader,
+    parse_remaps,
+    plan_playback,
+    progress_line,
+    SPIN_WINDOW,
+    Timeline,
+)
 from snake_bag.reader import BagReader
 from snake_common.node_runtime import run_node
+from std_srvs.srv import Trigger
 
 NODE_NAME = 'player'
 #: Longest sleep of one step [s]: how late a signal, a pause or a subscriber is noticed.
@@ -38,9 +45,13 @@ def offered_qos(info):
 
 
 class PlayerNode(Node):
-    """Publishes ``plan`` (a :class:`snake_bag.player.PlaybackPlan` of the open ``reader``) with
-    the parsed ``options`` of ``snake bag play``; hooks of ``run_node``: ``on_start``,
-    ``spin_step``, ``finished``, ``on_shutdown``, ``exit_code`` (1 if the bag cannot be read)."""
+    """
+    Publishes ``plan``.
+
+    A :class:`snake_bag.player.PlaybackPlan` of the open ``reader``) with the parsed ``options`` of
+    ``snake bag play``; hooks of ``run_node``: ``on_start``, ``spin_step``, ``finished``,
+    ``on_shutdown``, ``exit_code`` (1 if the bag cannot be read.
+    """
 
     def __init__(self, reader, plan, options):
         super().__init__(NODE_NAME)
@@ -107,7 +118,7 @@ class PlayerNode(Node):
         self._subscribers_deadline = time.monotonic() + (self.options.wait_for_subscribers or 0.0)
 
     def finished(self):
-        """The end of the plan (or an unreadable bag) was reached."""
+        """Return the end of the plan (or an unreadable bag) was reached."""
         return self._end_reached
 
     def spin_step(self):
@@ -151,8 +162,11 @@ class PlayerNode(Node):
         self._playing = True
 
     def _play_step(self):
-        """Take the next item, or wait (at most :data:`MAX_STEP_SLEEP`) until it is due, or
-        publish it."""
+        """
+        Take the next item, or wait (at most :data:`MAX_STEP_SLEEP`) until it is due.
+
+        Or publish it.
+        """
         if self._pending is None:
             try:
                 self._pending = self._messages.get(timeout=MAX_STEP_SLEEP)
@@ -183,8 +197,12 @@ class PlayerNode(Node):
         self._pending = None
 
     def _due(self, target):
-        """True at wall time ``target`` [s]; before it, run :meth:`_tick` and sleep towards the
-        earlier of ``target`` and the next clock tick (spinning the last :data:`SPIN_WINDOW`)."""
+        """
+        Return True at wall time ``target`` [s].
+
+        Before it, run :meth:`_tick` and sleep towards the earlier of ``target`` and the next clock
+        tick (spinning the last :data:`SPIN_WINDOW`).
+        """
         if target - time.monotonic() <= 0:
             return True
         next_tick = self._tick()
@@ -215,7 +233,8 @@ class PlayerNode(Node):
 
 
 def run_player(args):
-    """Play per the parsed ``args`` (:func:`snake_bag.player.add_arguments`); returns the exit code.
+    """
+    Play per the parsed ``args`` (:func:`snake_bag.player.add_arguments`); returns the exit code.
 
     Exit codes: 0 at the end of the bag or after SIGINT/SIGTERM, 1 if the bag cannot be read
     while playing, 2 for a bad option or file (before ROS starts).

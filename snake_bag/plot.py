@@ -1,4 +1,5 @@
-"""``snake bag plot``: the paper-style time responses of a run, from any bag of this system.
+"""
+``snake bag plot``: the paper-style time responses of a run, from any bag of this system.
 
 Panels (as the paper's figures): x_h, y_h, theta_h; the joint angles; both normalized
 manipulabilities; the inputs u.  Head pose and joints come from the contract topics
@@ -39,8 +40,8 @@ def manipulabilities(run, times, robot_reference=None, notes=None):
     nan = np.full(len(times), np.nan)
     if run.head_pose is None or run.joints is None:
         return nan, nan.copy()
-    from snake_control.cost import manipulabilities as measures
     from snake_common.config import ConfigError
+    from snake_control.cost import manipulabilities as measures
     from snake_control.errors import RobotDescriptionError
     try:
         robot = _robot_for(run.joints.values.shape[1], robot_reference)

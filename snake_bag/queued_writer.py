@@ -6,7 +6,8 @@ from snake_bag.errors import BagError
 
 
 class QueuedBagWriter:
-    """A :class:`snake_bag.bag_writer.BagWriter` fed through a queue by a writer thread.
+    """
+    A :class:`snake_bag.bag_writer.BagWriter` fed through a queue by a writer thread.
 
     The subscription callbacks only append to the queue (cheap, never blocks on the disk); the
     thread writes, closes chunks on time and stops at the first write error, which
@@ -100,7 +101,11 @@ class QueuedBagWriter:
                 self.on_error(message)
 
     def close(self, timeout=30.0):
-        """Write what is queued, finish the bag; returns :attr:`error` (None when all went well)."""
+        """
+        Write what is queued, finish the bag; returns :attr:`error`.
+
+        None when all went well.
+        """
         self._stop = True
         self._wake.set()
         self._thread.join(timeout)

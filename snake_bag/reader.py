@@ -1,4 +1,5 @@
-"""Reading bags: a rosbag2 folder (metadata.yaml + MCAP files) or a single ``.mcap`` (no rclpy).
+"""
+Reading bags: a rosbag2 folder (metadata.yaml + MCAP files) or a single ``.mcap`` (no rclpy).
 
 Every failure caused by the input (missing path, not MCAP, truncated, corrupt chunk, malformed
 metadata) raises :class:`BagReadError` with a message naming the file and what is wrong, so
@@ -53,8 +54,12 @@ class BagMessage:
 
 
 def describe_error(error):
-    """The text of ``error`` for a user: a :class:`BagError`'s message as is, else prefixed
-    with the exception's type (a library's message alone is often unclear)."""
+    """
+    Return the text of ``error`` for a user.
+
+    A :class:`BagError`'s message as is, else prefixed with the exception's type (a library's
+    message alone is often unclear).
+    """
     text = str(error) or type(error).__name__
     return f'{type(error).__name__}: {text}' if not isinstance(error, BagError) else text
 
@@ -101,7 +106,7 @@ def _bag_files(path):
 
 
 def mcap_files_in_folder(folder):
-    """The ``*.mcap`` of ``folder`` in split order (``<name>_<index>.mcap`` by index)."""
+    """Return the ``*.mcap`` of ``folder`` in split order (``<name>_<index>.mcap`` by index)."""
     def index(path):
         match = re.search(r'_(\d+)\.mcap$', os.path.basename(path))
         return (int(match.group(1)) if match else 1 << 30, os.path.basename(path))
@@ -222,8 +227,12 @@ class BagReader:
 
     @staticmethod
     def _channel_spans(handle):
-        """Per channel (first, last) log time, from the message indexes of the first and last
-        chunk holding it (exact; falls back to the chunk bounds if an index is unreadable)."""
+        """
+        Per channel (first, last) log time.
+
+        From the message indexes of the first and last chunk holding it (exact; falls back to the
+        chunk bounds if an index is unreadable).
+        """
         from mcap.data_stream import ReadDataStream
         from mcap.records import MessageIndex
         first_chunk, last_chunk = {}, {}
@@ -293,7 +302,8 @@ class BagReader:
 
 
 def decode_cdr(type_name, data):
-    """Deserialize CDR ``data`` of ``type_name`` with the installed message class (rclpy).
+    """
+    Deserialize CDR ``data`` of ``type_name`` with the installed message class (rclpy).
 
     Raises :class:`BagReadError` if the type is unknown here or the bytes do not decode.
     """

@@ -1,4 +1,5 @@
-"""The recorder's logic without ROS: options, topic selection, queue depths, statistics.
+"""
+The recorder's logic without ROS: options, topic selection, queue depths, statistics.
 
 :mod:`snake_bag.recorder_node` wires these to rclpy.  Topic selection follows
 ``ros2 bag record``: with neither ``topics`` nor ``regex`` every topic is recorded (``-a``),
@@ -22,7 +23,8 @@ STORAGE_OPTIONS = ('compression', 'chunk_size', 'max_bag_size', 'max_bag_duratio
 
 @dataclass
 class RecorderConfig:
-    """Options of the recorder (ROS parameters of the same names; config/recorder.yaml).
+    """
+    Options of the recorder (ROS parameters of the same names; config/recorder.yaml).
 
     Sizes in bytes, durations in seconds.  Subscription history depths
     (:func:`queue_depth_for`): topics of the contract get ``queue_seconds`` of their nominal
@@ -77,7 +79,11 @@ class RecorderConfig:
         return self
 
     def writer_options(self):
-        """The :class:`WriterOptions` of these storage options (each as the writer's type)."""
+        """
+        Return the :class:`WriterOptions` of these storage options.
+
+        Each as the writer's type.
+        """
         return WriterOptions(**{name: type(getattr(WriterOptions, name))(getattr(self, name))
                                 for name in STORAGE_OPTIONS})
 
@@ -132,7 +138,8 @@ FIXED_AFTER_START = ('output', 'compression', 'chunk_size', 'max_bag_size', 'max
 
 
 def config_from_parameters(values):
-    """A validated :class:`RecorderConfig` from parameter values (name -> value).
+    """
+    Return a validated :class:`RecorderConfig` from parameter values (name -> value).
 
     A string-array parameter may be ``None`` (rclpy's unset empty array) or hold empty strings
     (``topics:=['']`` on a command line): both mean no entry.
@@ -152,7 +159,7 @@ def config_from_parameters(values):
 
 
 def is_hidden_topic(name):
-    """A topic with a name token starting with ``_`` (rcl's hidden-topic rule)."""
+    """Return a topic with a name token starting with ``_`` (rcl's hidden-topic rule)."""
     return any(token.startswith('_') for token in name.split('/') if token)
 
 
@@ -199,7 +206,8 @@ LARGE_MESSAGE_TYPES = frozenset({
 
 
 def queue_depth_for(topic_name, config, contract_topics, type_name=None):
-    """Subscription history depth for ``topic_name`` (of type ``type_name``).
+    """
+    Subscription history depth for ``topic_name`` (of type ``type_name``).
 
     Contract topics (in any namespace): ``queue_seconds`` of the contract rate (at least the contract depth and
     ``min_queue_depth``).  Small-message topics get at least ``queue_depth`` whatever their rate
@@ -234,7 +242,8 @@ class TopicStatistics:
     _last_sequence: int = None
 
     def observe(self, size, sequence, single_publisher):
-        """Count a received message; a jump in the publisher's sequence number is a drop.
+        """
+        Count a received message; a jump in the publisher's sequence number is a drop.
 
         Sequence numbers are per publisher, so gaps are only counted while the topic has
         exactly one publisher; a smaller number (publisher restarted) starts over.
@@ -258,7 +267,7 @@ class TopicStatistics:
 
 
 def statistics_table(stats, written_counts, bytes_written=None):
-    """A text table of the per-topic counters (shown when the recorder exits)."""
+    """Return a text table of the per-topic counters (shown when the recorder exits)."""
     rows = [('topic', 'type', 'received', 'written', 'dropped', 'MB')]
     for name in sorted(stats):
         s = stats[name]

@@ -1,4 +1,5 @@
-"""``recorder_node``: records topics of the graph to a rosbag2-compatible MCAP bag.
+"""
+``recorder_node``: records topics of the graph to a rosbag2-compatible MCAP bag.
 
 Run::
 
@@ -29,24 +30,31 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from msg_schemas.contract import message_class, TOPICS
+from msg_schemas.definitions import DefinitionCache
+from msg_schemas.errors import DefinitionError
+from msg_schemas.qos import profile_from_dict, profile_to_dict, qos_profile_dict
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
 from rclpy.exceptions import InvalidHandle, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from msg_schemas.contract import TOPICS, message_class
-from msg_schemas.definitions import DefinitionCache
-from msg_schemas.errors import DefinitionError
-from msg_schemas.qos import profile_from_dict, profile_to_dict, qos_profile_dict
 from snake_bag import rosbag2_format as fmt
-from snake_bag.recorder import (FIXED_AFTER_START, PARAMETERS, RecorderConfig,
-                                RecorderConfigError, TopicSelector, TopicStatistics,
-                                config_from_parameters, queue_depth_for, statistics_table)
 from snake_bag.bag_writer import BagWriter
 from snake_bag.errors import BagError
 from snake_bag.queued_writer import QueuedBagWriter
+from snake_bag.recorder import (
+    config_from_parameters,
+    FIXED_AFTER_START,
+    PARAMETERS,
+    queue_depth_for,
+    RecorderConfig,
+    RecorderConfigError,
+    statistics_table,
+    TopicSelector,
+    TopicStatistics,
+)
 from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor, status_name_prefix
 
@@ -57,9 +65,13 @@ _KINDS = {'str': 'string', 'int': 'integer', 'float': 'double', 'bool': 'bool',
 
 
 class TakenByTheRecorder(CallbackGroup):
-    """Callback group of the recorded topics: the executor never runs their subscriptions or
-    event handlers; :meth:`RecorderNode.drain` takes their messages in batches and
-    :meth:`RecorderNode.poll_events` their events (why: docs/runtime.md, section 4)."""
+    """
+    Callback group of the recorded topics.
+
+    The executor never runs their subscriptions or event handlers; :meth:`RecorderNode.drain` takes
+    their messages in batches and :meth:`RecorderNode.poll_events` their events (why:
+    docs/runtime.md, section 4).
+    """
 
     def can_execute(self, entity):
         return False
@@ -309,15 +321,18 @@ class RecorderNode(Node):
 
     # -- the run loop (hooks of snake_common.node_runtime.run_node) ---------------------
     def spin_step(self):
-        """Timers (discovery, diagnostics) through the executor; recorded messages in batches
-        every ``drain_period``."""
+        """
+        Timers (discovery, diagnostics) through the executor.
+
+        Recorded messages in batches every ``drain_period``.
+        """
         self.executor.spin_once(timeout_sec=max(0.0, self._next_drain - time.monotonic()))
         if time.monotonic() >= self._next_drain:
             self.drain()
             self._next_drain = time.monotonic() + self.config.drain_period
 
     def finished(self):
-        """A write failure ends the recording."""
+        """Return a write failure ends the recording."""
         return self.stop_requested.is_set()
 
     def on_shutdown(self):

@@ -1,4 +1,5 @@
-"""Recovering bags after SIGKILL or power loss, and rebuilding metadata.yaml (no rclpy).
+"""
+Recovering bags after SIGKILL or power loss, and rebuilding metadata.yaml (no rclpy).
 
 An MCAP file whose writer died has a valid start (magic, header, schemas, channels, complete
 chunks with their message indexes) followed by a cut-off record and no summary.  Recovery reads
@@ -16,7 +17,7 @@ import os
 
 from snake_bag import rosbag2_format as fmt
 from snake_bag.errors import BagReadError, MetadataError, TruncatedBagError
-from snake_bag.reader import McapFile, check_mcap_magic, describe_error, mcap_files_in_folder
+from snake_bag.reader import check_mcap_magic, describe_error, mcap_files_in_folder, McapFile
 from snake_bag.writer_options import COMPRESSIONS, LIBRARY
 
 
@@ -34,7 +35,8 @@ class FileRecovery:
 
 
 def scan_complete_chunks(path):
-    """Records of the readable prefix of ``path``.
+    """
+    Records of the readable prefix of ``path``.
 
     Returns ``(header, schemas {id: Schema}, channels {id: Channel}, items, end_offset, reason)``
     where ``items`` is the file-order list of ``('chunk', [records])`` / ``('message', Message)``
@@ -42,9 +44,8 @@ def scan_complete_chunks(path):
     record and ``reason`` why the scan stopped ('' at a proper end of file).
     """
     from mcap.exceptions import McapError
-    from mcap.records import (Channel, Chunk, DataEnd, Footer, Header, Message, Metadata,
-                              Schema)
-    from mcap.stream_reader import StreamReader, breakup_chunk
+    from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
+    from mcap.stream_reader import breakup_chunk, StreamReader
 
     check_mcap_magic(path)
     header, schemas, channels, items = None, {}, {}, []
@@ -94,7 +95,7 @@ def scan_complete_chunks(path):
 
 
 def _chunk_compression(path):
-    """The compression of the first chunk of ``path`` ('zstd', 'lz4' or 'none')."""
+    """Return the compression of the first chunk of ``path`` ('zstd', 'lz4' or 'none')."""
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
     try:
@@ -241,7 +242,11 @@ def _file_summary(path):
 
 
 def rebuild_metadata(folder, files):
-    """The BagMetadata map of ``folder`` from its complete MCAP ``files`` (in split order)."""
+    """
+    Return the BagMetadata map of ``folder`` from its complete MCAP ``files``.
+
+    In split order.
+    """
     topics, file_infos = {}, []
     start = end = None
     total = 0
@@ -278,7 +283,8 @@ def reindex(folder):
 
 
 def recover_bag(path, keep_damaged=True):
-    """Recover every MCAP file of a bag folder (or one .mcap) and rebuild metadata.yaml.
+    """
+    Recover every MCAP file of a bag folder (or one .mcap) and rebuild metadata.yaml.
 
     Returns ``(results [FileRecovery], metadata map or None for a single file)``.
     """

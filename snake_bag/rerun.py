@@ -1,4 +1,5 @@
-"""``snake bag rerun``: offline what-if tuning on recorded data.
+"""
+``snake bag rerun``: offline what-if tuning on recorded data.
 
 The bag's recorded head pose (contract topic ``head_pose``: x, y and the yaw of the quaternion)
 and joint states (``joint_states``) are fed, tick by tick at the params' ``control_rate``,
@@ -20,20 +21,22 @@ import os
 import sys
 
 import numpy as np
-
 from snake_bag.errors import RerunError
 
 RERUN_PREFIX = '/rerun'
 
 
 def warn_on_stderr(text):
-    """A warning of ``snake bag rerun`` (e.g. a deprecated parameter name), on stderr."""
+    """Return a warning of ``snake bag rerun`` (e.g. a deprecated parameter name), on stderr."""
     print(f'snake bag rerun: warning: {text}', file=sys.stderr)
 
 
 def build_controller(params_path, warn=warn_on_stderr):
-    """``(ControllerParams, ControllerCore)`` from a controller params YAML; ``warn(text)``
-    reports a deprecated parameter name."""
+    """
+    ``(ControllerParams, ControllerCore)`` from a controller params YAML.
+
+    ``warn(text)`` reports a deprecated parameter name.
+    """
     from snake_control.controller_core import ControllerCore
     from snake_control.controller_params import load_params_file
     try:
@@ -95,13 +98,13 @@ def rerun(bag, params_path, out_folder):
 
 
 def _write_bag(bag, out_folder, params, run, rows):
-    from rosbags.typesys import Stores, get_typestore
     from msg_schemas.contract import TOPICS
     from msg_schemas.definitions import DefinitionCache
-    from snake_control.controller_core import null_space_share, passive_reference_names
-    from snake_bag.reader import BagReader
+    from rosbags.typesys import get_typestore, Stores
     from snake_bag.bag_writer import BagWriter
+    from snake_bag.reader import BagReader
     from snake_bag.writer_options import WriterOptions
+    from snake_control.controller_core import null_space_share, passive_reference_names
 
     store = get_typestore(Stores.ROS2_JAZZY)
     types = store.types

@@ -1,4 +1,5 @@
-"""rosbag2's on-disk conventions (Jazzy, metadata version 9), without rclpy.
+"""
+rosbag2's on-disk conventions (Jazzy, metadata version 9), without rclpy.
 
 What is reproduced here, from ``rosbag2_storage`` (``yaml.hpp``, ``qos.cpp``,
 ``metadata_io.cpp``) and ``rosbag2_storage_mcap`` (``mcap_storage.cpp``):
@@ -116,7 +117,8 @@ def dump_yaml(value):
 # QoS
 
 def parse_qos_profiles(value):
-    """Offered QoS profiles (list of dicts or a YAML string of one) -> normalized dicts.
+    """
+    Offered QoS profiles (list of dicts or a YAML string of one) -> normalized dicts.
 
     Accepts version 9 (names) and version <= 8 (integers, as a YAML string) entries.
     """
@@ -144,12 +146,17 @@ def parse_qos_profiles(value):
 
 
 def channel_qos_metadata(profiles):
-    """The MCAP channel metadata value ``offered_qos_profiles`` (``YAML::Dump`` of the list)."""
+    """
+    Return the MCAP channel metadata value ``offered_qos_profiles``.
+
+    ``YAML::Dump`` of the list.
+    """
     return dump_yaml(list(profiles))
 
 
 def adapt_request_to_offers(profiles):
-    """(reliability, durability) a recorder requests to match every publisher (qos.cpp).
+    """
+    (reliability, durability) a recorder requests to match every publisher (qos.cpp).
 
     Reliable only if every publisher is reliable; transient-local only if every publisher is.
     """
@@ -162,8 +169,12 @@ def adapt_request_to_offers(profiles):
 
 
 def adapt_offer_to_recorded_offers(profiles):
-    """The profile a player offers (qos.cpp): the recorded one if all publishers agreed on the
-    policies that affect compatibility, else the default (reliable, volatile)."""
+    """
+    Return the profile a player offers (qos.cpp).
+
+    The recorded one if all publishers agreed on the policies that affect compatibility, else the
+    default (reliable, volatile).
+    """
     if not profiles:
         return qos_profile_dict()
     keys = ('reliability', 'durability', 'deadline', 'liveliness', 'liveliness_lease_duration')
@@ -204,7 +215,7 @@ def topic_information(name, type_name, offered_qos_profiles, type_description_ha
 
 def bag_metadata(starting_time_ns, duration_ns, message_count, topics, files,
                  custom_data=None, ros_distro=ROS_DISTRO):
-    """The BagMetadata map (what goes under ``rosbag2_bagfile_information``)."""
+    """Return the BagMetadata map (what goes under ``rosbag2_bagfile_information``)."""
     return {
         'version': METADATA_VERSION,
         'storage_identifier': STORAGE_IDENTIFIER,
@@ -222,7 +233,7 @@ def bag_metadata(starting_time_ns, duration_ns, message_count, topics, files,
 
 
 def metadata_yaml_text(metadata):
-    """The text of metadata.yaml for a BagMetadata map."""
+    """Return the text of metadata.yaml for a BagMetadata map."""
     return dump_yaml({'rosbag2_bagfile_information': metadata})
 
 
@@ -239,7 +250,11 @@ def write_metadata_yaml(folder, metadata):
 
 
 def read_metadata_yaml(folder):
-    """The BagMetadata map of ``folder/metadata.yaml``; :class:`MetadataError` if malformed."""
+    """
+    Return the BagMetadata map of ``folder/metadata.yaml``.
+
+    :class:`MetadataError` if malformed.
+    """
     import yaml
     path = os.path.join(folder, METADATA_FILENAME)
     try:

@@ -1,4 +1,5 @@
-"""The bag writer's storage options (no rclpy); the recorder's parameters map onto these.
+"""
+The bag writer's storage options (no rclpy); the recorder's parameters map onto these.
 
 >>> WriterOptions(compression='zstd').validate().chunk_size == DEFAULT_CHUNK_SIZE
 True
@@ -22,7 +23,8 @@ LIBRARY = 'redundant_snake snake_bag (python mcap)'
 
 @dataclass
 class WriterOptions:
-    """Storage options.
+    """
+    Storage options.
 
     ``max_bag_size`` [bytes] and ``max_bag_duration`` [s] split the bag (0 = never);
     ``max_chunk_duration`` [s] closes a chunk that holds messages that long;

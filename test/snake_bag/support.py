@@ -1,9 +1,8 @@
 """Synthetic bags for the snake_bag tests: exact CDR from rosbags' serializer (no rclpy)."""
-import numpy as np
-from rosbags.typesys import Stores, get_typestore
-
 from msg_schemas.definitions import message_definition, type_description_hash
 from msg_schemas.qos import qos_profile_dict
+import numpy as np
+from rosbags.typesys import get_typestore, Stores
 from snake_bag.bag_writer import BagWriter
 from snake_bag.writer_options import WriterOptions
 
@@ -45,7 +44,8 @@ def add_topic(writer, name, type_name, durability='volatile'):
 
 def write_sample_bag(folder, options=None, joint_topic='/js', pose_topic='/pose', count=200,
                      period_ns=5_000_000, seed=0):
-    """A bag with JointState every ~period (jittered) and a PoseStamped every 4th step.
+    """
+    Return a bag with JointState every ~period (jittered) and a PoseStamped every 4th step.
 
     Returns the list of (topic, log_time_ns, data) in log-time order.
     """
@@ -117,7 +117,7 @@ def messages_of_complete_chunks(path):
     :class:`mcap.exceptions.EndOfFile`; any other error (a corrupt chunk, a bad CRC) is raised."""
     from mcap.exceptions import EndOfFile
     from mcap.records import Channel, Chunk, Message
-    from mcap.stream_reader import StreamReader, breakup_chunk
+    from mcap.stream_reader import breakup_chunk, StreamReader
     channels, messages = {}, []
     with open(path, 'rb') as handle:
         try:

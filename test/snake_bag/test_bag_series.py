@@ -1,6 +1,5 @@
 """Time series of a run from a bag: angle unwrapping."""
 import numpy as np
-
 from snake_bag.bag_series import unwrap_finite
 
 

@@ -1,14 +1,22 @@
-"""Bags we write are read back identically by rosbags (AnyReader), mcap_ros2 and our reader;
-splits, the rosbag2 records, and the write errors."""
-from pathlib import Path
+"""
+Bags we write are read back identically by rosbags (AnyReader), mcap_ros2 and our reader.
 
-import pytest
+Splits, the rosbag2 records, and the write errors.
+"""
+from pathlib import Path
+from test.snake_bag.support import (
+    add_topic,
+    joint_state_cdr,
+    messages_of_complete_chunks,
+    STORE,
+    T0,
+    write_sample_bag,
+)
+
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+import pytest
 from rosbags.highlevel import AnyReader
-
-from test.snake_bag.support import (STORE, T0, add_topic, joint_state_cdr,
-                                    messages_of_complete_chunks, write_sample_bag)
 from snake_bag import rosbag2_format as fmt
 from snake_bag.bag_writer import BagWriter
 from snake_bag.errors import BagExistsError, BagWriteError

@@ -1,11 +1,10 @@
 """info, plot, reindex on bags of this system (rerun: test_rerun.py)."""
 import subprocess
 import sys
-
-import pytest
-
 from test.snake_bag.support import write_sample_bag, write_system_bag
+
 from msg_schemas.contract import TOPICS
+import pytest
 
 
 def snake_bag(ros_env, repo_root, *args):

@@ -2,7 +2,6 @@
 import os
 
 import pytest
-
 from snake_bag.direct_file import DirectFile
 
 

@@ -1,5 +1,9 @@
-"""One base for the bag errors: every exception class the package defines derives from
-BagError, so a tool that catches BagError prints one line for any of them."""
+"""
+One base for the bag errors.
+
+Every exception class the package defines derives from BagError, so a tool that catches BagError
+prints one line for any of them.
+"""
 import importlib
 import inspect
 import pkgutil

@@ -1,20 +1,22 @@
-"""The player: same messages and order, none ahead of its own /clock (at --rate 1 and 2), topic
-filters and remapping, /clock for use_sim_time nodes; clear errors of every tool on bad files; the
-timeline (fake clock) and the remap syntax.  How closely it keeps the recorded intervals in wall
-time is a benchmark (bench/bench_player.py), not a test."""
+"""
+The player: same messages and order, none ahead of its own /clock (at --rate 1 and 2).
+
+Topic filters and remapping, /clock for use_sim_time nodes; clear errors of every tool on bad
+files; the timeline (fake clock) and the remap syntax.  How closely it keeps the recorded intervals
+in wall time is a benchmark (bench/bench_player.py), not a test.
+"""
 import signal
 import subprocess
 import sys
+from test.snake_bag.support import write_sample_bag
+from test.support import RosTestNode
 
+from msg_schemas.contract import TOPICS
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-
-from msg_schemas.contract import TOPICS
 from snake_bag.errors import PlaybackError
-from snake_bag.player import Timeline, parse_remaps
-from test.snake_bag.support import write_sample_bag
-from test.support import RosTestNode
+from snake_bag.player import parse_remaps, Timeline
 
 
 @pytest.fixture(scope='module')
@@ -26,7 +28,7 @@ def sample_bag(tmp_path_factory):
 
 @pytest.fixture
 def subscriber():
-    """The test's node (use_sim_time); its subscriptions fill only while it is spun."""
+    """Return the test's node (use_sim_time); its subscriptions fill only while it is spun."""
     with RosTestNode('player_test_subscriber',
                      parameter_overrides=[Parameter('use_sim_time', value=True)]) as ros:
         yield ros
@@ -58,10 +60,14 @@ def clock_times(raw_clock):
 
 
 def early_messages(received, clock, tolerance_ns):
-    """Messages sent before their time: a ``/clock`` message sent after message ``i`` (by the
-    player's own wall clock, the DDS source timestamps) carrying a bag time before message
-    ``i``'s log time.  ``received``: ``(sent, log_time)`` pairs; ``clock``: ``(sent, bag_time)``.
-    Lateness (a stall) cannot produce one; only publishing ahead of the timeline can."""
+    """
+    Messages sent before their time.
+
+    A ``/clock`` message sent after message ``i`` (by the player's own wall clock, the DDS source
+    timestamps) carrying a bag time before message ``i``'s log time.  ``received``: ``(sent,
+    log_time)`` pairs; ``clock``: ``(sent, bag_time)``. Lateness (a stall) cannot produce one; only
+    publishing ahead of the timeline can.
+    """
     early = []
     for sent, log_time in received:
         later_clock = [bag for clock_sent, bag in clock if clock_sent > sent]

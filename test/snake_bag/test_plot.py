@@ -1,9 +1,11 @@
-"""``snake bag plot``'s robot look-up: ``--robot`` follows the name-or-path rule, else the shipped
-robot with the bag's joint count."""
-import pytest
+"""
+``snake bag plot``'s robot look-up.
 
+``--robot`` follows the name-or-path rule, else the shipped robot with the bag's joint count.
+"""
+import pytest
 from snake_bag.plot import _robot_for
-from snake_common.config import ConfigError, config_path
+from snake_common.config import config_path, ConfigError
 
 
 def test_the_robot_is_the_one_named_or_the_shipped_one_with_that_many_joints():

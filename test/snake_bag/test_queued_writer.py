@@ -1,9 +1,9 @@
 """The queued writer: everything queued is written, backlogs beyond the bound are counted."""
 import os
-import threading
-
 from test.snake_bag.support import add_topic, joint_state_cdr
 from test.support import wait_for
+import threading
+
 from snake_bag.bag_writer import BagWriter
 from snake_bag.queued_writer import QueuedBagWriter
 from snake_bag.reader import BagReader

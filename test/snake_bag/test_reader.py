@@ -1,7 +1,7 @@
 """The reader's errors name the file and what is wrong."""
-import pytest
-
 from test.snake_bag.support import write_sample_bag
+
+import pytest
 from snake_bag.errors import BagReadError
 from snake_bag.reader import BagReader
 

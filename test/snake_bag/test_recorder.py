@@ -1,10 +1,16 @@
 """The recorder's logic without ROS: options, topic selection, subscription depths, statistics."""
-import pytest
-
 from msg_schemas.contract import TOPICS
+import pytest
 from snake_bag.errors import RecorderConfigError
-from snake_bag.recorder import (LARGE_MESSAGE_TYPES, PARAMETERS, RecorderConfig, TopicSelector,
-                                TopicStatistics, config_from_parameters, queue_depth_for)
+from snake_bag.recorder import (
+    config_from_parameters,
+    LARGE_MESSAGE_TYPES,
+    PARAMETERS,
+    queue_depth_for,
+    RecorderConfig,
+    TopicSelector,
+    TopicStatistics,
+)
 
 
 def test_small_message_topics_get_queue_depth_whatever_their_nominal_rate():

@@ -1,32 +1,38 @@
-"""The recorder node against real publishers: exact bytes and counts, latched and late topics,
-graceful SIGINT, SIGKILL + recovery, clear errors for unwritable output, exit code 1 when
-writing fails during the recording."""
+"""
+The recorder node against real publishers.
+
+Exact bytes and counts, latched and late topics, graceful SIGINT, SIGKILL + recovery, clear errors
+for unwritable output, exit code 1 when writing fails during the recording.
+"""
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
-import threading
-import time
-from pathlib import Path
-
-import pytest
-import rclpy
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.highlevel import AnyReader
-
-from snake_bag.errors import TruncatedBagError
-from snake_bag.reader import BagReader
 from test.snake_bag.support import messages_of_complete_chunks
 from test.support import RosTestNode, wait_for
+import threading
+import time
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+import rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from snake_bag.errors import TruncatedBagError
+from snake_bag.reader import BagReader
 
 
 @pytest.fixture
 def ros():
-    """The test's node: publishing and graph counts need no spinning, its reference
-    subscriptions fill while it is spun (``ros.spin_until``)."""
+    """
+    Return the test's node.
+
+    Publishing and graph counts need no spinning, its reference subscriptions fill while it is spun
+    (``ros.spin_until``).
+    """
     with RosTestNode('recorder_test_publisher') as test_node:
         yield test_node
 
@@ -56,9 +62,13 @@ class Reference:
 
 
 def wire_form(data):
-    """The bytes another process receives: Fast DDS pads the serialized payload to a multiple
-    of 4 bytes on the wire, while a subscriber in the publisher's own process (the references
-    here) gets it unpadded through intra-process delivery."""
+    """
+    Return the bytes another process receives.
+
+    Fast DDS pads the serialized payload to a multiple of 4 bytes on the wire, while a subscriber
+    in the publisher's own process (the references here) gets it unpadded through intra-process
+    delivery.
+    """
     return data + b'\0' * (-len(data) % 4)
 
 

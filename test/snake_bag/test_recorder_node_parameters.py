@@ -1,20 +1,21 @@
-"""Every live parameter of recorder_node, set through its SetParameters service from another node:
-a good value changes which topics it records, how often it discovers, drains and reports; a bad
-value is refused with a reason naming the parameter; the storage parameters (fixed once the bag
-is open, not read-only in their descriptors) are refused with the bag named.  The parameters
-are listed from the running node (:func:`test_every_live_parameter_has_a_case`).
+"""
+Every live parameter of recorder_node, set through its SetParameters service from another node.
+
+A good value changes which topics it records, how often it discovers, drains and reports; a bad
+value is refused with a reason naming the parameter; the storage parameters (fixed once the bag is
+open, not read-only in their descriptors) are refused with the bag named.  The parameters are
+listed from the running node (:func:`test_every_live_parameter_has_a_case`).
 
 The recorder starts with periods of 30 s for discovery and diagnostics: what the tests see
 within their 10 s waits comes from a changed period, or from a discovery pass the test runs
 itself (:meth:`Recorder.discover`, what the timer would run).
 """
+from test.live_parameters import assert_refused_naming, LiveParameterHarness
 import time
 
+from msg_schemas.contract import TOPICS
 import pytest
 import yaml
-
-from msg_schemas.contract import TOPICS
-from test.live_parameters import LiveParameterHarness, assert_refused_naming
 
 START = {'topics': ['/live/never'], 'regex': '/live/base_.*', 'exclude_topics': [''],
          'exclude_regex': '', 'include_hidden_topics': False, 'discovery_period': 30.0,
@@ -35,7 +36,7 @@ class Recorder:
         return self.harness.node
 
     def publish_on(self, name):
-        """A publisher on ``name`` (std_msgs/String), seen in the recorder's graph."""
+        """Return a publisher on ``name`` (std_msgs/String), seen in the recorder's graph."""
         from std_msgs.msg import String
         self.publishers[name] = self.harness.client.create_publisher(String, name, 10)
         self.harness.spin_until(

@@ -1,18 +1,20 @@
-"""snake bag rerun: the recorded gains reproduce the recorded commands; the params file is read as
-the controller node reads it."""
+"""
+snake bag rerun: the recorded gains reproduce the recorded commands.
+
+The params file is read as the controller node reads it.
+"""
 import subprocess
 import sys
-
-import numpy as np
-import pytest
-import yaml
-
-from msg_schemas.contract import TOPICS
-from snake_bag.reader import BagReader
-from snake_bag.errors import RerunError
-from snake_bag.rerun import build_controller, rerun
 from test.snake_bag.support import STORE, write_system_bag
 from test.snake_control.support import controller_node_in_process
+
+from msg_schemas.contract import TOPICS
+import numpy as np
+import pytest
+from snake_bag.errors import RerunError
+from snake_bag.reader import BagReader
+from snake_bag.rerun import build_controller, rerun
+import yaml
 
 
 def snake_bag(ros_env, repo_root, *args):

@@ -1,7 +1,6 @@
 """metadata.yaml and QoS exactly in rosbag2's (Jazzy, version 9) form."""
-import pytest
-
 from msg_schemas.qos import INFINITE_NSEC, INFINITE_SEC, qos_profile_dict
+import pytest
 from snake_bag import rosbag2_format as fmt
 
 # metadata.yaml written by `ros2 bag record` on Jazzy (mcap storage), verbatim.

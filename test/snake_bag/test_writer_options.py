@@ -1,6 +1,5 @@
 """A bad storage option is refused with a message naming the option and the value."""
 import pytest
-
 from snake_bag.writer_options import WriterOptions
 
 
