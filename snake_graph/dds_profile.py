@@ -1,4 +1,5 @@
-"""A Fast DDS profile with a fixed participant ID, for a node process that is restarted.
+"""
+A Fast DDS profile with a fixed participant ID, for a node process that is restarted.
 
 Fast DDS 2.14 gives a new participant the lowest free participant ID, so a process restarted
 after SIGKILL can get the dead one's ID and its shared-memory port, recreate that port and then

@@ -1,4 +1,5 @@
-"""The errors of the process graph; every one derives from :class:`GraphError`.
+"""
+The errors of the process graph; every one derives from :class:`GraphError`.
 
     >>> issubclass(ProfileError, GraphError) and issubclass(ProfileError, ValueError)
     True

@@ -1,4 +1,5 @@
-"""``snake experiment``: the paper's experiment as a real node graph on the simulated robot.
+"""
+``snake experiment``: the paper's experiment as a real node graph on the simulated robot.
 
     snake experiment                          # experiment case 2, 30 s, recorded
     snake experiment --scenario case1 --duration 20 --no-record
@@ -27,9 +28,9 @@ from snake_graph.progress import Progress
 
 def run(args):
     from snake_control.errors import ScenarioError
-    from snake_sim.experiment import load_experiment
     from snake_graph.errors import GraphError
-    from snake_graph.graph import ExperimentGraph, ROBOT_PROCESSES, process_key
+    from snake_graph.graph import ExperimentGraph, process_key, ROBOT_PROCESSES
+    from snake_sim.experiment import load_experiment
 
     try:
         robots = [(namespace, load_experiment(scenario or args.scenario))
@@ -107,7 +108,8 @@ def run(args):
 
 
 def robot_namespaces(values):
-    """``(namespace, scenario or None)`` per ``--namespace NS[=SCENARIO]`` value.
+    """
+    ``(namespace, scenario or None)`` per ``--namespace NS[=SCENARIO]`` value.
 
     >>> robot_namespaces(['/snake_a', '/snake_b=case4'])
     [('/snake_a', None), ('/snake_b', 'case4')]
@@ -174,8 +176,11 @@ def command_statistics(diagnostics):
 
 
 def progress_line(graph, experiment, elapsed, duration):
-    """The run's status: time, head position error, manipulability, messages received (of the
-    first robot)."""
+    """
+    Return the run's status: time, head position error, manipulability, messages received.
+
+    Of the first robot.
+    """
     from snake_control.trajectory import trajectory_from_config
     observer = graph.observer
     truth = observer.latest('true_pose')

@@ -1,4 +1,5 @@
-"""The closed-loop node graph on the simulated robot: start, watch, stop (no ``launch`` here).
+"""
+The closed-loop node graph on the simulated robot: start, watch, stop (no ``launch`` here).
 
 :class:`ExperimentGraph` starts each node as its own process with its own parameter YAML
 (written into the run folder, so a run can be repeated by hand):
@@ -28,15 +29,14 @@ import sys
 import threading
 import time
 
-import numpy as np
-import yaml
-
-from msg_schemas.contract import TOPICS, resolve_in_namespace
+from msg_schemas.contract import resolve_in_namespace, TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
+import numpy as np
 from snake_common.config import config_path
 from snake_common.yaml_values import read_yaml_section
 from snake_graph.dds_profile import RESTART_PARTICIPANT_IDS, write_profile_with_participant_id
 from snake_graph.errors import GraphError
+import yaml
 
 #: process name -> python module with main()
 NODE_MODULES = {
@@ -89,7 +89,8 @@ def check_namespace(namespace):
 
 
 def process_key(namespace, name):
-    """The graph's key of process ``name`` of the robot in ``namespace``.
+    """
+    Return the graph's key of process ``name`` of the robot in ``namespace``.
 
     >>> process_key('/', 'driver'), process_key('/snake_b', 'driver')
     ('driver', 'snake_b/driver')
@@ -112,7 +113,10 @@ def ros_environment(domain_id=None):
 
 
 def params_file_values(name):
-    """The ``ros__parameters`` of process ``name``'s params file in config/ ({} if it has none).
+    """
+    Return the ``ros__parameters`` of process ``name``'s params file in config/.
+
+    {} if it has none.
 
     >>> params_file_values('driver')['cycle_rate']
     200.0
@@ -128,7 +132,8 @@ def params_file_values(name):
 
 
 def without_images(exclude_regex):
-    """The recorder's ``exclude_regex`` that also leaves out the raw images.
+    """
+    Return the recorder's ``exclude_regex`` that also leaves out the raw images.
 
     >>> import re
     >>> [bool(re.fullmatch(without_images('/rosout'), name)) for name in (
@@ -142,9 +147,12 @@ def without_images(exclude_regex):
 
 
 class GraphObserver:
-    """In-process rclpy node recording what the evaluation needs (own context, own thread), for
-    the robots in ``namespaces``.  Queries take a ``namespace`` (default: the first one);
-    ``diagnostics`` holds every status of the global ``/diagnostics`` by name."""
+    """
+    In-process rclpy node recording what the evaluation needs (own context, own thread).
+
+    For the robots in ``namespaces``.  Queries take a ``namespace`` (default: the first one);
+    ``diagnostics`` holds every status of the global ``/diagnostics`` by name.
+    """
 
     #: everything the report needs
     ALL_TOPICS = ('sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
@@ -275,13 +283,15 @@ class GraphObserver:
 
 
 class ExperimentGraph:
-    """Processes of one closed-loop run (see the module docstring).
+    """
+    Processes of one closed-loop run (see the module docstring).
 
     ``experiment`` runs in ``namespace``; ``robots`` (a list of ``(namespace, experiment)``)
     replaces both for a run of several robots side by side, each in its own namespace, all
     recorded into the one bag.  ``experiment`` and ``port_link`` are the first robot's.
     ``node_overrides`` (process name -> parameters, e.g. ``{'sim': {'camera_rate': 30.0}}``)
-    are set on that process of every robot, on top of its params file."""
+    are set on that process of every robot, on top of its params file.
+    """
 
     def __init__(self, experiment, run_dir, record=True, record_images=False, domain_id=None,
                  controller_overrides=None, observed_topics=GraphObserver.ALL_TOPICS,
@@ -408,8 +418,11 @@ class ExperimentGraph:
         return self.processes[key]
 
     def _restart_profile(self, key):
-        """A Fast DDS profile for restarting ``key``: the graph's, with the next unused
-        participant ID."""
+        """
+        Return a Fast DDS profile for restarting ``key``.
+
+        The graph's, with the next unused participant ID.
+        """
         participant_id = RESTART_PARTICIPANT_IDS[self.restarts % len(RESTART_PARTICIPANT_IDS)]
         self.restarts += 1
         return write_profile_with_participant_id(
@@ -447,12 +460,13 @@ class ExperimentGraph:
             time.sleep(0.02)
 
     def start(self, timeout=60.0, on_stage=None):
-        """Start every process and wait until every robot's loop is closed (but not yet
-        activated).
+        """
+        Start every process and wait until every robot's loop is closed (but not yet activated).
 
         ``on_stage(what, reached)`` (optional) is called before waiting for each of
         :data:`START_STAGES` (``reached=False``) and once it is reached (``reached=True``); with
-        several robots ``what`` names the namespace."""
+        several robots ``what`` names the namespace.
+        """
         on_stage = on_stage or (lambda what, reached: None)
         self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics,
                                       self.namespaces)

@@ -1,4 +1,5 @@
-"""Progress of long work: a live status line on a terminal, plain lines in logs and CI.
+"""
+Progress of long work: a live status line on a terminal, plain lines in logs and CI.
 
 On a terminal :meth:`Progress.status` rewrites one line in place; on anything else (a pipe, a log
 file, CI) it prints a plain line, at most one per ``plain_period`` seconds, so that a log stays

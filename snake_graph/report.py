@@ -1,4 +1,5 @@
-"""Evaluation of a closed-loop run: aligned series, the summary figures of merit, the figures.
+"""
+Evaluation of a closed-loop run: aligned series, the summary figures of merit, the figures.
 
 Time ``t`` is measured from the controller's activation (the trajectory's t = 0).  The tracking
 error is that of the head as the simulator truly moved it (``/sim/true_head_pose``) against
@@ -10,7 +11,6 @@ import json
 import os
 
 import numpy as np
-
 from snake_control.cost import manipulabilities
 from snake_control.law import wrap_angle
 from snake_control.trajectory import trajectory_from_config
@@ -69,8 +69,11 @@ def build_series(experiment, observer_series, activated_at):
 
 
 def summarize(series, transient=5.0):
-    """Figures of merit after the transient (``t >= transient``); a run shorter than the transient
-    is summarised as a whole (``transient_s`` says from when)."""
+    """
+    Figures of merit after the transient (``t >= transient``).
+
+    A run shorter than the transient is summarised as a whole (``transient_s`` says from when).
+    """
     if series.t.size and not np.any(series.t >= transient):
         transient = float(series.t[0])
     settled = series.t >= transient
@@ -100,8 +103,8 @@ def summarize(series, transient=5.0):
 
 
 def write_figures(experiment, series, out_dir):
-    from snake_control.figures import plot_body_snapshots, plot_time_responses
     import matplotlib.pyplot as plt
+    from snake_control.figures import plot_body_snapshots, plot_time_responses
 
     title = f'{experiment.name} on the simulated robot - {experiment.description}'
     robot = experiment.robot

@@ -1,12 +1,18 @@
-"""The Fast DDS profile a restarted graph process gets: the project's transports kept, a fixed
-participant ID set (see snake_graph/dds_profile.py for the Fast DDS behaviour it avoids)."""
+"""
+The Fast DDS profile a restarted graph process gets.
+
+The project's transports kept, a fixed participant ID set (see snake_graph/dds_profile.py for the
+Fast DDS behaviour it avoids).
+"""
 import xml.etree.ElementTree as ElementTree
 
 import pytest
-
 from snake_common.config import config_path
-from snake_graph.dds_profile import (PROFILES_NAMESPACE, with_participant_id,
-                                     write_profile_with_participant_id)
+from snake_graph.dds_profile import (
+    PROFILES_NAMESPACE,
+    with_participant_id,
+    write_profile_with_participant_id,
+)
 from snake_graph.errors import ProfileError
 
 NS = {'p': PROFILES_NAMESPACE}

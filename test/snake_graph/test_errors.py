@@ -2,7 +2,6 @@
 import inspect
 
 import pytest
-
 from snake_graph import dds_profile, errors, experiment_cli, graph, report
 
 

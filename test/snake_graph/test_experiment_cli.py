@@ -3,10 +3,10 @@ import os
 import signal
 import subprocess
 import sys
+from test.support import wait_for
 import threading
 
-from snake_graph.graph import START_STAGES, ros_environment
-from test.support import wait_for
+from snake_graph.graph import ros_environment, START_STAGES
 
 
 def snake_experiment(run_dir, *options):

@@ -1,4 +1,5 @@
-"""The whole graph as separate processes over DDS on the simulated robot (experiment case 2).
+"""
+The whole graph as separate processes over DDS on the simulated robot (experiment case 2).
 
 Each test brings up simulator, driver, vision and controller processes with a random
 ROS_DOMAIN_ID (test/conftest.py) and watches them from an in-process observer.
@@ -7,14 +8,13 @@ import os
 import signal
 import time
 
+from msg_schemas.contract import TOPICS
 import numpy as np
 import pytest
-
-from msg_schemas.contract import TOPICS
 from snake_graph.dds_profile import RESTART_PARTICIPANT_IDS
-from snake_sim.experiment import load_experiment
 from snake_graph.graph import ExperimentGraph
 from snake_graph.report import build_series, summarize
+from snake_sim.experiment import load_experiment
 
 RUN_SECONDS = 16.0        # wall time after activation (the issue asks for at least 15 s)
 
@@ -48,8 +48,11 @@ ALPHAS = (0.005, 0.0)
 
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory):
-    """Both runs of the experiment, with and without redundancy use (alpha); the first one is
-    recorded."""
+    """
+    Both runs of the experiment, with and without redundancy use (alpha).
+
+    The first one is recorded.
+    """
     return {alpha: run_graph(tmp_path_factory.mktemp(f'alpha_{alpha}'), alpha, record=alpha > 0)
             for alpha in ALPHAS}
 
@@ -74,8 +77,9 @@ def test_experiment_case2_tracks_the_desired_head_motion(runs, alpha):
     # It moved: the head went down y with the trajectory.
     assert series.true_head[-1, 1] < series.true_head[0, 1] - 0.1
     if alpha > 0:
-        from rosbags.highlevel import AnyReader
         from pathlib import Path
+
+        from rosbags.highlevel import AnyReader
         with AnyReader([Path(graph.run_dir) / 'bag']) as reader:
             counts = {connection.topic: connection.msgcount for connection in reader.connections}
         assert counts.get('/snake/joint_states', 0) > 100 * RUN_SECONDS
@@ -85,10 +89,14 @@ def test_experiment_case2_tracks_the_desired_head_motion(runs, alpha):
 
 
 def test_alpha_decides_the_manipulability(runs):
-    """What the paper shows (DESIGN.md section 3), as a comparison and a trend rather than levels
-    read off earlier runs: with alpha > 0 the manipulability of A does not decay, and it ends
-    above the run without redundancy use.  (Single samples near the singular set jump with
-    measurement and servo errors: medians over 4 s.)"""
+    """
+    What the paper shows.
+
+    DESIGN.md section 3), as a comparison and a trend rather than levels read off earlier runs:
+    with alpha > 0 the manipulability of A does not decay, and it ends above the run without
+    redundancy use.  (Single samples near the singular set jump with measurement and servo errors:
+    medians over 4 s..
+    """
     with_alpha, without = runs[0.005][2], runs[0.0][2]
     late = (RUN_SECONDS - 4.0, RUN_SECONDS)
     assert median_between(with_alpha, *late) >= median_between(with_alpha, 5.0, 9.0)
@@ -114,8 +122,12 @@ def test_vision_loss_stops_the_robot_and_restart_resumes_and_gains_change_live(t
         graph.wait_for(lambda: len(moving_commands()) > 200, 30.0, 'the robot to move')
 
         def pose_publisher_participants():
-            """Bytes 8-11 of the GUIDs publishing the head pose: the participant ID when the
-            profile sets one (Fast DDS puts a per-process counter there otherwise)."""
+            """
+            Bytes 8-11 of the GUIDs publishing the head pose.
+
+            The participant ID when the profile sets one (Fast DDS puts a per-process counter there
+            otherwise).
+            """
             return {int.from_bytes(bytes(info.endpoint_gid[8:12]), 'little') for info in
                     observer.node.get_publishers_info_by_topic(TOPICS['head_pose'].name)}
         assert graph.stop_process('vision', kill=True) == -signal.SIGKILL

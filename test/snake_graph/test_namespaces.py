@@ -1,4 +1,5 @@
-"""Two simulated robots side by side in one domain, each in its own namespace, one bag.
+"""
+Two simulated robots side by side in one domain, each in its own namespace, one bag.
 
 The first tests need no ROS: names, parameters and refusals.  The graph test runs experiment
 case 2 (7-link) in ``/snake_a`` and case 4 (8-link, other joints, other trajectory) in
@@ -12,14 +13,13 @@ import os
 from pathlib import Path
 import time
 
+from msg_schemas.contract import contract_topic, TOPICS
 import pytest
-import yaml
-
-from msg_schemas.contract import TOPICS, contract_topic
 from snake_graph.errors import GraphError
-from snake_graph.graph import ExperimentGraph, check_namespace, process_key
+from snake_graph.graph import check_namespace, ExperimentGraph, process_key
 from snake_graph.report import build_series, summarize
 from snake_sim.experiment import load_experiment
+import yaml
 
 RUN_SECONDS = 12.0
 #: two robots' simulators, cameras and vision at 60 Hz need more than this machine's 2 cores;

@@ -2,12 +2,11 @@
 from pathlib import Path
 import shutil
 
-import yaml
-
-import snake_graph.graph as graph_module
 from snake_common.config import config_dir
+import snake_graph.graph as graph_module
 from snake_graph.graph import ExperimentGraph, IMAGE_TOPICS_REGEX
 from snake_sim.experiment import load_experiment
+import yaml
 
 
 def written(graph, name):
