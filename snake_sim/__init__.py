@@ -1,4 +1,5 @@
-"""Stand-ins for the hardware.  Nothing in this package runs on a real robot.
+"""
+Stand-ins for the hardware.  Nothing in this package runs on a real robot.
 
 - :mod:`snake_sim.plant` - the floor contact: the kinematic plant driven by the motors
 - :mod:`snake_sim.boards` - the emulated motor boards (X-series servos on a pseudo-terminal)

@@ -1,5 +1,8 @@
-"""The errors of snake_sim (the stand-ins for the hardware): every one derives from
-:class:`SimulationError`, itself a ``ValueError`` (what the simulator's callers caught before).
+"""
+The errors of snake_sim (the stand-ins for the hardware).
+
+Every one derives from :class:`SimulationError`, itself a ``ValueError`` (what the simulator's
+callers caught before).
 
     >>> issubclass(SceneConfigError, SimulationError) and issubclass(SceneConfigError, ValueError)
     True

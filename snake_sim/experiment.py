@@ -1,4 +1,5 @@
-"""Closed-loop experiments on the simulated robot, from ``config/experiments/<name>.yaml``.
+"""
+Closed-loop experiments on the simulated robot, from ``config/experiments/<name>.yaml``.
 
     experiment:
       name: case2
@@ -32,9 +33,12 @@ CONTROLLER_FIELDS = ('K', 'alpha', 'a', 'b', 'trajectory')
 
 @dataclass(frozen=True)
 class Experiment:
-    """One experiment file, checked.  ``controller`` holds every controller parameter (its
-    ``robot`` parameter is ``robot_path``); ``controller.ros_parameters()`` is the node's
-    parameter file."""
+    """
+    One experiment file, checked.
+
+    ``controller`` holds every controller parameter (its ``robot`` parameter is ``robot_path``);
+    ``controller.ros_parameters()`` is the node's parameter file.
+    """
 
     name: str
     description: str
@@ -47,12 +51,12 @@ class Experiment:
 
     @property
     def robot(self):
-        """The robot (:class:`~snake_control.robot.RobotDescription`) of the experiment."""
+        """Return the robot (:class:`~snake_control.robot.RobotDescription`) of the experiment."""
         return self.controller.robot_model
 
     @property
     def robot_path(self):
-        """The absolute path of the robot description file."""
+        """Return the absolute path of the robot description file."""
         return self.controller.robot
 
     @property
@@ -62,7 +66,7 @@ class Experiment:
 
     @property
     def trajectory_config(self):
-        """The trajectory's component list, as ``trajectory_from_config`` takes it."""
+        """Return the trajectory's component list, as ``trajectory_from_config`` takes it."""
         return self.controller.trajectory_components
 
 

@@ -1,4 +1,5 @@
-"""The simulated floor contact: the kinematic plant driven by the motors' actual joint velocities.
+"""
+The simulated floor contact: the kinematic plant driven by the motors' actual joint velocities.
 
 Each step the active joints have moved as the servos moved them (their angles are the servos');
 the head pose and the passive joints follow from the no-side-slip constraints
@@ -18,7 +19,6 @@ Pure numpy; no ROS, no serial port.
 from dataclasses import dataclass
 
 import numpy as np
-
 from snake_control.kinematics import plant_w_rate, state_indices
 from snake_sim.errors import SimulationConfigError
 
@@ -47,7 +47,7 @@ class KinematicPlant:
         self.w_index, self.theta_index = state_indices(robot)
 
     def _slip(self, constraint_velocity):
-        """The wheel compliance of the module docstring, applied to ``B u``."""
+        """Return the wheel compliance of the module docstring, applied to ``B u``."""
         return constraint_velocity + self.lateral_slip * np.abs(
             constraint_velocity) * self.rng.standard_normal(constraint_velocity.size)
 
@@ -56,8 +56,12 @@ class KinematicPlant:
         return plant_w_rate(self.robot, q, u, self._slip if self.lateral_slip > 0 else None)
 
     def step(self, dt, active_angles, active_velocities):
-        """Advance by ``dt``: the active joints are at ``active_angles`` [rad] after the step and
-        moved with ``active_velocities`` [rad/s]; returns the new ``q``."""
+        """
+        Advance by ``dt``.
+
+        The active joints are at ``active_angles`` [rad] after the step and moved with
+        ``active_velocities`` [rad/s]; returns the new ``q``.
+        """
         q = self.state.q
         rate = self.w_rate(q, np.asarray(active_velocities, dtype=float))
         q = q.copy()

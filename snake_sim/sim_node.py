@@ -1,4 +1,5 @@
-"""``snake_sim_node``: the simulated robot that stands in for the hardware.
+"""
+``snake_sim_node``: the simulated robot that stands in for the hardware.
 
 One process with three parts:
 
@@ -30,11 +31,10 @@ import sys
 import threading
 import time
 
-import numpy as np
-from rclpy.node import Node
-
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose
+import numpy as np
+from rclpy.node import Node
 from snake_common.config import resolve_config
 from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor
@@ -53,7 +53,8 @@ VISION_FILES = ('cameras', 'extrinsics', 'markers', 'scene')
 
 
 class PhysicsLoop:
-    """Steps the emulated servos and the plant in real time from a thread.
+    """
+    Steps the emulated servos and the plant in real time from a thread.
 
     Pacing sleeps until the next period; ``dt`` is the measured elapsed time (capped at
     ``max_step`` so that a stall of the host never integrates one huge step).
@@ -73,8 +74,12 @@ class PhysicsLoop:
         self._thread = None
 
     def step(self, dt):
-        """Advance the servos and the plant by ``dt`` [s]; the passive joints' new angles and
-        velocities go back to their servos' potentiometers.  Returns the new ``q``."""
+        """
+        Advance the servos and the plant by ``dt`` [s].
+
+        The passive joints' new angles and velocities go back to their servos' potentiometers.
+        Returns the new ``q``.
+        """
         self.emulator.step(dt)
         angles = self.emulator.joint_positions()
         velocities = self.emulator.actual_velocities()
@@ -113,7 +118,8 @@ class PhysicsLoop:
 
 
 class SimulatedRobot:
-    """The stand-ins of one experiment, without ROS: motor boards, plant and cameras.
+    """
+    The stand-ins of one experiment, without ROS: motor boards, plant and cameras.
 
     ``vision_files``: {name: YAML path} for each of :data:`VISION_FILES`.  Nothing runs until
     :meth:`start` (the pty opens and the physics thread starts); :meth:`stop` ends both.
@@ -149,7 +155,7 @@ class SimulatedRobot:
 
     @property
     def q(self):
-        """The plant's current generalized coordinates (conventions section 1)."""
+        """Return the plant's current generalized coordinates (conventions section 1)."""
         return self.plant.state.q
 
     def render(self):

@@ -1,4 +1,5 @@
-"""``snake emulator``: run the emulated motor boards of a robot on a pseudo-terminal.
+"""
+``snake emulator``: run the emulated motor boards of a robot on a pseudo-terminal.
 
 Prints ``port: <path>`` (the stable link a driver opens) and ``pty: <path>`` on stdout, then
 serves until SIGINT/SIGTERM, stepping the servos in real time.  Example::

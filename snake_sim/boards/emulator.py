@@ -1,4 +1,5 @@
-"""Emulated motor boards: X-series servos speaking Protocol 2.0 on a pseudo-terminal.
+"""
+Emulated motor boards: X-series servos speaking Protocol 2.0 on a pseudo-terminal.
 
 :class:`MotorBoardEmulator` ties the parts together and dispatches instruction packets:
 
@@ -29,7 +30,6 @@ import threading
 import time
 
 import numpy as np
-
 from snake_driver import control_table as ct
 from snake_driver import protocol as proto
 from snake_driver import units
@@ -41,7 +41,8 @@ from snake_sim.boards.servo import EmulatedServo
 
 
 class MotorBoardEmulator:
-    """The motor boards of one robot behind one pseudo-terminal (see the module docstring).
+    """
+    The motor boards of one robot behind one pseudo-terminal (see the module docstring).
 
     ``joint_table`` is a :class:`snake_driver.joint_table.JointTable`; one servo per row, with the
     row's motor ID and the table's model number.  ``absent_ids`` leaves motors off the bus (to test
@@ -91,17 +92,17 @@ class MotorBoardEmulator:
     # -- life cycle --------------------------------------------------------------------------------
     @property
     def port_path(self):
-        """The path a driver should open: the stable link if any, else the pty slave."""
+        """Return the path a driver should open: the stable link if any, else the pty slave."""
         return self.port.port_path
 
     @property
     def pts_path(self):
-        """The current pty slave (changes at each :meth:`reopen_port`)."""
+        """Return the current pty slave (changes at each :meth:`reopen_port`)."""
         return self.port.pts_path
 
     @property
     def faults(self):
-        """The :class:`FaultConfig` in force."""
+        """Return the :class:`FaultConfig` in force."""
         return self._faults.faults
 
     def start(self):
@@ -150,13 +151,17 @@ class MotorBoardEmulator:
         self._parser = proto.PacketParser()   # nothing of the old line carries over
 
     def close_port(self):
-        """Fault: the port disappears (like a USB adapter unplugged); the servos keep their state."""
+        """
+        Fault: the port disappears (like a USB adapter unplugged).
+
+        The servos keep their state.
+        """
         with self._lock:
             self.port.close()
         self.port.wake()
 
     def reopen_port(self):
-        """The port comes back (a new pty behind the same ``link_path``)."""
+        """Return the port comes back (a new pty behind the same ``link_path``)."""
         with self._lock:
             if not self.port.is_open:
                 self._open_port()
@@ -179,7 +184,7 @@ class MotorBoardEmulator:
         return self.joint_table.by_number(joint)
 
     def servo(self, joint):
-        """The :class:`EmulatedServo` of a joint (number or name); raw access for tests."""
+        """Return the :class:`EmulatedServo` of a joint (number or name); raw access for tests."""
         config = self._joint(joint)
         try:
             return self._servos[config.motor_id]
@@ -203,7 +208,7 @@ class MotorBoardEmulator:
                              else math.nan for j in self.joint_table.joints])
 
     def joint_positions(self):
-        """True joint angles [rad] (no sensor noise), joint order."""
+        """Return True joint angles [rad] (no sensor noise), joint order."""
         return self._per_joint(lambda s, j: units.ticks_to_joint_angle(
             s.position_ticks, j.direction, j.zero_offset))
 
@@ -213,7 +218,11 @@ class MotorBoardEmulator:
                                * units.RAD_PER_S_PER_LSB)
 
     def goal_velocities(self):
-        """The velocities the servos drive toward [rad/s]: Goal Velocity, or 0 when stopped."""
+        """
+        Return the velocities the servos drive toward [rad/s].
+
+        Goal Velocity, or 0 when stopped.
+        """
         return self._per_joint(lambda s, j: units.raw_to_joint_velocity(s.target_lsb,
                                                                         j.direction))
 
@@ -228,7 +237,11 @@ class MotorBoardEmulator:
         return self._per_joint(lambda s, j: float(s.watchdog_error)).astype(bool)
 
     def set_position(self, joint, angle):
-        """Put a joint at ``angle`` [rad] (initial state, or the world moving a backdriven joint)."""
+        """
+        Put a joint at ``angle`` [rad].
+
+        Initial state, or the world moving a backdriven joint.
+        """
         config = self._joint(joint)
         with self._lock:
             servo = self.servo(joint)
@@ -236,8 +249,12 @@ class MotorBoardEmulator:
                                                               config.zero_offset)
 
     def set_passive_angle(self, joint, angle, velocity=None):
-        """The simulated world sets a passive joint's angle [rad] (and velocity [rad/s]; if None it
-        is estimated from the previous call and the simulated time advanced by :meth:`step`)."""
+        """
+        Return the simulated world sets a passive joint's angle [rad].
+
+        And velocity [rad/s]; if None it is estimated from the previous call and the simulated time
+        advanced by :meth:`step`.
+        """
         config = self._joint(joint)
         if config.active:
             raise EmulatorError(f'joint {config.name!r} is active: its angle comes from its servo; '

@@ -1,4 +1,5 @@
-"""Fault injection on the emulated bus: lost, corrupted and late packets, in both directions.
+"""
+Fault injection on the emulated bus: lost, corrupted and late packets, in both directions.
 
 Rates are probabilities per packet and per direction, drawn from the emulator's seeded generator
 (a run with the same seed and traffic injects the same faults).
@@ -12,7 +13,8 @@ from snake_sim.boards.errors import EmulatorError
 
 @dataclass
 class FaultConfig:
-    """Fault injection, each rate a probability per packet and per direction.
+    """
+    Fault injection, each rate a probability per packet and per direction.
 
     ``drop_rate``: an instruction packet is lost before the device sees it, or a status packet is
     not sent.  ``corrupt_rate``: a byte of a received packet is flipped before the CRC check (which
@@ -36,7 +38,8 @@ class FaultConfig:
 
 
 class FaultInjector:
-    """Applies a :class:`FaultConfig` to received instruction packets and outgoing status packets.
+    """
+    Applies a :class:`FaultConfig` to received instruction packets and outgoing status packets.
 
     Counts into ``stats`` (the emulator's dict): ``dropped_in``, ``corrupted_in``, ``crc_errors``,
     ``dropped_out``, ``corrupted_out``, ``statuses_sent``.  Not thread-safe: the emulator calls it
@@ -49,7 +52,7 @@ class FaultInjector:
         self.stats = stats
 
     def receive(self, packet):
-        """The packet the device sees (``None`` if lost or rejected by its CRC check)."""
+        """Return the packet the device sees (``None`` if lost or rejected by its CRC check)."""
         faults, rng = self.faults, self.rng
         if faults.drop_rate and rng.random() < faults.drop_rate:
             self.stats['dropped_in'] += 1
@@ -70,8 +73,11 @@ class FaultInjector:
         return packet
 
     def transmit(self, statuses):
-        """The bytes that go on the line for ``statuses`` (lost ones left out, corrupted ones
-        with a flipped CRC bit)."""
+        """
+        Return the bytes that go on the line for ``statuses``.
+
+        Lost ones left out, corrupted ones with a flipped CRC bit.
+        """
         faults, rng = self.faults, self.rng
         out = bytearray()
         for status in statuses:

@@ -1,4 +1,5 @@
-"""The emulated bus's serial line: a pseudo-terminal, a stable link to it, and unplugging.
+"""
+The emulated bus's serial line: a pseudo-terminal, a stable link to it, and unplugging.
 
 The driver opens :attr:`PtyPort.port_path`; :meth:`PtyPort.close` is the USB adapter being
 unplugged (the link and the pty disappear) and :meth:`PtyPort.open` its return (a new pty behind
@@ -22,7 +23,7 @@ class PtyPort:
 
     @property
     def port_path(self):
-        """The path a driver should open: the stable link if any, else the pty slave."""
+        """Return the path a driver should open: the stable link if any, else the pty slave."""
         return self.link_path or self.pts_path
 
     @property
@@ -30,7 +31,7 @@ class PtyPort:
         return self.master is not None
 
     def open(self):
-        """A new pty (and the link pointing at it)."""
+        """Return a new pty (and the link pointing at it)."""
         master, slave = os.openpty()
         # Raw mode on our end of the line discipline: no echo of status packets back to us, no
         # CR/LF translation, before any driver opens the port.  We keep the slave open so that
@@ -49,7 +50,7 @@ class PtyPort:
             os.replace(temporary, self.link_path)
 
     def close(self):
-        """The port disappears: the link is removed and both ends of the pty are closed."""
+        """Return the port disappears: the link is removed and both ends of the pty are closed."""
         if self.link_path:
             try:
                 os.unlink(self.link_path)
@@ -68,7 +69,8 @@ class PtyPort:
         os.write(self._wake_w, b'x')
 
     def receive(self, timeout):
-        """Wait up to ``timeout`` [s] for bytes from the driver: ``(master, data)``.
+        """
+        Wait up to ``timeout`` [s] for bytes from the driver: ``(master, data)``.
 
         ``master`` is the fd the bytes came from (answers go back to it, not to a newer pty), or
         ``None`` while the port is closed or was closed during the wait; ``data`` may be empty.

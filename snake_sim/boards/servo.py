@@ -1,4 +1,5 @@
-"""One emulated ROBOTIS X-series servo: its control table, access rules, motion and Bus Watchdog.
+"""
+One emulated ROBOTIS X-series servo: its control table, access rules, motion and Bus Watchdog.
 
 Registers are those of :mod:`snake_driver.control_table`, with their access rules:
 
@@ -80,7 +81,7 @@ class EmulatedServo:
 
     @property
     def target_lsb(self):
-        """The velocity the servo drives toward: Goal Velocity, or 0 when stopped."""
+        """Return the velocity the servo drives toward: Goal Velocity, or 0 when stopped."""
         if (not self.torque_enabled or self.watchdog_error
                 or self.get(ct.OPERATING_MODE) != ct.OPERATING_MODE_VELOCITY):
             return 0
@@ -103,7 +104,7 @@ class EmulatedServo:
         self.position_ticks += rad / units.RAD_PER_TICK
 
     def touch(self, now):
-        """An instruction packet for this servo arrived (feeds the bus watchdog)."""
+        """Return an instruction packet for this servo arrived (feeds the bus watchdog)."""
         self.last_packet_time = now
 
     def check_watchdog(self, now):

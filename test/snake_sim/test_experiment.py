@@ -1,6 +1,5 @@
 """Experiment files: the shipped ones load; the controller block is checked as the node does."""
 import pytest
-
 from snake_common.config import shipped_names
 from snake_control.controller_params import ControllerParams
 from snake_control.errors import ScenarioError

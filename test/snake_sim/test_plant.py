@@ -1,7 +1,6 @@
 """The simulated floor contact: exact under law-consistent inputs, least squares otherwise."""
 import numpy as np
 import pytest
-
 from snake_control.kinematics import constraint_jacobian, constraint_matrices
 from snake_sim.errors import SimulationConfigError
 from snake_sim.experiment import load_experiment

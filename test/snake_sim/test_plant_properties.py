@@ -1,22 +1,34 @@
-"""Properties of the simulated floor contact (KinematicPlant) for random valid robots and
-configurations (hypothesis; strategies: test/snake_control/strategies.py).
+"""
+Properties of the simulated floor contact.
+
+KinematicPlant) for random valid robots and configurations (hypothesis; strategies:
+test/snake_control/strategies.py.
 
 The reference for "no side slip" is written from the paper's constraint for each wheel: the
 velocity of the wheel centre ``C_i`` is perpendicular to the wheel axis ``n_i``; ``C_i`` comes
 from the geometry, its velocity by a complex step along the plant's ``q'``.
 """
-from hypothesis import given, strategies as st
-import numpy as np
+from test.snake_control.strategies import (
+    lateral_velocities,
+    reference_indices,
+    robots_and_configurations,
+    vectors,
+)
 
+from hypothesis import given
+from hypothesis import strategies as st
+import numpy as np
 from snake_control.kinematics import constraint_matrices
-from snake_control.law import ControlGains, control_input
+from snake_control.law import control_input, ControlGains
 from snake_sim.plant import KinematicPlant
-from test.snake_control.strategies import (lateral_velocities, reference_indices,
-                                           robots_and_configurations, vectors)
 
 
 def plant_rate(plant, q, u):
-    """The plant's ``q'``: its ``w'`` and ``theta' = u``, placed by the reference indices."""
+    """
+    Return the plant's ``q'``.
+
+    Its ``w'`` and ``theta' = u``, placed by the reference indices.
+    """
     w_index, theta_index = reference_indices(plant.robot)
     rate = np.empty(q.size)
     rate[w_index] = plant.w_rate(q, u)

@@ -1,15 +1,17 @@
-"""The simulated robot without ROS: built from an experiment, and the physics step that feeds
-the passive joints back to their servos."""
+"""
+The simulated robot without ROS.
+
+Built from an experiment, and the physics step that feeds the passive joints back to their servos.
+"""
 import dataclasses
 
 import numpy as np
 import pytest
-
 from snake_common.config import config_path
 from snake_sim.errors import SimulationConfigError
 from snake_sim.experiment import load_experiment
 from snake_sim.plant import KinematicPlant
-from snake_sim.sim_node import VISION_FILES, PhysicsLoop, SimulatedRobot
+from snake_sim.sim_node import PhysicsLoop, SimulatedRobot, VISION_FILES
 
 FILES = {name: config_path('vision', f'{name}.yaml') for name in VISION_FILES}
 

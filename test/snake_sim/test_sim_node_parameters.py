@@ -1,11 +1,13 @@
-"""snake_sim_node has no live parameter: every one is fixed at start, and a change through its
-SetParameters service from another node is refused with a reason naming it.  The parameters are
-listed from the running node, so a new live parameter fails
-:func:`test_the_node_has_no_live_parameter` until it has a test of its own.
 """
-import pytest
+snake_sim_node has no live parameter.
 
-from test.live_parameters import LiveParameterHarness, assert_refused_naming
+Every one is fixed at start, and a change through its SetParameters service from another node is
+refused with a reason naming it.  The parameters are listed from the running node, so a new live
+parameter fails :func:`test_the_node_has_no_live_parameter` until it has a test of its own.
+"""
+from test.live_parameters import assert_refused_naming, LiveParameterHarness
+
+import pytest
 
 #: read-only name -> a value of its type
 READ_ONLY = {'experiment': 'case1', 'port_link': '/tmp/elsewhere', 'physics_rate': 500.0,

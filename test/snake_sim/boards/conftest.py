@@ -1,12 +1,16 @@
-"""Fixtures of the emulated-board tests: the eight-link joint table, a fake clock, an emulator on
-a pty behind a stable link, and a dynamixel_sdk port opened on it."""
-import pytest
+"""
+Fixtures of the emulated-board tests.
 
+The eight-link joint table, a fake clock, an emulator on a pty behind a stable link, and a
+dynamixel_sdk port opened on it.
+"""
+from test.support import FakeClock
+
+import pytest
 from snake_common.config import config_path
 from snake_driver.bus import TunedPortHandler
 from snake_driver.joint_table import load_joint_table
 from snake_sim.boards.emulator import MotorBoardEmulator
-from test.support import FakeClock
 
 
 @pytest.fixture

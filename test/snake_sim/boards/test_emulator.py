@@ -1,9 +1,9 @@
 """The dispatch of instruction packets (snake_sim.boards.emulator) driven by dynamixel_sdk over
 its pty: PING, status packets that need byte stuffing."""
-import dynamixel_sdk as sdk
-
-from snake_driver.bus import DynamixelBus
 from test.snake_sim.boards.support import PH
+
+import dynamixel_sdk as sdk
+from snake_driver.bus import DynamixelBus
 
 
 def test_ping_reports_model_and_missing_ids_time_out(port):

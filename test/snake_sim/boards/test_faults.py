@@ -1,16 +1,18 @@
-"""Fault injection (snake_sim.boards.faults): corrupted packets are never executed, drops are
-counted, bad rates are refused naming the field."""
+"""
+Fault injection (snake_sim.boards.faults).
+
+Corrupted packets are never executed, drops are counted, bad rates are refused naming the field.
+"""
 import random
+from test.snake_sim.boards.support import PH
+from test.support import wait_for
 
 import dynamixel_sdk as sdk
 import pytest
-
 from snake_driver import control_table as ct
 from snake_driver import protocol as proto
 from snake_sim.boards.errors import EmulatorError
 from snake_sim.boards.faults import FaultConfig, FaultInjector
-from test.support import wait_for
-from test.snake_sim.boards.support import PH
 
 
 def new_stats():

@@ -1,15 +1,17 @@
-"""The pseudo-terminal of the emulated bus (snake_sim.boards.pty_port): unplugging and plugging
-back keeps the port's name."""
+"""
+The pseudo-terminal of the emulated bus (snake_sim.boards.pty_port).
+
+Unplugging and plugging back keeps the port's name.
+"""
 import os
 import termios
+from test.snake_sim.boards.support import PH
 
 import dynamixel_sdk as sdk
 import pytest
 import serial
-
 from snake_driver.bus import TunedPortHandler
 from snake_sim.boards.pty_port import PtyPort
-from test.snake_sim.boards.support import PH
 
 
 def test_close_and_reopen_keeps_the_port_name(emulator, port):

@@ -1,12 +1,15 @@
-"""One emulated servo (snake_sim.boards.servo), reached through the emulator with dynamixel_sdk:
-control-table access rules, the velocity lag and potentiometer, the Bus Watchdog."""
+"""
+One emulated servo (snake_sim.boards.servo), reached through the emulator with dynamixel_sdk.
+
+Control-table access rules, the velocity lag and potentiometer, the Bus Watchdog.
+"""
+from test.snake_sim.boards.support import PH, signed32
+
 import dynamixel_sdk as sdk
 import pytest
-
 from snake_driver import control_table as ct
 from snake_driver import units
 from snake_sim.boards.errors import EmulatorError
-from test.snake_sim.boards.support import PH, signed32
 
 
 def test_access_rules_of_the_control_table(port):
