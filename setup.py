@@ -1,4 +1,5 @@
-"""ament_python package ``redundant_snake``.
+"""
+ament_python package ``redundant_snake``.
 
 Under colcon the console scripts land in ``install/redundant_snake/lib/redundant_snake/<exe>``
 (``setup.cfg``), which is where ``ros2 run redundant_snake <exe>`` looks; ``pip install -e .``

@@ -1,4 +1,5 @@
-"""Closed loop through the real graph (experiment case 2 on the simulated robot).
+"""
+Closed loop through the real graph (experiment case 2 on the simulated robot).
 
 Latency from an image stamp to the joint-velocity command that first used the head pose measured
 from it: the controller reports, each tick, the stamp of the head pose it used and its age at the
@@ -16,11 +17,10 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np  # noqa: E402
-
 from snake_control.controller_node import METRIC_LABELS  # noqa: E402
-from snake_sim.experiment import load_experiment  # noqa: E402
-from snake_graph.graph import ExperimentGraph  # noqa: E402
 from snake_control.trajectory import trajectory_from_config  # noqa: E402
+from snake_graph.graph import ExperimentGraph  # noqa: E402
+from snake_sim.experiment import load_experiment  # noqa: E402
 
 
 def main():

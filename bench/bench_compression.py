@@ -1,4 +1,5 @@
-"""Chunk compression of the recorded stereo images: bytes and recorder CPU per image, per codec.
+"""
+Chunk compression of the recorded stereo images: bytes and recorder CPU per image, per codec.
 
 Renders stereo pairs of experiment case 2 with snake_sim.cameras.renderer (the robot moving down
 y as in the run) in two scenes: the simulator's (noise sigma 2 grey levels, from its noise pool)

@@ -1,4 +1,5 @@
-"""Control-law step (J, A, B, B+, analytic eta, u) and eta: analytic vs central finite differences.
+"""
+Control-law step (J, A, B, B+, analytic eta, u) and eta: analytic vs central finite differences.
 
 Prints ``name: value unit`` lines.  Robots: the paper's 8-link robot for n = 8, and for n = 16, 32,
 64 a robot with every second link wheeled (s = 0), which satisfies conditions 1-4 and (7).
@@ -16,10 +17,10 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from snake_control.cost import cost_gradient, cost_gradient_finite_difference  # noqa: E402
-from snake_control.law import ControlGains, control_input  # noqa: E402
 from snake_common.config import config_path  # noqa: E402
-from snake_control.robot import RobotDescription, load_robot  # noqa: E402
+from snake_control.cost import cost_gradient, cost_gradient_finite_difference  # noqa: E402
+from snake_control.law import control_input, ControlGains  # noqa: E402
+from snake_control.robot import load_robot, RobotDescription  # noqa: E402
 
 
 def robot_with(links):

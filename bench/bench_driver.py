@@ -1,4 +1,5 @@
-"""Benchmark of the motor bus: driver <-> emulator over a pty.
+"""
+Benchmark of the motor bus: driver <-> emulator over a pty.
 
 1. Protocol throughput: bus cycles per second (one Sync Read of Present Velocity + Position and one
    Sync Write of Goal Velocity, 8 motors), this process (dynamixel_sdk via snake_driver.bus) against
@@ -90,15 +91,14 @@ def throughput(table_path, directory):
 
 
 def latency(table_path, directory):
+    from msg_schemas.contract import TOPICS
     import numpy as np
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-
-    from msg_schemas.contract import TOPICS
     from snake_driver import units
-    from snake_sim.boards.emulator import MotorBoardEmulator
     from snake_driver.joint_table import load_joint_table
+    from snake_sim.boards.emulator import MotorBoardEmulator
 
     table = load_joint_table(table_path)
     link = os.path.join(directory, 'latency_bus')

@@ -1,7 +1,10 @@
-"""Camera encodings benchmark: per encoding, the cost of decoding one 640x480 image to what the
-detector reads, the message size, the cost of a tracked stereo pair (both decodes and the
-measurement), and the pose accuracy over the field of view (colour markers; brightness markers
-through mono8 / mono16; JPEG at three qualities).
+"""
+Camera encodings benchmark.
+
+Per encoding, the cost of decoding one 640x480 image to what the detector reads, the message size,
+the cost of a tracked stereo pair (both decodes and the measurement), and the pose accuracy over
+the field of view (colour markers; brightness markers through mono8 / mono16; JPEG at three
+qualities).
 
 Run: ``python bench/bench_image_decoding.py``.  Prints ``name: value unit`` lines on stdout only
 (progress on stderr).  Targets (issue 11): the accuracy of issue 4 in every encoding, RMS < 1 mm
@@ -23,8 +26,7 @@ from snake_common.config import config_path  # noqa: E402
 from snake_sim.cameras.renderer import StereoRenderer  # noqa: E402
 from snake_vision.accuracy import common_view, evaluate, geometry_of, pose_grid  # noqa: E402
 from snake_vision.blob_detection import FrameImage  # noqa: E402
-from snake_vision.image_encodings import (ENCODINGS, compress_bgr, encode_bgr,  # noqa: E402
-                                          frame_array)
+from snake_vision.image_encodings import compress_bgr, encode_bgr, ENCODINGS, frame_array  # noqa: E402
 from snake_vision.marker_config import layout_from_dict  # noqa: E402
 from snake_vision.marker_tracker import MarkerTracker  # noqa: E402
 
@@ -49,7 +51,7 @@ def renderer_of(layout=None):
 
 
 def message_of(bgr, name):
-    """The Image / CompressedImage fields a camera in ``name`` sends of ``bgr``."""
+    """Return the Image / CompressedImage fields a camera in ``name`` sends of ``bgr``."""
     if name in COMPRESSED:
         codec, quality = COMPRESSED[name]
         image_format, data = compress_bgr(bgr, codec, quality)

@@ -1,4 +1,5 @@
-"""Offline case 2 (30 s simulated): speed against real time, and accuracy against a 1 ms RK4 run.
+"""
+Offline case 2 (30 s simulated): speed against real time, and accuracy against a 1 ms RK4 run.
 
 Prints ``name: value unit`` lines.  The reference run (RK4, 1 ms step) takes about half a minute.
 """

@@ -1,4 +1,5 @@
-"""``snake bag play`` timing on this machine: how closely the recorded intervals are kept.
+"""
+``snake bag play`` timing on this machine: how closely the recorded intervals are kept.
 
 Plays the tests' sample bag (200 JointState at ~5 ms, jittered, and a PoseStamped every 4th)
 at ``--rate`` 1 and 2 to a subscriber in this process and compares the DDS source timestamps
@@ -16,10 +17,10 @@ import numpy as np
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO_ROOT)
 
-from rclpy.qos import QoSProfile  # noqa: E402
-
 from test.snake_bag.support import write_sample_bag  # noqa: E402
 from test.support import RosTestNode  # noqa: E402
+
+from rclpy.qos import QoSProfile  # noqa: E402
 
 
 def play_and_receive(folder, written, rate, env):

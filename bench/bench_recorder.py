@@ -1,4 +1,5 @@
-"""Recorder at the full robot load, and the player's timing.
+"""
+Recorder at the full robot load, and the player's timing.
 
     python bench/bench_recorder.py [--seconds 60] [--compression lz4] [--stock-fastdds]
 
@@ -192,11 +193,12 @@ def main():
 
 def player_timing(bag, env, seconds):
     import threading
+
+    from msg_schemas.contract import TOPICS
     import numpy as np
     import rclpy
     from rclpy.qos import QoSProfile
     from sensor_msgs.msg import JointState
-    from msg_schemas.contract import TOPICS
     from snake_bag.reader import BagReader
     name = TOPICS['joint_states'].name
     with BagReader(bag) as reader:

@@ -1,4 +1,5 @@
-"""Kill -9 the vision process of the running graph and restart it, many times (experiment case 2).
+"""
+Kill -9 the vision process of the running graph and restart it, many times (experiment case 2).
 
 Not part of `make bench`: a run of 200 restarts takes about 15 minutes.
 
@@ -31,14 +32,17 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from snake_sim.experiment import load_experiment  # noqa: E402
 from snake_graph.errors import GraphError  # noqa: E402
 from snake_graph.graph import ExperimentGraph  # noqa: E402
+from snake_sim.experiment import load_experiment  # noqa: E402
 
 
 def mapped_ports(pid):
-    """Fast DDS port segments mapped by process ``pid`` (Linux /proc), e.g.
-    ``fastrtps_port24419 (deleted)``."""
+    """
+    Fast DDS port segments mapped by process ``pid`` (Linux /proc), e.g.
+
+    ``fastrtps_port24419 (deleted)``.
+    """
     try:
         with open(f'/proc/{pid}/maps', encoding='utf-8') as maps:
             return sorted({line.split(None, 5)[-1].strip().rsplit('/', 1)[-1]

@@ -1,4 +1,5 @@
-"""Test-wide set-up: the ROS environment of this machine, and a random DDS domain per run.
+"""
+Test-wide set-up: the ROS environment of this machine, and a random DDS domain per run.
 
 Every ROS process the tests start (in-process rclpy or a child process) inherits
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (no traffic off loopback), the project's Fast DDS
@@ -51,7 +52,10 @@ def repo_root():
 
 @pytest.fixture(scope='module')
 def renderer():
-    """The rendered stereo rig of config/vision, for the vision and the simulated-camera tests
-    (:func:`test.snake_sim.cameras.support.default_renderer`)."""
+    """
+    Return the rendered stereo rig of config/vision, for the vision and the simulated-camera tests.
+
+    :func:`test.snake_sim.cameras.support.default_renderer`.
+    """
     from test.snake_sim.cameras.support import default_renderer
     return default_renderer()

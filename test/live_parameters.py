@@ -1,5 +1,8 @@
-"""Live-parameter tests of a node: the node under test and a client node in one private DDS
-domain, parameters listed, described and set through the ROS parameter services.
+"""
+Live-parameter tests of a node.
+
+The node under test and a client node in one private DDS domain, parameters listed, described and
+set through the ROS parameter services.
 
     with LiveParameterHarness(lambda context: ControllerNode(context=context)) as harness:
         live, read_only = harness.parameter_kinds()
@@ -12,16 +15,14 @@ runs its timers and callbacks only while the test waits on a condition.  The dom
 harness, so a module's node never hears another test's graph.
 """
 import random
-
 from test.support import wait_for
-
 
 #: parameters every rclpy node declares itself
 RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
 def private_domain_id():
-    """A DDS domain for one harness, outside the range test/conftest.py draws from."""
+    """Return a DDS domain for one harness, outside the range test/conftest.py draws from."""
     return random.SystemRandom().randint(102, 232)
 
 
@@ -29,9 +30,9 @@ class LiveParameterHarness:
     """The node ``build(context)`` returns, a client node ``parameter_client`` and one executor."""
 
     def __init__(self, build, domain_id=None):
+        from rcl_interfaces.srv import DescribeParameters, ListParameters, SetParameters
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-        from rcl_interfaces.srv import DescribeParameters, ListParameters, SetParameters
         self.domain_id = private_domain_id() if domain_id is None else domain_id
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)
@@ -62,8 +63,11 @@ class LiveParameterHarness:
         self.context.try_shutdown()
 
     def spin_until(self, predicate, timeout, what='condition', publish=None):
-        """Spin both nodes until ``predicate()`` is truthy (its value); ``publish()`` runs
-        before each step."""
+        """
+        Spin both nodes until ``predicate()`` is truthy (its value).
+
+        ``publish()`` runs before each step.
+        """
         def spun():
             value = predicate()
             if not value:
@@ -80,9 +84,12 @@ class LiveParameterHarness:
         return future.result()
 
     def parameter_kinds(self):
-        """``(live, read_only)``: the node's parameter names by its own descriptors, through
-        ``list_parameters`` and ``describe_parameters`` (rclpy's own, :data:`RCLPY_PARAMETERS`,
-        left out)."""
+        """
+        ``(live, read_only)``.
+
+        The node's parameter names by its own descriptors, through ``list_parameters`` and
+        ``describe_parameters`` (rclpy's own, :data:`RCLPY_PARAMETERS`, left out).
+        """
         from rcl_interfaces.srv import DescribeParameters, ListParameters
         names = [name for name in self.call(self._list, ListParameters.Request()).result.names
                  if name not in RCLPY_PARAMETERS]
@@ -102,8 +109,11 @@ class LiveParameterHarness:
         return result
 
     def set_atomically(self, values):
-        """Set ``{name: value}`` as one change through ``set_parameters_atomically``; the
-        ``SetParametersResult`` (all or nothing)."""
+        """
+        Set ``{name: value}`` as one change through ``set_parameters_atomically``.
+
+        The ``SetParametersResult`` (all or nothing).
+        """
         from rcl_interfaces.srv import SetParametersAtomically
         from rclpy.parameter import Parameter
         if not hasattr(self, '_set_atomically'):
@@ -120,6 +130,6 @@ class LiveParameterHarness:
 
 
 def assert_refused_naming(result, name):
-    """A refused change whose reason names the parameter."""
+    """Return a refused change whose reason names the parameter."""
     assert not result.successful, f'{name}: a bad value was accepted'
     assert name in result.reason, f'{name}: the reason does not name it: {result.reason!r}'

@@ -3,7 +3,8 @@ import time
 
 
 def wait_for(predicate, timeout, interval=0.005, what='condition'):
-    """Poll ``predicate`` until it returns a truthy value or ``timeout`` seconds pass.
+    """
+    Poll ``predicate`` until it returns a truthy value or ``timeout`` seconds pass.
 
     Returns the value; raises ``AssertionError`` naming ``what`` on time-out.  This is the one
     way tests wait: on a condition, never for a fixed time.
@@ -19,7 +20,8 @@ def wait_for(predicate, timeout, interval=0.005, what='condition'):
 
 
 class RosTestNode:
-    """An rclpy node in its own context, spun by the test itself (no background threads).
+    """
+    An rclpy node in its own context, spun by the test itself (no background threads).
 
     Use as a context manager; ``spin_until(predicate, timeout, what)`` spins the node's executor
     until ``predicate()`` is true: subscriptions, service responses and a ``use_sim_time``
@@ -46,8 +48,12 @@ class RosTestNode:
         self.context.try_shutdown()
 
     def spin_until(self, predicate, timeout, what='condition', publish=None):
-        """Spin until ``predicate()`` is truthy (returns its value); ``publish()``, if given,
-        runs before each spin step (about every 10 ms), e.g. to keep a command coming."""
+        """
+        Spin until ``predicate()`` is truthy (returns its value).
+
+        ``publish()``, if given, runs before each spin step (about every 10 ms), e.g. to keep a
+        command coming.
+        """
         def spun_predicate():
             value = predicate()
             if not value:
@@ -97,8 +103,12 @@ class FakeClock:
 
 
 def watch_diagnostics(ros, status_name):
-    """Subscribe the :class:`RosTestNode` ``ros`` to ``/diagnostics``; returns a function that
-    gives the first received status named ``status_name`` (``None`` before one arrives)."""
+    """
+    Subscribe the :class:`RosTestNode` ``ros`` to ``/diagnostics``.
+
+    Returns a function that gives the first received status named ``status_name`` (``None`` before
+    one arrives).
+    """
     from msg_schemas.contract import TOPICS
     spec = TOPICS['diagnostics']
     received = []

@@ -1,4 +1,5 @@
-"""The executables in the venv work when a user runs them directly, with nothing exported.
+"""
+The executables in the venv work when a user runs them directly, with nothing exported.
 
 The environment of these runs holds only PATH, HOME and the two ROS settings every process here
 must have (loopback discovery, this run's domain): no AMENT_PREFIX_PATH, no Fast DDS profile, no
@@ -9,11 +10,10 @@ the venv's own ament index when AMENT_PREFIX_PATH is unset.
 import os
 import subprocess
 import sys
-
-import pytest
-from mcap.reader import make_reader
-
 from test.snake_bag.support import write_system_bag
+
+from mcap.reader import make_reader
+import pytest
 
 VENV_BIN = os.path.dirname(sys.executable)
 

@@ -1,4 +1,5 @@
-"""The package builds with colcon like any ament_python package, and ``ros2 run``'s layout holds.
+"""
+The package builds with colcon like any ament_python package, and ``ros2 run``'s layout holds.
 
 colcon (colcon-core, colcon-ros, colcon-python-setup-py) builds a copy of the tracked sources in
 a temporary workspace; every console script of setup.py must appear as
@@ -49,7 +50,11 @@ def workspace(tmp_path_factory):
 
 
 def installed_env(workspace):
-    """The environment after ``. install/setup.sh``, as a user of the install would have it."""
+    """
+    Return the environment after ``. install/setup.sh``.
+
+    As a user of the install would have it.
+    """
     printed = subprocess.run(['sh', '-c', '. install/setup.sh && env -0'], cwd=workspace,
                              capture_output=True, check=True, env=dict(os.environ)).stdout
     return dict(item.split('=', 1) for item in printed.decode().split('\0') if '=' in item)

@@ -1,4 +1,5 @@
-"""The examples in the docstrings run, and the modules that promise examples have some.
+"""
+The examples in the docstrings run, and the modules that promise examples have some.
 
 Every module of the project that holds a ``>>>`` example is run with :mod:`doctest`; a module
 from which doctest collects fewer examples than its text has prompts (a typo in the prompt, an
@@ -8,18 +9,19 @@ as does any failing example, and the math modules must have examples at all.
 import doctest
 import importlib
 import os
+from test.test_package_graph import ALLOWED, project_modules, REPO_ROOT
 
 import pytest
-
-from test.test_package_graph import ALLOWED, REPO_ROOT, project_modules
-
 
 PATHS = project_modules(REPO_ROOT, list(ALLOWED))
 
 
 def prompts_in_text(module):
-    """Every ``>>>`` of the module's source: each must be the prompt of a collected example
-    (one in a comment, after a typo or in a docstring doctest does not see is not)."""
+    """
+    Every ``>>>`` of the module's source: each must be the prompt of a collected example.
+
+    One in a comment, after a typo or in a docstring doctest does not see is not.
+    """
     with open(PATHS[module], encoding='utf-8') as stream:
         return stream.read().count('>>>')
 

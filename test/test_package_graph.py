@@ -1,4 +1,5 @@
-"""The package graph: which package may import which, no cycle, and pure model modules.
+"""
+The package graph: which package may import which, no cycle, and pure model modules.
 
 The imports are read from the source (every ``import`` statement, also those inside functions,
 which is where the project puts its heavy imports), not by importing anything.  ``ALLOWED`` is
@@ -101,7 +102,7 @@ def package_edges(internal):
 
 
 def find_cycle(edges):
-    """A list of packages forming a cycle in ``edges`` (pairs), or ``None``."""
+    """Return a list of packages forming a cycle in ``edges`` (pairs), or ``None``."""
     graph = {}
     for source, target in edges:
         graph.setdefault(source, set()).add(target)
@@ -128,7 +129,7 @@ def find_cycle(edges):
 
 
 def forbidden_edges(edges, allowed):
-    """The edges that ``allowed`` does not permit, each with the imports that make it."""
+    """Return the edges that ``allowed`` does not permit, each with the imports that make it."""
     return {edge: where for edge, where in edges.items()
             if edge[1] not in allowed.get(edge[0], set())}
 

@@ -1,4 +1,5 @@
-"""package.xml declares what the code imports, and the license files agree.
+"""
+package.xml declares what the code imports, and the license files agree.
 
 The imports are read from the source (test_package_graph's reader, every import statement); the
 message packages the topic contract names by type string count as imported too (they are loaded
@@ -8,12 +9,11 @@ dependency nothing uses.
 """
 import os
 import sys
+from test.test_package_graph import ALLOWED, import_graph, module_imports, REPO_ROOT
 import xml.etree.ElementTree as ElementTree
 
-import yaml
-
 from msg_schemas.contract import TOPICS
-from test.test_package_graph import ALLOWED, REPO_ROOT, import_graph, module_imports
+import yaml
 
 #: import name -> rosdep key (ROS packages are their own key)
 ROSDEP_KEYS = {
