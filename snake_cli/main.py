@@ -1,4 +1,5 @@
-"""``snake``: one user-facing command, one subcommand per tool.
+"""
+``snake``: one user-facing command, one subcommand per tool.
 
 Each subcommand lives beside the code it drives and exposes ``add_parser(subparsers)``, which
 registers its arguments and sets ``func`` (called with the parsed namespace, returning an exit
