@@ -40,6 +40,15 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
   <test_depend>python3-hypothesis-pip</test_depend>
+  <!-- the ament linters (test/test_flake8.py, test/test_pep257.py) and the flake8 plugins
+       ament_flake8 runs with on a ROS install -->
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-flake8-builtins</test_depend>
+  <test_depend>python3-flake8-comprehensions</test_depend>
+  <test_depend>python3-flake8-docstrings</test_depend>
+  <test_depend>python3-flake8-import-order</test_depend>
+  <test_depend>python3-flake8-quotes</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -23,6 +23,7 @@ ROSDEP_KEYS = {
     'mcap_ros2': 'python3-mcap-ros2-support-pip', 'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis-pip',
     'dynamixel_sdk': 'dynamixel_sdk',
+    'ament_flake8': 'ament_flake8', 'ament_pep257': 'ament_pep257',
 }
 ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'std_msgs', 'std_srvs', 'sensor_msgs',
                 'geometry_msgs', 'diagnostic_msgs', 'visualization_msgs', 'rosgraph_msgs',
@@ -30,6 +31,10 @@ ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'std_msgs', 'std_srvs', 'sensor_m
 #: declared without an import of their own: what mcap needs for the compressions we write
 RUNTIME_ONLY = {'python3-lz4': 'lz4 chunk compression through mcap',
                 'python3-zstandard': 'zstd chunk compression through mcap'}
+#: test dependencies without an import of their own: the flake8 plugins ament_flake8 loads
+TEST_RUNTIME_ONLY = dict.fromkeys((
+    'python3-flake8-builtins', 'python3-flake8-comprehensions', 'python3-flake8-docstrings',
+    'python3-flake8-import-order', 'python3-flake8-quotes'), 'a flake8 plugin ament_flake8 loads')
 
 
 def third_party(names):
@@ -79,6 +84,7 @@ def test_every_declared_dependency_is_used():
     used = {key_of(module) for module in code_imports()} | set(RUNTIME_ONLY)
     assert sorted(declared('exec_depend') - used) == []
     used_by_tests = {key_of(module) for module in imports_of_the_tests()}
+    used_by_tests |= set(TEST_RUNTIME_ONLY)
     assert sorted(declared('test_depend') - used_by_tests) == []
 
 

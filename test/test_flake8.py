@@ -1,0 +1,12 @@
+"""ament_flake8 with ament's own configuration finds nothing (what ``colcon test`` runs)."""
+from test.lint_paths import lint_arguments
+
+from ament_flake8.main import main_with_errors
+import pytest
+
+
+@pytest.mark.flake8
+@pytest.mark.linter
+def test_flake8():
+    rc, errors = main_with_errors(argv=lint_arguments())
+    assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + '\n'.join(errors)
