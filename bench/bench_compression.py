@@ -62,8 +62,12 @@ def render_images(scene_changes, pairs=PAIRS):
 
 
 def measure(images, compress, repeats=5):
-    """(mean bytes per image, CPU ms per image: the least of ``repeats`` passes, as the other
-    processes on a shared machine only ever add to it)."""
+    """
+    Return (mean bytes per image, CPU ms per image).
+
+    The CPU time is the least of ``repeats`` passes, as the other processes on a shared machine
+    only ever add to it.
+    """
     compress(images[0])              # warm-up (allocations, tables)
     cpu = []
     for _ in range(repeats):

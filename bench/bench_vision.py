@@ -92,8 +92,11 @@ def render_time(renderer, rng, count=60):
 
 
 def ros_latency(seconds=5.0):
-    """Median and 90th percentile of the vision node's own stamp-to-publish latency with the
-    simulated cameras at 60 Hz in another process, from its diagnostics."""
+    """
+    Return the median and 90th percentile of the vision node's own stamp-to-publish latency.
+
+    With the simulated cameras at 60 Hz in another process, from its diagnostics.
+    """
     from msg_schemas.contract import TOPICS
     import rclpy
     from rclpy.node import Node

@@ -52,8 +52,12 @@ def mapped_ports(pid):
 
 
 def classify(observer, window=3.0):
-    """Which failure: the simulator is stalled when no true pose (60 Hz) arrives within
-    ``window`` seconds; otherwise the vision node's diagnostics tell."""
+    """
+    Return which failure it is.
+
+    The simulator is stalled when no true pose (60 Hz) arrives within ``window`` seconds;
+    otherwise the vision node's diagnostics tell.
+    """
     true_poses = observer.count('sim_true_head_pose')
     deadline = time.monotonic() + window
     while observer.count('sim_true_head_pose') == true_poses:

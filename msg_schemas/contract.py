@@ -88,7 +88,7 @@ class TopicSpec:
         return message_class(self.type_name)
 
     def qos_dict(self):
-        """This spec's QoS in the rosbag2 form (:mod:`msg_schemas.qos`)."""
+        """Return this spec's QoS in the rosbag2 form (:mod:`msg_schemas.qos`)."""
         return qos_profile_dict(depth=self.depth, reliability=self.reliability,
                                 durability=self.durability)
 

@@ -1,4 +1,4 @@
-"""
+r"""
 Message definitions (schema texts) exactly as rosbag2 writes them into MCAP, and type hashes.
 
 rosbag2's MCAP storage plugin (``rosbag2_storage_mcap/src/message_definition_cache.cpp``) builds
@@ -10,9 +10,9 @@ the schema of a channel like this, and so does :func:`message_definition`:
   verbatim (comments included).
 - Its dependencies are the non-primitive field types named at the start of a line (``pkg/Type``,
   or ``Type`` = same package), in sorted order; each is appended depth-first, once per schema, as
-  ``"\\n" + "=" * 80 + "\\nMSG: pkg/Type\\n" + text``.
+  ``"\n" + "=" * 80 + "\nMSG: pkg/Type\n" + text``.
 - A type without a ``.msg`` (defined in ``.idl`` only) falls back to the ``.idl`` files: the text
-  starts with the delimiter of the root, ``"=" * 80 + "\\nIDL: pkg/msg/Type\\n"``, dependencies are
+  starts with the delimiter of the root, ``"=" * 80 + "\nIDL: pkg/msg/Type\n"``, dependencies are
   the ``#include "pkg/msg/Dep.idl"`` lines, and the schema encoding is ``ros2idl``.
 
 The type hash (``RIHS01_<sha256>``, REP 2011) is read from the ``Type.json`` that
@@ -209,10 +209,10 @@ def _default_cache():
 
 
 def message_definition(type_name, prefixes=None):
-    """
+    r"""
     rosbag2's schema for ``type_name``: a :class:`MessageDefinition` (name, encoding, text).
 
-    >>> lines = message_definition('std_msgs/msg/Header').text.split('\\n')
+    >>> lines = message_definition('std_msgs/msg/Header').text.split('\n')
     >>> lines[lines.index('=' * 80) + 1]
     'MSG: builtin_interfaces/Time'
     """

@@ -86,9 +86,11 @@ def _policy_name(value, names, field):
 
 
 def qos_profile_dict_from_yaml(entry):
-    """One offered profile as read from YAML (version 9 names or version <= 8 integers; missing
-    policies are ``unknown``, missing durations infinite) in the form of
-    :func:`qos_profile_dict`; :class:`QosError` names a bad field.
+    """
+    Return one offered profile as read from YAML, in the form of :func:`qos_profile_dict`.
+
+    The YAML has version 9 names or version <= 8 integers; missing policies are ``unknown``,
+    missing durations infinite.  :class:`QosError` names a bad field.
 
     >>> qos_profile_dict_from_yaml({'history': 1, 'depth': 5, 'reliability': 2})['reliability']
     'best_effort'
@@ -156,8 +158,11 @@ def profile_from_dict(qos):
 
 
 def profile_to_dict(profile):
-    """An rclpy ``QoSProfile`` (e.g. a publisher's offer from ``get_publishers_info_by_topic``)
-    in the rosbag2 form."""
+    """
+    Return an rclpy ``QoSProfile`` in the rosbag2 form.
+
+    E.g. a publisher's offer from ``get_publishers_info_by_topic``.
+    """
     def nanoseconds(duration):
         return getattr(duration, 'nanoseconds', None)
     return qos_profile_dict(

@@ -124,8 +124,11 @@ class IncompatibleQosReporter:
         return text, bool(remote)
 
     def diagnostic_status(self):
-        """A WARN ``DiagnosticStatus`` ``<node>: QoS`` listing every endpoint that met an
-        incompatible peer (peers as the graph holds them now), or ``None`` while none has."""
+        """
+        Return a WARN ``DiagnosticStatus`` ``<node>: QoS``, or ``None`` while there is none.
+
+        It lists every endpoint that met an incompatible peer (peers as the graph holds them now).
+        """
         if not self._raw:
             return None
         for endpoint, topic in list(self._raw):

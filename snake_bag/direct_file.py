@@ -74,7 +74,7 @@ class DirectFile:
             self._dropped_up_to = synced
 
     def close(self):
-        """fsync and close (idempotent)."""
+        """Flush to disk (fsync) and close; idempotent."""
         if self._fd is not None:
             try:
                 os.fsync(self._fd)

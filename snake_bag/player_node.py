@@ -38,7 +38,7 @@ MAX_STEP_SLEEP = 0.05
 
 
 def offered_qos(info):
-    """What the player offers on a topic: rosbag2's adapted offer, a second of history."""
+    """Return what the player offers on a topic: rosbag2's adapted offer, a second of history."""
     offer = dict(fmt.adapt_offer_to_recorded_offers(info.offered_qos_profiles))
     offer['depth'] = depth_for_rate(info.rate_hz, 1.0)
     return profile_from_dict(offer)

@@ -15,9 +15,11 @@ import numpy as np
 
 
 def _robot_for(joint_count, robot_reference):
-    """The robot ``--robot`` names (a name or a path, resolved by
-    :func:`snake_common.config.resolve_config`), else the shipped robot with ``joint_count``
-    joints, else ``None``."""
+    """
+    Return the robot ``--robot`` names, else the shipped one of ``joint_count`` joints, or None.
+
+    ``--robot`` is a name or a path, resolved by :func:`snake_common.config.resolve_config`.
+    """
     from snake_common.config import resolve_config, shipped_names
     from snake_control.robot import load_robot
     if robot_reference:
@@ -30,7 +32,11 @@ def _robot_for(joint_count, robot_reference):
 
 
 def manipulabilities(run, times, robot_reference=None, notes=None):
-    """(A, B) normalized manipulabilities at ``times``: recorded metrics, else computed."""
+    """
+    Return the (A, B) normalized manipulabilities at ``times``.
+
+    Recorded metrics, else computed.
+    """
     from snake_bag.bag_series import resample
     if run.metrics is not None and len(run.metrics.labels) >= 2:
         labels = [label.split()[0] for label in run.metrics.labels]

@@ -154,7 +154,7 @@ class McapFile:
         return sorted({c.compression or 'none' for c in self.summary.chunk_indexes})
 
     def messages(self, topics=None, start_ns=None, end_ns=None):
-        """(schema, channel, message) in log-time order; ``end_ns`` exclusive."""
+        """Yield (schema, channel, message) in log-time order; ``end_ns`` exclusive."""
         try:
             for schema, channel, message in self._reader.iter_messages(
                     topics=topics, start_time=start_ns, end_time=end_ns, log_time_order=True):

@@ -251,8 +251,11 @@ class RecorderNode(Node):
 
     # -- taking messages ----------------------------------------------------------------
     def drain(self, limit=100000):
-        """Take every message the middleware holds for the recorded topics (at most
-        ``limit`` per topic) and queue them for the writer; returns how many were taken."""
+        """
+        Take every message the middleware holds for the recorded topics, queue it for the writer.
+
+        At most ``limit`` per topic; returns how many were taken.
+        """
         taken = 0
         for subscription, message_type, on_message in self._takers:
             try:
@@ -270,8 +273,11 @@ class RecorderNode(Node):
         return taken
 
     def poll_events(self):
-        """Run the event callbacks (message lost, incompatible QoS) of the recorded topics
-        whose status changed since the last poll."""
+        """
+        Run the event callbacks of the recorded topics whose status changed since the last poll.
+
+        The events are message lost and incompatible QoS.
+        """
         for subscription, _, _ in self._takers:
             for handler in subscription.event_handlers:
                 # Waitable API: take_data() only takes what a wait set reported ready;
@@ -347,8 +353,11 @@ class RecorderNode(Node):
             print(f'recorder_node: bag {self.folder} closed', file=sys.stderr)
 
     def finish(self, drain_timeout=3.0, quiet_period=0.2):
-        """Take what the middleware still holds (until nothing arrived for ``quiet_period`` or
-        ``drain_timeout`` passed), then close the bag; returns the error or None."""
+        """
+        Take what the middleware still holds, then close the bag; returns the error or None.
+
+        Taking ends when nothing arrived for ``quiet_period`` or ``drain_timeout`` passed.
+        """
         self.stop_requested.set()
         self._discovery_timer.cancel()
         deadline = time.monotonic() + drain_timeout

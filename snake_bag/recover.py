@@ -36,7 +36,7 @@ class FileRecovery:
 
 def scan_complete_chunks(path):
     """
-    Records of the readable prefix of ``path``.
+    Yield the records of the readable prefix of ``path``.
 
     Returns ``(header, schemas {id: Schema}, channels {id: Channel}, items, end_offset, reason)``
     where ``items`` is the file-order list of ``('chunk', [records])`` / ``('message', Message)``
@@ -161,7 +161,7 @@ def rewrite_file(path, output_path, bag_metadata_text=None):
 
 
 def _prefix_metadata(output_path, original_path, channels, schemas, items):
-    """BagMetadata of one recovered file (for its ``rosbag2`` metadata record)."""
+    """Return the BagMetadata of one recovered file (for its ``rosbag2`` metadata record)."""
     times, counts = [], {}
     for kind, payload in items:
         messages = payload if kind == 'chunk' else ([payload] if kind == 'message' else [])

@@ -63,7 +63,11 @@ def config_dir():
 
 
 def config_path(*parts):
-    """``config_path('robots', 'seven_link.yaml')`` -> absolute path inside :func:`config_dir`."""
+    """
+    Return the absolute path of ``parts`` inside :func:`config_dir`.
+
+    E.g. ``config_path('robots', 'seven_link.yaml')``.
+    """
     return os.path.join(config_dir(), *parts)
 
 

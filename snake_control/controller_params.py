@@ -225,8 +225,10 @@ def trajectory_document(text, relative_to=None, where=''):
 
 
 def renamed_parameters(values, where='', warn=None):
-    """``values`` (``{name: value}``) with each deprecated name of :data:`DEPRECATED_NAMES`
-    replaced by its new name; ``warn(text)`` is called with a warning naming both for each
+    """
+    Return ``values`` with the deprecated names of :data:`DEPRECATED_NAMES` renamed.
+
+    ``values`` is ``{name: value}``; each deprecated name is replaced by its new name; ``warn(text)`` is called with a warning naming both for each
     (``None``: :func:`warnings.warn` with a ``FutureWarning``, shown by default).  Both
     names given with different values: :class:`ControllerParameterError` naming both.
 

@@ -58,7 +58,11 @@ class Manipulabilities:
 
 
 def cost_weights(robot, a, b):
-    """``(a', b')`` normalizing the cost's two terms by the link length (module docstring)."""
+    """
+    Return ``(a', b')`` normalizing the cost's two terms by the link length.
+
+    Module docstring.
+    """
     length = robot.half_link_length
     return (a / length ** (2 * (robot.controlled_dim - 2)),
             b / length ** (2 * robot.wheeled_count))

@@ -242,7 +242,7 @@ def compose_state(robot, w, theta):
 
 def constraint_matrices(robot, q, jacobian=None):
     """
-    ``(A, B)`` with ``A = -J_w`` (``m x (3 + s)``) and ``B = J_theta`` (``m x p``).
+    Return ``(A, B)`` with ``A = -J_w`` (``m x (3 + s)``) and ``B = J_theta`` (``m x p``).
 
     ``A w' = B u``.
     """

@@ -73,7 +73,7 @@ class RobotDescription:
     # -- derived sizes -----------------------------------------------------------------------
     @property
     def joints(self):
-        """Number of joints, ``n - 1``."""
+        """Return the number of joints, ``n - 1``."""
         return self.links - 1
 
     @property
@@ -186,7 +186,11 @@ _FIELDS = ('name', 'links', 'half_link_length', 'wheeled_links', 'passive_joints
 
 
 def robot_from_dict(data, source='<inline>'):
-    """Build and validate a :class:`RobotDescription` from the mapping under a YAML's ``robot:`` key."""
+    """
+    Build and validate a :class:`RobotDescription`.
+
+    ``data`` is the mapping under a YAML's ``robot:`` key.
+    """
     if not isinstance(data, dict):
         raise RobotDescriptionError(f'robot description must be a mapping, got {data!r} ({source})')
     unknown = sorted(set(data) - set(_FIELDS))

@@ -1,5 +1,7 @@
-"""Host side of the motor bus over the official ``dynamixel_sdk`` (PortHandler, PacketHandler 2.0,
-GroupSyncRead / GroupSyncWrite).  No rclpy.
+"""
+Host side of the motor bus over the official ``dynamixel_sdk``.
+
+It uses PortHandler, PacketHandler 2.0, GroupSyncRead / GroupSyncWrite.  No rclpy.
 
 Eight quirks of ``dynamixel_sdk`` 4.1 shape this module (numbered as in docs/driver.md, section
 "dynamixel_sdk quirks"); :class:`TunedPortHandler` overrides one PortHandler method for each of

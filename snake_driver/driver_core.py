@@ -144,7 +144,7 @@ class DriverCore:
             self._estop_applied.clear()
 
     def wait_estop_applied(self, timeout):
-        """True once the bus thread has sent zero + torque off after :meth:`request_estop`."""
+        """Return True once the bus thread sent zero + torque off after :meth:`request_estop`."""
         return self._estop_applied.wait(timeout)
 
     def reset_estop(self):
@@ -236,7 +236,7 @@ class DriverCore:
         self._log_error(f'serial port failure: {error}; reconnecting (commanding zero)', now)
 
     def cycle(self, now=None):
-        """Run one bus cycle (see the module docstring)."""
+        """Run one bus cycle, as the module docstring describes."""
         start = self.clock() if now is None else now
         self._cycle_starts.append(start)
         self.cycles += 1

@@ -1,4 +1,4 @@
-"""
+r"""
 ROS 2 driver node of the motor boards.
 
 Wires parameters, topics, services and a bus thread to

@@ -33,8 +33,11 @@ def _tag(name):
 
 
 def with_participant_id(profile_text, participant_id):
-    """The Fast DDS XML ``profile_text`` with ``<participantID>participant_id</participantID>``
-    in its default participant profile (one is added if there is none); other content is kept.
+    """
+    Return the Fast DDS XML ``profile_text`` with a participant ID in its default profile.
+
+    The ID is ``<participantID>participant_id</participantID>`` in the default participant profile
+    (one is added if there is none); other content is kept.
 
     >>> text = ('<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">'
     ...         '<participant profile_name="p" is_default_profile="true"><rtps>'
@@ -75,8 +78,11 @@ def with_participant_id(profile_text, participant_id):
 
 
 def write_profile_with_participant_id(base_path, participant_id, output_path):
-    """Write :func:`with_participant_id` of the profile file ``base_path`` to ``output_path``
-    and return ``output_path``."""
+    """
+    Write :func:`with_participant_id` of the profile file ``base_path`` to ``output_path``.
+
+    Returns ``output_path``.
+    """
     try:
         with open(base_path, encoding='utf-8') as stream:
             text = stream.read()

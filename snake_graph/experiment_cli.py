@@ -123,7 +123,7 @@ def robot_namespaces(values):
 
 
 def collect(observer, namespace):
-    """What the report needs of the robot in ``namespace``, copied from the observer."""
+    """Return what the report needs of the robot in ``namespace``, copied from the observer."""
     from snake_graph.graph import CONTROLLER_NODE
     prefix = '' if namespace == '/' else namespace.strip('/') + '/'
     return {

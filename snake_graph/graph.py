@@ -67,9 +67,11 @@ ROBOT_PROCESSES = ('sim', 'driver', 'vision', 'controller')
 
 
 def check_namespace(namespace):
-    """``namespace`` as ROS 2 accepts it for ``__ns`` (absolute, tokens of letters, digits and
-    ``_`` not starting with a digit), normalised without a trailing ``/``; raises
-    :class:`GraphError` naming it otherwise.
+    """
+    Return ``namespace`` normalised without a trailing ``/``, if ROS 2 accepts it for ``__ns``.
+
+    ROS 2 accepts an absolute name of tokens of letters, digits and ``_`` not starting with a
+    digit; otherwise this raises :class:`GraphError` naming it.
 
     >>> check_namespace('/snake_b/'), check_namespace('/')
     ('/snake_b', '/')
@@ -99,7 +101,7 @@ def process_key(namespace, name):
 
 
 def ros_environment(domain_id=None):
-    """This process's environment with the ROS settings every process of the graph needs."""
+    """Return this process's environment with the ROS settings every process of the graph needs."""
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', config_path('fastdds_profile.xml'))
@@ -255,7 +257,7 @@ class GraphObserver:
             return self.counts[self._namespace(namespace), key]
 
     def first_received_in(self, namespace=None):
-        """key -> receive time of the first message of the robot in ``namespace``."""
+        """Return key -> receive time of the first message of the robot in ``namespace``."""
         namespace = self._namespace(namespace)
         with self.lock:
             return {key: at for (space, key), at in self.first_received.items()
@@ -347,9 +349,12 @@ class ExperimentGraph:
 
     # -- parameters ----------------------------------------------------------------------------
     def overrides(self, namespace=None):
-        """name -> what this run sets on top of the node's params file in config/ (only what the
-        simulated robot and the run folder need), for the robot in ``namespace`` (default the
-        first) and the recorder."""
+        """
+        Return name -> what this run sets on top of the node's params file in config/.
+
+        Only what the simulated robot and the run folder need, for the robot in ``namespace``
+        (default the first) and the recorder.
+        """
         namespace = self.namespaces[0] if namespace is None else namespace
         experiment, port_link = self.robots[namespace], self.port_links[namespace]
         overrides = {
@@ -371,10 +376,13 @@ class ExperimentGraph:
         return overrides
 
     def parameters(self, namespace=None):
-        """name -> parameter dict of each node of the robot in ``namespace`` (default the first)
-        and of the recorder (written as ROS params YAML): the node's params file in config/
+        """
+        Return name -> parameters of each node of the robot in ``namespace`` and of the recorder.
+
+        The robot in ``namespace`` is by default the first.  Written as ROS params YAML: the node's params file in config/
         (:data:`PARAMS_FILES`), or for the controller the experiment's controller section, with
-        :meth:`overrides` applied."""
+        :meth:`overrides` applied.
+        """
         namespace = self.namespaces[0] if namespace is None else namespace
         overrides = self.overrides(namespace)
         # Every controller parameter, checked before any process starts.
@@ -385,8 +393,12 @@ class ExperimentGraph:
         return parameters
 
     def write_params_file(self, key):
-        """Write process ``key``'s parameters to ``params/<key>.yaml`` in the run folder (``/`` of
-        a namespaced key as ``_``, so the run can be repeated by hand); returns its path."""
+        """
+        Write process ``key``'s parameters to ``params/<key>.yaml`` in the run folder.
+
+        ``/`` of a namespaced key is written as ``_``, so the run can be repeated by hand; returns
+        the file's path.
+        """
         namespace, name = self.split_key(key)
         values = self.parameters(namespace if name != 'recorder' else None)[name]
         path = os.path.join(self.run_dir, 'params', f'{key.replace("/", "_")}.yaml')
@@ -397,10 +409,13 @@ class ExperimentGraph:
 
     # -- processes -----------------------------------------------------------------------------
     def start_process(self, key):
-        """(Re)start one node process (``key`` as :func:`process_key` makes it) with its
-        parameter file, in its robot's namespace; output goes to logs/<key>.log.
+        """
+        (Re)start one node process with its parameter file, in its robot's namespace.
 
-        A restart gets a participant ID of its own (:mod:`snake_graph.dds_profile` says why)."""
+        ``key`` is as :func:`process_key` makes it; output goes to logs/<key>.log.
+
+        A restart gets a participant ID of its own (:mod:`snake_graph.dds_profile` says why).
+        """
         namespace, name = self.split_key(key)
         arguments = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--params-file',
                      self.write_params_file(key)]

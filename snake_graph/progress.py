@@ -1,4 +1,4 @@
-"""
+r"""
 Progress of long work: a live status line on a terminal, plain lines in logs and CI.
 
 On a terminal :meth:`Progress.status` rewrites one line in place; on anything else (a pipe, a log
@@ -23,7 +23,7 @@ On a terminal every status rewrites the line (carriage return, erase to the end 
     >>> progress = Progress(out, live=True)
     >>> progress.status('t = 0.0 s'); progress.status('t = 0.5 s'); progress.line('stopped')
     >>> out.getvalue()
-    '\\r\\x1b[Kt = 0.0 s\\r\\x1b[Kt = 0.5 s\\r\\x1b[Kstopped\\n'
+    '\r\x1b[Kt = 0.0 s\r\x1b[Kt = 0.5 s\r\x1b[Kstopped\n'
 """
 import sys
 import time
@@ -44,7 +44,7 @@ class Progress:
         self._last_plain = None
 
     def status(self, text, force=False):
-        """Show ``text`` as the current status (``force``: a plain line even within the period)."""
+        """Show ``text`` as the current status; ``force``: a plain line even within the period."""
         if self.live:
             self.stream.write(_REWRITE + text)
             self._open = True

@@ -14,8 +14,12 @@ class SimulationError(ValueError):
 
 
 class SimulationConfigError(SimulationError):
-    """A simulated robot that cannot be built as configured (plant state, joint table against
-    the experiment); the message names the field and the value."""
+    """
+    A simulated robot that cannot be built as configured.
+
+    The plant state, or the joint table against the experiment; the message names the field and
+    the value.
+    """
 
 
 class SceneConfigError(SimulationError):

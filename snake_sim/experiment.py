@@ -51,7 +51,7 @@ class Experiment:
 
     @property
     def robot(self):
-        """Return the robot (:class:`~snake_control.robot.RobotDescription`) of the experiment."""
+        """Return the experiment's robot, a :class:`~snake_control.robot.RobotDescription`."""
         return self.controller.robot_model
 
     @property

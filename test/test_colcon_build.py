@@ -19,7 +19,7 @@ COLCON = os.path.join(os.path.dirname(sys.executable), 'colcon')
 
 
 def console_scripts():
-    """Executable names declared in setup.py's entry_points (read, not imported)."""
+    """Return the executable names declared in setup.py's entry_points (read, not imported)."""
     tree = ast.parse(open(os.path.join(REPO, 'setup.py'), encoding='utf-8').read())
     for node in ast.walk(tree):
         if isinstance(node, ast.Dict) and any(

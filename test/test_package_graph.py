@@ -64,7 +64,7 @@ def module_imports(path, module):
 
 
 def project_modules(root, packages):
-    """{module name: file path} of every module of ``packages`` under ``root``."""
+    """Return {module name: file path} of every module of ``packages`` under ``root``."""
     modules = {}
     for package in packages:
         for directory, _, files in os.walk(os.path.join(root, package)):
@@ -80,7 +80,11 @@ def project_modules(root, packages):
 
 
 def import_graph(root, packages):
-    """{module: set of the project's modules it imports} and {module: other imported names}."""
+    """
+    Return two maps of the modules of ``packages``.
+
+    {module: set of the project's modules it imports} and {module: other imported names}.
+    """
     modules = project_modules(root, packages)
     internal, external = {}, {}
     for module, path in modules.items():
@@ -91,7 +95,7 @@ def import_graph(root, packages):
 
 
 def package_edges(internal):
-    """{(importing package, imported package): [an import that makes the edge]}."""
+    """Return {(importing package, imported package): [an import that makes the edge]}."""
     edges = {}
     for module, imported in internal.items():
         for name in imported:

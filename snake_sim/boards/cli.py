@@ -1,4 +1,4 @@
-"""
+r"""
 ``snake emulator``: run the emulated motor boards of a robot on a pseudo-terminal.
 
 Prints ``port: <path>`` (the stable link a driver opens) and ``pty: <path>`` on stdout, then

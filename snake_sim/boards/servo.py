@@ -88,7 +88,7 @@ class EmulatedServo:
         return self.get(ct.GOAL_VELOCITY)
 
     def step(self, dt):
-        """Advance the first-order velocity lag and integrate the potentiometer by ``dt`` seconds."""
+        """Advance the first-order velocity lag, integrate the potentiometer by ``dt`` seconds."""
         if dt <= 0:
             return
         limit = self.get(ct.VELOCITY_LIMIT)

@@ -69,8 +69,10 @@ def write_sample_bag(folder, options=None, joint_topic='/js', pose_topic='/pose'
 
 
 def write_system_bag(folder, seconds=4.0, with_command=True):
-    """A bag of this system's contract topics from a closed-loop simulation of paper case 2
-    (7-link robot): head_pose and joint_states at 20 Hz, joint_velocity_command if asked.
+    """
+    Write a bag of this system's contract topics from a closed-loop simulation of paper case 2.
+
+    The 7-link robot: head_pose and joint_states at 20 Hz, joint_velocity_command if asked.
 
     Returns the SimulationResult.
     """
@@ -111,10 +113,13 @@ def write_system_bag(folder, seconds=4.0, with_command=True):
 
 
 def messages_of_complete_chunks(path):
-    """``(topic, data)`` of the messages in the complete chunks of a cut-off MCAP file (what
-    SIGKILL leaves: no summary, maybe a record cut in two), read with the mcap library's own
-    stream reader.  Reading stops at the cut, which the library reports as
-    :class:`mcap.exceptions.EndOfFile`; any other error (a corrupt chunk, a bad CRC) is raised."""
+    """
+    Return ``(topic, data)`` of the messages in the complete chunks of a cut-off MCAP file.
+
+    The file is what SIGKILL leaves (no summary, maybe a record cut in two), read with the mcap
+    library's own stream reader.  Reading stops at the cut, which the library reports as
+    :class:`mcap.exceptions.EndOfFile`; any other error (a corrupt chunk, a bad CRC) is raised.
+    """
     from mcap.exceptions import EndOfFile
     from mcap.records import Channel, Chunk, Message
     from mcap.stream_reader import breakup_chunk, StreamReader

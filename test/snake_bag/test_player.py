@@ -79,9 +79,13 @@ def early_messages(received, clock, tolerance_ns):
 @pytest.mark.parametrize('rate', [1.0, 2.0])
 def test_same_messages_same_order_never_ahead_of_the_bag_clock(sample_bag, ros_env, subscriber,
                                                                rate):
-    """Bytes and order, and no message published before its recorded time on the player's
-    timeline (the /clock it publishes): a check a slow machine cannot fail.  How closely the
-    recorded intervals are kept (wall time) is a benchmark: bench/bench_player.py."""
+    """
+    Check bytes and order, and that no message is published before its recorded time.
+
+    The recorded time on the player's timeline (the /clock it publishes): a check a slow machine
+    cannot fail.  How closely the
+    recorded intervals are kept (wall time) is a benchmark: bench/bench_player.py.
+    """
     from geometry_msgs.msg import PoseStamped
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
@@ -240,10 +244,13 @@ def test_remap_syntax_errors_name_the_entry():
 
 
 def test_the_schedule_of_the_sample_bag_on_a_fake_clock(sample_bag):
-    """The times the player publishes at (``Timeline.wall_time_of``) and the /clock it publishes
-    (``bag_time_now``), on a fake clock: the recorded intervals over the rate, in log-time order,
+    """
+    Check the times the player publishes at, and the /clock it publishes, on a fake clock.
+
+    They are ``Timeline.wall_time_of`` and ``bag_time_now``: the recorded intervals over the rate, in log-time order,
     the bag clock reading each message's log time at its wall time, and a pause shifting what
-    follows by its length."""
+    follows by its length.
+    """
     from test.support import FakeClock
     _, written = sample_bag
     log_times = [log_time for _, log_time, _ in written]

@@ -120,14 +120,18 @@ def reference_jacobian(robot, q):
 
 
 def reference_indices(robot):
-    """q indices of ``w`` (x, y, theta_h, passive joints ascending) and of ``theta``."""
+    """Return the q indices of ``w`` (x, y, theta_h, passive joints ascending) and of ``theta``."""
     passive = sorted(robot.passive_joints)
     active = [j for j in range(1, robot.links) if j not in passive]
     return [0, 1, 2] + [2 + j for j in passive], [2 + j for j in active]
 
 
 def normalized_blocks(robot, jacobian):
-    """``(A, B)`` of ``jacobian`` with the angle columns divided by ``l`` (dimensionless)."""
+    """
+    Return ``(A, B)`` of ``jacobian`` with the angle columns divided by ``l``.
+
+    Dimensionless.
+    """
     w_index, theta_index = reference_indices(robot)
     scaled = jacobian.copy()
     scaled[:, 2:] /= robot.half_link_length
@@ -142,8 +146,11 @@ def smallest_singular_values(robot, q):
 
 @st.composite
 def robots_and_configurations(draw, max_links=MAX_LINKS):
-    """``(robot, q)``: a valid robot and a configuration at least ``SINGULAR_MARGIN`` away from
-    its singular sets (module docstring)."""
+    """
+    Draw ``(robot, q)``: a valid robot and a configuration away from its singular sets.
+
+    At least ``SINGULAR_MARGIN`` away (module docstring).
+    """
     robot = draw(valid_robots(max_links))
     head = [draw(st.floats(-2.0, 2.0)), draw(st.floats(-2.0, 2.0)),
             draw(st.floats(-math.pi, math.pi))]

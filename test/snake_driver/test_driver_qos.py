@@ -1,7 +1,10 @@
-"""The driver's command subscription reads its QoS from the contract (reliable: commands are not
-a sensor stream); a best-effort commanding publisher never matches it and is named, with both
+"""
+The driver's command subscription reads its QoS from the contract.
+
+It is reliable (commands are not a sensor stream); a best-effort commanding publisher never matches it and is named, with both
 profiles, in the driver's diagnostics and log.  The driver is built in-process without its bus
-thread: only the ROS side is under test."""
+thread: only the ROS side is under test.
+"""
 from test.support import RosTestNode, watch_diagnostics
 
 from diagnostic_msgs.msg import DiagnosticStatus

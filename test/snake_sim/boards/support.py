@@ -8,5 +8,9 @@ PH = sdk.PacketHandler(2.0)
 
 
 def signed32(value):
-    """A 4-byte register value as the SDK returns it (unsigned) -> the signed value it holds."""
+    """
+    Return the signed value a 4-byte register holds.
+
+    ``value`` is as the SDK returns it (unsigned).
+    """
     return struct.unpack('<i', struct.pack('<I', value))[0]

@@ -1,5 +1,8 @@
-"""The dispatch of instruction packets (snake_sim.boards.emulator) driven by dynamixel_sdk over
-its pty: PING, status packets that need byte stuffing."""
+"""
+The dispatch of instruction packets (snake_sim.boards.emulator) driven by dynamixel_sdk.
+
+Over its pty: PING, status packets that need byte stuffing.
+"""
 from test.snake_sim.boards.support import PH
 
 import dynamixel_sdk as sdk
