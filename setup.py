@@ -5,7 +5,6 @@ Under colcon the console scripts land in ``install/redundant_snake/lib/redundant
 (``setup.cfg``), which is where ``ros2 run redundant_snake <exe>`` looks; ``pip install -e .``
 into the project's venv puts the same executables on the venv's PATH.
 """
-import glob
 import os
 
 from setuptools import find_packages, setup

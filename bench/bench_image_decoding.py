@@ -10,7 +10,6 @@ Run: ``python bench/bench_image_decoding.py``.  Prints ``name: value unit`` line
 (progress on stderr).  Targets (issue 11): the accuracy of issue 4 in every encoding, RMS < 1 mm
 / 0.3 deg, max < 5 mm / 2 deg.  Figures of a run: docs/vision.md, section 5.
 """
-import math
 import os
 import sys
 import time

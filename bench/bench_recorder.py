@@ -30,7 +30,7 @@ sys.path.insert(0, REPO)
 #: the project's Fast DDS profile (shared memory for images, 50 ms writer heartbeats)
 FASTDDS_PROFILE = os.path.join(REPO, 'config', 'fastdds_profile.xml')
 
-PUBLISHER = r'''
+PUBLISHER = r"""
 import sys, time, numpy as np, rclpy
 from msg_schemas.contract import TOPICS
 from sensor_msgs.msg import Image, JointState
@@ -93,7 +93,7 @@ for p in pubs.values():
 print(' '.join(f'{TOPICS[k].name}={v}' for k, v in counts.items()))
 late = np.sort(np.array(lateness)) * 1e3
 print(f'{np.percentile(late, 99):.3f} {late[-1]:.3f}')
-'''
+"""
 
 
 def cpu_seconds(pid):
@@ -112,7 +112,7 @@ def main():
     parser.add_argument('--compression', default='lz4')
     parser.add_argument('--play-seconds', type=float, default=10.0)
     parser.add_argument('--stock-fastdds', action='store_true',
-                        help='run without the project\'s Fast DDS profile (stock Fast DDS)')
+                        help="run without the project's Fast DDS profile (stock Fast DDS)")
     args = parser.parse_args()
     env = dict(os.environ)
     env.setdefault('AMENT_PREFIX_PATH', os.path.dirname(os.path.dirname(sys.executable)))

@@ -117,7 +117,7 @@ PARAMETERS = [
     ('include_hidden_topics', 'bool', 'Record hidden topics (a name token starting with _).',
      None),
     ('discovery_period', 'float', 'Graph polling period for new topics [s].', (0.01, 60.0)),
-    ('drain_period', 'float', 'Take the recorded topics\' messages in batches this often [s] '
+    ('drain_period', 'float', "Take the recorded topics' messages in batches this often [s] "
                               '(subscription depths cover it many times).', (0.001, 0.5)),
     ('queue_depth', 'int', 'Subscription depth of topics of small messages whose rate is '
                            'unknown, and the least depth of every small-message topic.',

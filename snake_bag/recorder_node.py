@@ -185,7 +185,7 @@ class RecorderNode(Node):
                 self._warn_once(('types', name), f'not recording {name}: it has several '
                                                  f'types {types}')
                 continue
-            infos = [i for i in self.get_publishers_info_by_topic(name)]
+            infos = list(self.get_publishers_info_by_topic(name))
             if not infos:
                 continue
             self._subscribe(name, types[0], infos)

@@ -202,4 +202,3 @@ def null_space_share(law):
     main = float(np.linalg.norm(law.main_term))
     null = float(np.linalg.norm(law.null_space_term))
     return null / (main + null) if main + null > 0 else 0.0
-

@@ -279,4 +279,3 @@ def plant_rate(robot, q, u):
     rate[w_index] = w_rate
     rate[theta_index] = u
     return rate
-

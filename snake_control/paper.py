@@ -74,7 +74,7 @@ def run_case(name, out_dir, figures=True):
             os.path.join(out_dir, f'{scenario.name}_time_responses.png'), title, result.times,
             result.q[:, :3], result.q[:, 3:], result.manipulability_a, result.manipulability_b,
             result.u, head_reference=result.w_desired[:, :3],
-            input_labels=[f'u_{k} (phi_{j}\')' for k, j in enumerate(robot.active_joints, 1)])
+            input_labels=[f"u_{k} (phi_{j}')" for k, j in enumerate(robot.active_joints, 1)])
         plot_body_snapshots(
             os.path.join(out_dir, f'{scenario.name}_movement.png'), title, robot, result.times,
             result.q, snapshot_times=np.linspace(0.0, scenario.duration, 4))

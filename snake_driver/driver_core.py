@@ -104,8 +104,8 @@ class DriverCore:
 
         # statistics
         self.cycles = 0
-        self.counts = dict(reads=0, reads_ok=0, timeouts=0, corrupt=0, other_errors=0,
-                           writes=0, write_errors=0, port_failures=0, reconnects=0)
+        self.counts = {'reads': 0, 'reads_ok': 0, 'timeouts': 0, 'corrupt': 0, 'other_errors': 0,
+                           'writes': 0, 'write_errors': 0, 'port_failures': 0, 'reconnects': 0}
         self._recent = deque(maxlen=max(10, int(settings.cycle_rate)))   # ~1 s of read outcomes
         self._cycle_times = deque(maxlen=max(10, int(settings.cycle_rate)))
         self._cycle_starts = deque(maxlen=max(10, int(settings.cycle_rate)))
@@ -399,16 +399,15 @@ class DriverCore:
         with self._lock:
             rejected, last_rejection, accepted = self._rejected, self._last_rejection, self._accepted
             estop, estop_reason = self._estop_requested, self._estop_reason
-        return dict(
-            port=self.settings.port, connected=self.connected, estop=estop,
-            estop_reason=estop_reason, cycles=self.cycles,
-            cycle_rate_measured=rate, cycle_time_mean=float(np.mean(times)) if times else 0.0,
-            cycle_time_max=float(np.max(times)) if times else 0.0,
-            read_error_rate=(1.0 - sum(recent) / len(recent)) if recent else 0.0,
-            counts=dict(self.counts), goal_state=self.goal_state,
-            last_goal_raw=self.last_goal_raw, commands_accepted=accepted,
-            commands_rejected=rejected, last_rejection=last_rejection,
-            last_error=self._last_error, hardware_errors=dict(self.hardware_errors),
-            watchdog_trips=self.watchdog_trips, held_at_limit=self.held_at_limit,
-            scale_factor=self.scale_factor, velocity_limits=tuple(self._limits))
-
+        return {
+            'port': self.settings.port, 'connected': self.connected, 'estop': estop,
+            'estop_reason': estop_reason, 'cycles': self.cycles,
+            'cycle_rate_measured': rate, 'cycle_time_mean': float(np.mean(times)) if times else 0.0,
+            'cycle_time_max': float(np.max(times)) if times else 0.0,
+            'read_error_rate': (1.0 - sum(recent) / len(recent)) if recent else 0.0,
+            'counts': dict(self.counts), 'goal_state': self.goal_state,
+            'last_goal_raw': self.last_goal_raw, 'commands_accepted': accepted,
+            'commands_rejected': rejected, 'last_rejection': last_rejection,
+            'last_error': self._last_error, 'hardware_errors': dict(self.hardware_errors),
+            'watchdog_trips': self.watchdog_trips, 'held_at_limit': self.held_at_limit,
+            'scale_factor': self.scale_factor, 'velocity_limits': tuple(self._limits)}

@@ -205,7 +205,7 @@ def add_parser(subparsers):
     parser.add_argument('--scenario', default='case2',
                         help='config/experiments/<name>.yaml (case1, case2, case4) or a path')
     parser.add_argument('--duration', type=float, default=None,
-                        help='seconds after activation (default: the experiment\'s, 30)')
+                        help="seconds after activation (default: the experiment's, 30)")
     parser.add_argument('--no-record', action='store_true', help='do not start the recorder')
     parser.add_argument('--no-images', action='store_true',
                         help='leave the raw stereo images out of the bag')

@@ -44,7 +44,7 @@ def build_series(experiment, observer_series, activated_at):
     if true.size == 0:
         raise ValueError('no true head pose was received after activation')
     t = true[:, 0] - activated_at
-    joint_rows = [row for row in observer_series['joint_states']]
+    joint_rows = list(observer_series['joint_states'])
     joint_t = np.array([row[0] for row in joint_rows]) - activated_at
     names = list(robot.joint_names)
     joint_values = np.array([[dict(zip(row[1], row[2]))[name] for name in names]
@@ -53,7 +53,7 @@ def build_series(experiment, observer_series, activated_at):
     trajectory = trajectory_from_config(experiment.trajectory_config)
     desired = np.array([trajectory.value(time)[:3] for time in t])
     measures = [manipulabilities(robot, np.r_[true[k, 1:4], joints[k]]) for k in range(t.size)]
-    measured = np.array([row for row in observer_series['measured_pose']]) if observer_series[
+    measured = np.array(list(observer_series['measured_pose'])) if observer_series[
         'measured_pose'] else np.zeros((0, 4))
     command_rows = [row for row in observer_series['commands'] if row[0] >= activated_at]
     active_names = list(robot.active_joint_names)

@@ -8,7 +8,6 @@ as does any failing example, and the math modules must have examples at all.
 """
 import doctest
 import importlib
-import os
 from test.test_package_graph import ALLOWED, project_modules, REPO_ROOT
 
 import pytest

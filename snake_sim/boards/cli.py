@@ -21,7 +21,7 @@ from snake_sim.boards.errors import EmulatorError
 
 
 def add_arguments(parser):
-    parser.add_argument('--robot', help='robot description YAML (default: the joint table\'s)')
+    parser.add_argument('--robot', help="robot description YAML (default: the joint table's)")
     parser.add_argument('--joint-table', help='driver joint table YAML (default: '
                                               'config/driver/<robot name>_joints.yaml)')
     parser.add_argument('--link', help='stable symlink to the pty (default: a new temp path)')

@@ -79,9 +79,9 @@ class MotorBoardEmulator:
         #: (``clock()`` time, motor ID, Goal Velocity LSB) for every accepted Goal Velocity write
         self.goal_log = deque(maxlen=goal_log_size)
         self.goal_listeners = []
-        self.stats = dict(packets_received=0, crc_errors=0, dropped_in=0, corrupted_in=0,
-                          statuses_sent=0, dropped_out=0, corrupted_out=0, sync_writes=0,
-                          sync_reads=0, port_reopens=0)
+        self.stats = {'packets_received': 0, 'crc_errors': 0, 'dropped_in': 0, 'corrupted_in': 0,
+                          'statuses_sent': 0, 'dropped_out': 0, 'corrupted_out': 0, 'sync_writes': 0,
+                          'sync_reads': 0, 'port_reopens': 0}
         self._faults = FaultInjector(faults or FaultConfig(), random.Random(seed), self.stats)
         self.port = PtyPort(link_path)
         self._parser = proto.PacketParser()

@@ -72,5 +72,5 @@ def test_parameters_are_the_config_fields_and_arrays_drop_empty_entries():
     assert [name for name, *_ in PARAMETERS] == list(RecorderConfig.__dataclass_fields__)
     config = config_from_parameters({'topics': ['', '/a'], 'exclude_topics': None})
     assert config.topics == ['/a'] and config.exclude_topics == []
-    with pytest.raises(RecorderConfigError, match="discovery_period 0.0"):
+    with pytest.raises(RecorderConfigError, match='discovery_period 0.0'):
         config_from_parameters({'discovery_period': 0.0})

@@ -4,9 +4,7 @@ The recorder node against real publishers.
 Exact bytes and counts, latched and late topics, graceful SIGINT, SIGKILL + recovery, clear errors
 for unwritable output, exit code 1 when writing fails during the recording.
 """
-import os
 from pathlib import Path
-import shutil
 import signal
 import subprocess
 import sys

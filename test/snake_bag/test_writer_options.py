@@ -4,12 +4,12 @@ from snake_bag.writer_options import WriterOptions
 
 
 @pytest.mark.parametrize('options, message', [
-    (dict(compression='gzip'), "compression 'gzip'"),
-    (dict(chunk_size=100), 'chunk_size 100'),
-    (dict(max_bag_size=10), 'max_bag_size 10'),
-    (dict(max_bag_size=-1), 'max_bag_size -1'),
-    (dict(max_bag_duration=-2.0), 'max_bag_duration -2.0'),
-    (dict(max_chunk_duration=0.0), 'max_chunk_duration 0.0'),
+    ({'compression': 'gzip'}, "compression 'gzip'"),
+    ({'chunk_size': 100}, 'chunk_size 100'),
+    ({'max_bag_size': 10}, 'max_bag_size 10'),
+    ({'max_bag_size': -1}, 'max_bag_size -1'),
+    ({'max_bag_duration': -2.0}, 'max_bag_duration -2.0'),
+    ({'max_chunk_duration': 0.0}, 'max_chunk_duration 0.0'),
 ])
 def test_bad_options_name_option_and_value(options, message):
     with pytest.raises(ValueError, match=message):

@@ -21,4 +21,3 @@ def test_a_text_that_changes_every_time_is_still_throttled_by_its_cause():
     texts = [text for text in logged if text is not None]
     assert texts == ['head pose is 0.100 s old',
                      'head pose is 2.100 s old [16 tick(s) since the last warning]']
-

@@ -123,7 +123,7 @@ def test_experiment_blocks_may_write_numbers_as_expressions_and_the_trajectory_a
     with pytest.raises(GainError, match=r"controller.K\[0\]: 'pie' is not a number"):
         ControllerParams.from_mapping({'K': ['pie', 2, 2]}, where='controller.',
                                       expressions=True)
-    with pytest.raises(GainError, match="K: must be a list"):
+    with pytest.raises(GainError, match='K: must be a list'):
         ControllerParams.from_mapping({'K': 'pi'})   # not without expressions
 
 
@@ -132,8 +132,8 @@ def test_a_trajectory_file_is_resolved_against_the_params_file(tmp_path):
         'scenario:\n  trajectory:\n    - {type: constant, value: 0.1}\n'
         '    - {type: constant, value: 0.2}\n    - {type: constant, value: 0.3}\n')
     params_file = tmp_path / 'params.yaml'
-    params_file.write_text("/**:\n  ros__parameters:\n    trajectory: ./my_path.yaml\n"
-                           "controller_node:\n  ros__parameters:\n    alpha: 0.002\n")
+    params_file.write_text('/**:\n  ros__parameters:\n    trajectory: ./my_path.yaml\n'
+                           'controller_node:\n  ros__parameters:\n    alpha: 0.002\n')
     params = load_params_file(str(params_file))
     assert params.desired_trajectory.value(0.0).tolist() == [0.1, 0.2, 0.3]
     assert params.alpha == 0.002

@@ -59,9 +59,9 @@ def test_angle_errors_are_wrapped():
 
 
 @pytest.mark.parametrize('gains, field', [
-    (dict(K=[3, -1, 3]), 'K[1]'), (dict(K=[3, float('nan'), 3]), 'K[1]'),
-    (dict(K=[3, 3, 3], alpha=-0.1), 'alpha'), (dict(K=[3], a=0), 'a'),
-    (dict(K=[3], b=float('inf')), 'b'),
+    ({'K': [3, -1, 3]}, 'K[1]'), ({'K': [3, float('nan'), 3]}, 'K[1]'),
+    ({'K': [3, 3, 3], 'alpha': -0.1}, 'alpha'), ({'K': [3], 'a': 0}, 'a'),
+    ({'K': [3], 'b': float('inf')}, 'b'),
 ])
 def test_bad_gains_are_rejected_naming_the_gain(gains, field):
     with pytest.raises(GainError, match=field.replace('[', r'\[').replace(']', r'\]')):

@@ -17,13 +17,13 @@ def test_paper_robots_load_with_the_papers_dimensions():
 
 
 @pytest.mark.parametrize('fields, condition, names', [
-    (dict(links=7, wheeled_links=(1, 2, 4, 5, 6, 7)), 'condition 1', 'link 1'),
-    (dict(links=7, wheeled_links=(2, 3, 4, 5, 6)), 'condition 2', 'link 7'),
-    (dict(links=8, wheeled_links=(2, 3, 4, 6, 8), passive_joints=(2,)), 'condition 3', 'link 3'),
-    (dict(links=8, wheeled_links=(2, 4, 6, 7, 8), passive_joints=(2,),
-          shape_controllable_points=(2, 4)), 'condition 4', 'joint 4'),
-    (dict(links=7, wheeled_links=(4, 7)), 'inequality (7)', 'm = 2'),
-    (dict(links=7, wheeled_links=(2, 3, 4, 5, 6, 7)), 'inequality (7)', 'm = 6'),
+    ({'links': 7, 'wheeled_links': (1, 2, 4, 5, 6, 7)}, 'condition 1', 'link 1'),
+    ({'links': 7, 'wheeled_links': (2, 3, 4, 5, 6)}, 'condition 2', 'link 7'),
+    ({'links': 8, 'wheeled_links': (2, 3, 4, 6, 8), 'passive_joints': (2,)}, 'condition 3', 'link 3'),
+    ({'links': 8, 'wheeled_links': (2, 4, 6, 7, 8), 'passive_joints': (2,),
+          'shape_controllable_points': (2, 4)}, 'condition 4', 'joint 4'),
+    ({'links': 7, 'wheeled_links': (4, 7)}, 'inequality (7)', 'm = 2'),
+    ({'links': 7, 'wheeled_links': (2, 3, 4, 5, 6, 7)}, 'inequality (7)', 'm = 6'),
 ])
 def test_each_violated_condition_is_named_with_the_offending_part(fields, condition, names):
     with pytest.raises(RedundancyConditionError) as raised:

@@ -9,7 +9,6 @@ cannot trip it (only the test moving the clock can).
 """
 from test.support import FakeClock, wait_for
 
-import numpy as np
 import pytest
 from snake_common.config import config_path
 from snake_driver import control_table as ct
@@ -41,7 +40,7 @@ def emulator(table, clock, tmp_path):
 def make_core(table, emulator, clock, **overrides):
     # The status timeout (2 x latency_timer_ms + 2 ms) is wall time: the emulator thread must
     # answer within it, which a loaded machine may not do within 10 ms (latency 4 ms).
-    settings = dict(port=emulator.port_path, latency_timer_ms=16.0, state_timeout=1.0)
+    settings = {'port': emulator.port_path, 'latency_timer_ms': 16.0, 'state_timeout': 1.0}
     settings.update(overrides)
     logs, states = [], []
     core = DriverCore(table, DriverSettings(**settings), clock=clock,
@@ -276,4 +275,3 @@ def test_tripped_watchdog_is_rearmed_and_hardware_errors_reported(running, emula
     assert (emulator.watchdog_errors()[index] == torque[index]).all()
     assert core.snapshot()['hardware_errors'] == {5: 0x20}
     assert any('overload error' in message for level, message in logs if level == 'error')
-

@@ -10,17 +10,17 @@ from snake_driver.settings import DriverSettings
 
 
 @pytest.mark.parametrize('change, fragment', [
-    (dict(port=''), "port must be a serial device path, got ''"),
-    (dict(baud_rate=1234), 'baud_rate 1234 is not one of'),
-    (dict(cycle_rate=0.5), 'cycle_rate must be in 1..1000 Hz, got 0.5'),
-    (dict(cycle_rate='fast'), "cycle_rate must be a finite number, got 'fast'"),
-    (dict(command_timeout=0.001), 'command_timeout must be at least one cycle'),
-    (dict(bus_watchdog_timeout=0.01), 'bus watchdog timeout 0.01 s is outside 0.02..2.54 s'),
-    (dict(cycle_rate=100.0, bus_watchdog_timeout=0.02),
+    ({'port': ''}, "port must be a serial device path, got ''"),
+    ({'baud_rate': 1234}, 'baud_rate 1234 is not one of'),
+    ({'cycle_rate': 0.5}, 'cycle_rate must be in 1..1000 Hz, got 0.5'),
+    ({'cycle_rate': 'fast'}, "cycle_rate must be a finite number, got 'fast'"),
+    ({'command_timeout': 0.001}, 'command_timeout must be at least one cycle'),
+    ({'bus_watchdog_timeout': 0.01}, 'bus watchdog timeout 0.01 s is outside 0.02..2.54 s'),
+    ({'cycle_rate': 100.0, 'bus_watchdog_timeout': 0.02},
      'bus_watchdog_timeout 0.02 s is shorter than 4 cycles (0.040 s)'),
-    (dict(latency_timer_ms=-1.0), 'latency_timer_ms must be in 0..100 ms, got -1.0'),
-    (dict(state_timeout=2.0), 'state_timeout must be in one cycle'),
-    (dict(reconnect_backoff_min=3.0), 'reconnect back-off must satisfy 0 < min <= max'),
+    ({'latency_timer_ms': -1.0}, 'latency_timer_ms must be in 0..100 ms, got -1.0'),
+    ({'state_timeout': 2.0}, 'state_timeout must be in one cycle'),
+    ({'reconnect_backoff_min': 3.0}, 'reconnect back-off must satisfy 0 < min <= max'),
 ])
 def test_bad_settings_name_the_field_and_value(change, fragment):
     with pytest.raises(SettingsError) as info:

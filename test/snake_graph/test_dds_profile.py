@@ -73,4 +73,3 @@ def test_bad_input_is_named(participant_id, text, message):
 def test_unreadable_base_file_is_named(tmp_path):
     with pytest.raises(ProfileError, match='FASTRTPS_DEFAULT_PROFILES_FILE: cannot read'):
         write_profile_with_participant_id(tmp_path / 'missing.xml', 41, tmp_path / 'out.xml')
-

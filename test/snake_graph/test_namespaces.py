@@ -73,7 +73,7 @@ def test_node_overrides_reach_every_robot_and_an_unknown_process_is_refused(tmp_
 
 @pytest.mark.parametrize('namespace', ['snake_a', '/snake a', '/2nd', '/a//b/', '/snake-b'])
 def test_a_namespace_ros_would_refuse_is_refused_naming_it(namespace):
-    with pytest.raises(GraphError, match=f"namespace {namespace!r} is not a ROS 2 namespace"):
+    with pytest.raises(GraphError, match=f'namespace {namespace!r} is not a ROS 2 namespace'):
         check_namespace(namespace)
 
 
