@@ -17,15 +17,14 @@ import os
 import sys
 import time
 
-import lz4.frame
-import numpy as np
-import zstandard
-
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
+import lz4.frame  # noqa: E402
+import numpy as np  # noqa: E402
 from snake_sim.cameras.renderer import StereoRenderer  # noqa: E402
 from snake_sim.experiment import load_experiment  # noqa: E402
+import zstandard  # noqa: E402
 
 CONFIG = os.path.join(REPO, 'config', 'vision')
 PAIRS = 12

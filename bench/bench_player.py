@@ -12,14 +12,13 @@ import subprocess
 import sys
 import tempfile
 
-import numpy as np
-
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO_ROOT)
 
 from test.snake_bag.support import write_sample_bag  # noqa: E402
 from test.support import RosTestNode  # noqa: E402
 
+import numpy as np  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
 
 

@@ -6,7 +6,8 @@ Not part of `make bench`: a run of 200 restarts takes about 15 minutes.
     .venv/bin/python bench/stress_vision_restart.py [--restarts 200] [--per-graph 8]
 
 Each graph gets a new random ROS_DOMAIN_ID and runs `--per-graph` cycles, so that the head stays
-in the cameras' view.  A cycle (the waits are the random kill and restart times, not synchronization):
+in the cameras' view.  A cycle (the waits are the random kill and restart times, not
+synchronization):
 1. wait 0-2 s;
 2. SIGKILL the vision node;
 3. wait 0-2 s;

@@ -152,7 +152,7 @@ class PlayerNode(Node):
             sys.stderr.write('\n')
         print(f'snake bag play: published {self.published} messages', file=sys.stderr)
 
-    # -- playing -----------------------------------------------------------------------------------
+    # -- playing ----------------------------------------------------------------------------------
     def _start_playing(self):
         if sys.stdin is not None and sys.stdin.isatty():
             self._keys = KeyReader(self.timeline)

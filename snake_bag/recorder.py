@@ -209,10 +209,10 @@ def queue_depth_for(topic_name, config, contract_topics, type_name=None):
     """
     Subscription history depth for ``topic_name`` (of type ``type_name``).
 
-    Contract topics (in any namespace): ``queue_seconds`` of the contract rate (at least the contract depth and
-    ``min_queue_depth``).  Small-message topics get at least ``queue_depth`` whatever their rate
-    (a 1 kHz topic of unknown rate gets a full second; a small message costs a few hundred
-    bytes of history).  A large-message topic of unknown rate gets ``min_queue_depth``.
+    Contract topics (in any namespace): ``queue_seconds`` of the contract rate (at least the
+    contract depth and ``min_queue_depth``).  Small-message topics get at least ``queue_depth``
+    whatever their rate (a 1 kHz topic of unknown rate gets a full second; a small message costs a
+    few hundred bytes of history).  A large-message topic of unknown rate gets ``min_queue_depth``.
     """
     large = type_name in LARGE_MESSAGE_TYPES
     in_namespace = contract_topic(topic_name)   # e.g. /snake2/snake/joint_states
@@ -221,7 +221,7 @@ def queue_depth_for(topic_name, config, contract_topics, type_name=None):
         if same and spec.rate_hz > 0:
             depth = max(int(config.min_queue_depth), spec.depth,
                         depth_for_rate(spec.rate_hz, config.queue_seconds,
-                                           int(config.min_queue_depth)))
+                                       int(config.min_queue_depth)))
             if not (large or spec.type_name in LARGE_MESSAGE_TYPES):
                 depth = max(depth, int(config.queue_depth))
             return depth

@@ -6,17 +6,17 @@ Run::
     recorder_node --ros-args --params-file config/recorder.yaml -p output:=runs/today
     python -m snake_bag.recorder_node --ros-args -p output:=/tmp/bag -p compression:=zstd
 
-Every ``discovery_period`` the graph is polled (like ``ros2 bag record -a``): each selected
-topic with at least one publisher gets a raw subscription (the exact CDR bytes, never
-re-serialized) whose reliability/durability match its publishers (transient-local only if all of
-them are, so latched messages arrive) and whose depth is sized to the topic rate
+Every ``discovery_period`` the graph is polled (like ``ros2 bag record -a``): each selected topic
+with at least one publisher gets a raw subscription (the exact CDR bytes, never re-serialized)
+whose reliability/durability match its publishers (transient-local only if all of them are, so
+latched messages arrive) and whose depth is sized to the topic rate
 (:func:`snake_bag.recorder.queue_depth_for`).  Every ``drain_period`` the main thread takes all
 messages the middleware holds for the recorded topics (not through the executor: see
-``TakenByTheRecorder``) and only queues the bytes with the middleware's receive time (log time)
-and source timestamp (publish time); a writer thread writes them
-(:class:`snake_bag.queued_writer.QueuedBagWriter`).  The executor runs the discovery and diagnostics
-timers; QoS events of the recorded topics (message lost, incompatible QoS) are polled with the
-diagnostics.
+``TakenByTheRecorder``) and only queues the bytes with the middleware's receive time (log time) and
+source timestamp (publish time); a writer thread writes them
+(:class:`snake_bag.queued_writer.QueuedBagWriter`).  The executor runs the discovery and
+diagnostics timers; QoS events of the recorded topics (message lost, incompatible QoS) are polled
+with the diagnostics.
 
 SIGINT/SIGTERM: stop discovering, take what the middleware still holds, finish the MCAP file and
 metadata.yaml, print the statistics, exit 0.  A write error (disk full, unwritable path) stops

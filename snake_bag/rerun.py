@@ -148,7 +148,7 @@ def _write_bag(bag, out_folder, params, run, rows):
                                                     law.cost, null_space_share(law), result.t],
                              'manipulability_a,manipulability_b,V,null_space_share,t')):
                         generated.append((outputs[key], t_ns, _array(types, store, values,
-                                                                      names)))
+                                                                     names)))
             pending = iter(generated)
             upcoming = next(pending, None)
             for message in reader.messages():

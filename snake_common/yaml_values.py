@@ -1,8 +1,8 @@
 """
 Numbers in YAML files: plain numbers or small arithmetic expressions with ``pi``.
 
-The paper writes its initial states as ``pi/90`` and ``pi - 0.05``; YAML has no such numbers, so the
-configuration files may write them as strings, evaluated here by a restricted parser (numbers,
+The paper writes its initial states as ``pi/90`` and ``pi - 0.05``; YAML has no such numbers, so
+the configuration files may write them as strings, evaluated here by a restricted parser (numbers,
 ``pi``, ``+ - * / **``, parentheses; nothing else, no names, no calls).
 
     >>> number('pi/2')

@@ -5,9 +5,9 @@ Subscribes to the head pose (``geometry_msgs/PoseStamped``, frame ``world``) and
 (``sensor_msgs/JointState``); at ``control_rate`` publishes the joint-velocity command
 (``sensor_msgs/JointState``: active joint names + velocity [rad/s]) and, for watching and plotting,
 the reference ``w_d``, the tracking error, the metrics (both normalized manipulabilities, V, the
-null-space share of u, t) and a ``visualization_msgs/MarkerArray`` of the body.  Topic names and QoS:
-:mod:`msg_schemas.contract`.  All decisions (input checks, safety, singularity fallback) are in
-:class:`snake_control.controller_core.ControllerCore`.
+null-space share of u, t) and a ``visualization_msgs/MarkerArray`` of the body.  Topic names and
+QoS: :mod:`msg_schemas.contract`.  All decisions (input checks, safety, singularity fallback) are
+in :class:`snake_control.controller_core.ControllerCore`.
 
 Ticks: at ``control_rate`` from a timer, and (``tick_on_pose``, default on) as soon as a new head
 pose arrives, so that a measurement is acted on without waiting for the timer; a timer tick is

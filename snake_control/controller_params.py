@@ -228,9 +228,10 @@ def renamed_parameters(values, where='', warn=None):
     """
     Return ``values`` with the deprecated names of :data:`DEPRECATED_NAMES` renamed.
 
-    ``values`` is ``{name: value}``; each deprecated name is replaced by its new name; ``warn(text)`` is called with a warning naming both for each
-    (``None``: :func:`warnings.warn` with a ``FutureWarning``, shown by default).  Both
-    names given with different values: :class:`ControllerParameterError` naming both.
+    ``values`` is ``{name: value}``; each deprecated name is replaced by its new name;
+    ``warn(text)`` is called with a warning naming both for each (``None``: :func:`warnings.warn`
+    with a ``FutureWarning``, shown by default).  Both names given with different values:
+    :class:`ControllerParameterError` naming both.
 
     >>> renamed_parameters({'robot_description': 'eight_link', 'alpha': 0.1}, warn=print)
     robot_description is deprecated, use robot (the old name goes in the next release): using robot = 'eight_link'

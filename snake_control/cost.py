@@ -3,8 +3,8 @@ Manipulabilities, the cost ``V`` of the paper's eq. (12), and its analytic gradi
 
     V(q) = a' det(A^T A) + b' det(B B^T),   a' = a / l^(2 (q - 2)),   b' = b / l^(2 m)
 
-with ``q = dim w = 3 + s`` and ``m`` wheeled links (docs/conventions.md, section 2; for the paper's 7-link
-robot ``a' = a / l^2``, ``b' = b / l^10``).  The normalized manipulabilities are
+with ``q = dim w = 3 + s`` and ``m`` wheeled links (docs/conventions.md, section 2; for the paper's
+7-link robot ``a' = a / l^2``, ``b' = b / l^10``).  The normalized manipulabilities are
 
     manipulability_a = sqrt(det(A^T A)) / l^(q - 2),   manipulability_b = sqrt(det(B B^T)) / l^m.
 
@@ -140,8 +140,9 @@ def gradient_terms(robot, evaluation, A, B, a, b):
     ``eta``, the Gram determinants, ``adj(B B^T)`` and ``V`` from ``J``'s evaluation and ``A, B``.
 
     The contraction ``eta_j = < G, dJ/dphi_j >_F`` is evaluated in closed form: for joint ``j``
-    (1-based) only the links behind it turn, so with ``T_i = -G_ix cos theta_i - G_iy sin theta_i``,
-    ``H = cumsum_columns(G_angles)`` and ``S_ik = -2 l sin(theta_i - theta_k) H_ik`` (``k < i``):
+    (1-based) only the links behind it turn, so with
+    ``T_i = -G_ix cos theta_i - G_iy sin theta_i``, ``H = cumsum_columns(G_angles)`` and
+    ``S_ik = -2 l sin(theta_i - theta_k) H_ik`` (``k < i``):
 
         eta_j = sum_{i > j} T_i + sum_{i > j} sum_{k <= j} S_ik      (links i, k 1-based).
     """

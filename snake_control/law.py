@@ -11,8 +11,8 @@ The redundancy control law, eq. (8) of the paper.
 
 The first (main) term makes ``B u = A (w_d' - K e)``; with ``A`` of full column rank the plant
 ``A w' = B u`` then gives ``e' = -K e`` (the paper's eq. (11) prints the sign of ``K`` wrongly,
-docs/conventions.md, section 2).  The second term lies in the null space of ``B`` and so does not disturb
-``w``; it climbs ``V`` (``V' = ... + alpha eta^T (I - B+ B) eta >= 0``).
+docs/conventions.md, section 2).  The second term lies in the null space of ``B`` and so does not
+disturb ``w``; it climbs ``V`` (``V' = ... + alpha eta^T (I - B+ B) eta >= 0``).
 
 Example (the paper's case 2 at its initial state)::
 

@@ -6,9 +6,9 @@
 
 For each case it writes ``<case>.csv`` (header
 ``t,x_h,y_h,theta_h,phi_1,...,phi_{n-1},u_1,...,u_p,manipulability_a,manipulability_b,V``, one row
-every 0.1 s over 0-30 s), ``<case>_time_responses.png`` (as Figs. 5, 6, 8),
-``<case>_movement.png`` (as Fig. 7), and ``summary.csv`` / ``summary.md`` with the final, minimum and
-20-30 s mean normalized manipulability of A.
+every 0.1 s over 0-30 s), ``<case>_time_responses.png`` (as Figs. 5, 6, 8), ``<case>_movement.png``
+(as Fig. 7), and ``summary.csv`` / ``summary.md`` with the final, minimum and 20-30 s mean
+normalized manipulability of A.
 """
 import csv
 import os

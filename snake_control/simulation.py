@@ -18,8 +18,9 @@ class SimulationResult:
     """
     Samples of a closed-loop run (row ``k`` at ``times[k]``).
 
-    ``q``: ``(N, n + 2)``; ``u``: ``(N, p)`` (active joints ascending); ``w_desired``: ``(N, 3 + s)``;
-    ``manipulability_a``, ``manipulability_b``, ``cost``: ``(N,)``; ``error``: ``(N, 3 + s)``.
+    ``q``: ``(N, n + 2)``; ``u``: ``(N, p)`` (active joints ascending); ``w_desired``:
+    ``(N, 3 + s)``; ``manipulability_a``, ``manipulability_b``, ``cost``: ``(N,)``; ``error``:
+    ``(N, 3 + s)``.
     """
 
     robot: object

@@ -110,8 +110,8 @@ class DynamixelBus:
         #: Velocity Limit (44) per active joint [LSB], read during configure()
         self.velocity_limit_raw = {}
 
-    # -- port --------------------------------------------------------------------------------------
-    def open(self):
+    # -- port -------------------------------------------------------------------------------------
+    def open(self):  # noqa: A003 (the name of the interface it implements)
         port = TunedPortHandler(self.port_name, self.latency_timer_ms)
         port.baudrate = self.baud_rate
         try:
@@ -157,7 +157,7 @@ class DynamixelBus:
             self.port.is_using = False
             raise BusIOError(f'serial port {self.port_name!r} failed: {error}') from None
 
-    # -- single-motor transactions with retries ------------------------------------------------------
+    # -- single-motor transactions with retries ---------------------------------------------------
     def _joint_name(self, motor_id):
         for joint in self.table.joints:
             if joint.motor_id == motor_id:
@@ -222,7 +222,7 @@ class DynamixelBus:
         raise MotorConfigError(f'reading {register.name} ({register.address}) of motor ID '
                                f'{motor_id} failed: {last if isinstance(last, str) else result_name(last)}')
 
-    # -- start-up ------------------------------------------------------------------------------------
+    # -- start-up ---------------------------------------------------------------------------------
     def configure(self, watchdog_units):
         """
         Ping and check every motor.
@@ -274,7 +274,7 @@ class DynamixelBus:
         for motor_id in (self._active_ids if motor_ids is None else motor_ids):
             self.write(motor_id, ct.TORQUE_ENABLE, 1 if enabled else 0)
 
-    # -- the cycle -----------------------------------------------------------------------------------
+    # -- the cycle --------------------------------------------------------------------------------
     def read_state(self):
         """One Sync Read of Present Velocity (128) + Present Position (132) for all joints."""
         result = self._guard(self._sync_read.txPacket)

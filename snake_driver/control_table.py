@@ -123,5 +123,5 @@ def watchdog_register_value(timeout_s):
     units = int(round(timeout_s / BUS_WATCHDOG_UNIT_S))
     if not 1 <= units <= 127:
         raise SettingsError(f'bus watchdog timeout {timeout_s!r} s is outside 0.02..2.54 s '
-                         f'(register 98 takes 1..127 units of 20 ms)')
+                            f'(register 98 takes 1..127 units of 20 ms)')
     return units

@@ -2,7 +2,8 @@
 What the driver reports on ``diagnostics``, from a :meth:`DriverCore.snapshot` (pure, no ROS).
 
 One status for the bus and one per motor; levels are the names of
-``diagnostic_msgs/DiagnosticStatus`` levels (``'OK'``, ``'WARN'``, ``'ERROR'``); values are strings.
+``diagnostic_msgs/DiagnosticStatus`` levels (``'OK'``, ``'WARN'``, ``'ERROR'``); values are
+strings.
 """
 from dataclasses import dataclass
 

@@ -105,12 +105,12 @@ class DriverCore:
         # statistics
         self.cycles = 0
         self.counts = {'reads': 0, 'reads_ok': 0, 'timeouts': 0, 'corrupt': 0, 'other_errors': 0,
-                           'writes': 0, 'write_errors': 0, 'port_failures': 0, 'reconnects': 0}
+                       'writes': 0, 'write_errors': 0, 'port_failures': 0, 'reconnects': 0}
         self._recent = deque(maxlen=max(10, int(settings.cycle_rate)))   # ~1 s of read outcomes
         self._cycle_times = deque(maxlen=max(10, int(settings.cycle_rate)))
         self._cycle_starts = deque(maxlen=max(10, int(settings.cycle_rate)))
 
-    # -- called from any thread --------------------------------------------------------------------
+    # -- called from any thread -------------------------------------------------------------------
     def submit_command(self, names, velocities, positions=(), efforts=(), now=None):
         """
         Return a received joint-velocity command.
@@ -168,7 +168,7 @@ class DriverCore:
         with self._lock:
             return self._estop_requested
 
-    # -- the bus thread ------------------------------------------------------------------------------
+    # -- the bus thread ---------------------------------------------------------------------------
     def _log_error(self, message, now, key=None):
         """
         Log an error when it changes.
@@ -388,7 +388,7 @@ class DriverCore:
                 self.log('error', f'shutdown: could not turn torque off: {error}')
         self._disconnect()
 
-    # -- diagnostics -------------------------------------------------------------------------------
+    # -- diagnostics ------------------------------------------------------------------------------
     def snapshot(self):
         """Plain data for diagnostics (read by the node's timer; values are copies)."""
         recent = list(self._recent)

@@ -118,7 +118,7 @@ class DriverNode(Node):
             f'{self.joint_table.robot.name!r} ({table_path}) on {settings.port!r} at '
             f'{settings.baud_rate} baud, {settings.cycle_rate:g} Hz')
 
-    # -- bus thread --------------------------------------------------------------------------------
+    # -- bus thread -------------------------------------------------------------------------------
     def on_start(self):
         self.start_bus()
 
@@ -136,7 +136,7 @@ class DriverNode(Node):
         if self._bus_thread is not None:
             self._bus_thread.join(timeout)
 
-    # -- callbacks -----------------------------------------------------------------------------------
+    # -- callbacks --------------------------------------------------------------------------------
     def _log(self, level, message):
         # One call per severity: rclpy refuses two severities from the same call site.
         logger = self.get_logger()
@@ -208,6 +208,7 @@ class DriverNode(Node):
         if qos_status is not None:
             array.status.append(qos_status)
         self._diagnostics_publisher.publish(array)
+
 
 def main(argv=None):
     # ValueError: a config file that cannot be found (snake_common.config.ConfigError)

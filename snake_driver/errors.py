@@ -41,7 +41,7 @@ class MotorConfigError(BusError):
     """A configuration write or read failed (status error or repeated timeouts)."""
 
 
-# -- bad input --------------------------------------------------------------------------------------
+# -- bad input ------------------------------------------------------------------------------------
 class JointTableError(DriverError, ValueError):
     """A joint table that is malformed or disagrees with its robot description."""
 

@@ -16,8 +16,8 @@ YAML layout (``config/driver/<robot>_joints.yaml``)::
           position_limits: [-1.57, 1.57] # [rad] joint angle limits, lower < upper
 
 The table must name every joint of the robot exactly once, and a joint is ``passive`` exactly when
-the robot description lists it in ``passive_joints``.  Rows are kept in joint order (joint 1 first),
-whatever their order in the file.
+the robot description lists it in ``passive_joints``.  Rows are kept in joint order (joint 1
+first), whatever their order in the file.
 """
 from dataclasses import dataclass
 import math

@@ -379,9 +379,9 @@ class ExperimentGraph:
         """
         Return name -> parameters of each node of the robot in ``namespace`` and of the recorder.
 
-        The robot in ``namespace`` is by default the first.  Written as ROS params YAML: the node's params file in config/
-        (:data:`PARAMS_FILES`), or for the controller the experiment's controller section, with
-        :meth:`overrides` applied.
+        The robot in ``namespace`` is by default the first.  Written as ROS params YAML: the node's
+        params file in config/ (:data:`PARAMS_FILES`), or for the controller the experiment's
+        controller section, with :meth:`overrides` applied.
         """
         namespace = self.namespaces[0] if namespace is None else namespace
         overrides = self.overrides(namespace)

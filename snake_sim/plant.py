@@ -41,7 +41,7 @@ class KinematicPlant:
         self.state = PlantState(np.asarray(initial_q, dtype=float).copy())
         if self.state.q.shape != (robot.links + 2,):
             raise SimulationConfigError(f'initial q must have {robot.links + 2} entries, got '
-                             f'{self.state.q.shape}')
+                                        f'{self.state.q.shape}')
         self.lateral_slip = float(lateral_slip)
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.w_index, self.theta_index = state_indices(robot)

@@ -3,15 +3,15 @@ Test-wide set-up: the ROS environment of this machine, and a random DDS domain p
 
 Every ROS process the tests start (in-process rclpy or a child process) inherits
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (no traffic off loopback), the project's Fast DDS
-profile (``config/fastdds_profile.xml``: shared memory for images, UDP on loopback), ``AMENT_PREFIX_PATH``
-(the venv is the ament prefix) and a ``ROS_DOMAIN_ID`` drawn at random for this pytest run, so
-that concurrent runs never see each other.
+profile (``config/fastdds_profile.xml``: shared memory for images, UDP on loopback),
+``AMENT_PREFIX_PATH`` (the venv is the ament prefix) and a ``ROS_DOMAIN_ID`` drawn at random for
+this pytest run, so that concurrent runs never see each other.
 
-Property tests (``test/*/test_*_properties.py``, hypothesis) run under the profile ``ci``: derandomized
-(the same examples on every run, so a failure reproduces), a bounded number of examples (the whole
-property suite stays well under a minute on 2 cores), no per-example deadline (the machine is shared
-and noisy) and no example database (nothing written into the tree).  ``SNAKE_HYPOTHESIS_PROFILE=deep``
-runs ten times as many random examples, for a search by hand.
+Property tests (``test/*/test_*_properties.py``, hypothesis) run under the profile ``ci``:
+derandomized (the same examples on every run, so a failure reproduces), a bounded number of
+examples (the whole property suite stays well under a minute on 2 cores), no per-example deadline
+(the machine is shared and noisy) and no example database (nothing written into the tree).
+``SNAKE_HYPOTHESIS_PROFILE=deep`` runs ten times as many random examples, for a search by hand.
 """
 import os
 import random

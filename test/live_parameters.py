@@ -99,7 +99,7 @@ class LiveParameterHarness:
         read_only = {d.name for d in descriptors if d.read_only}
         return live, read_only
 
-    def set(self, name, value):
+    def set(self, name, value):  # noqa: A003 (the harness API the tests call)
         """Set one parameter through ``set_parameters``; the ``SetParametersResult``."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter

@@ -48,7 +48,7 @@ def test_the_environment_really_is_clean(clean_env):
 
 
 def test_snake_bag_rerun_writes_a_bag_with_message_definitions(clean_env, recorded_bag,
-                                                                tmp_path, repo_root):
+                                                               tmp_path, repo_root):
     out = tmp_path / 'what_if'
     run_clean(clean_env, tmp_path, 'snake', 'bag', 'rerun', str(recorded_bag), '--params',
               os.path.join(repo_root, 'config', 'controller.yaml'), '--out', str(out))

@@ -160,7 +160,7 @@ def fix_docstring(raw, indent, d401, problems, where, name=''):
     if not rest:
         return f'{prefix}{quote}{joined}{quote}'
     out = [f'{prefix}{quote}', indent + joined] + [line if line.strip() else ''
-                                                  for line in rest] + [indent + quote]
+                                                   for line in rest] + [indent + quote]
     return '\n'.join(out)
 
 

@@ -7,10 +7,10 @@ Emulated motor boards: X-series servos speaking Protocol 2.0 on a pseudo-termina
 - :mod:`snake_sim.boards.faults`   lost, corrupted and late packets;
 - :mod:`snake_sim.boards.pty_port` the pseudo-terminal, its stable link, unplugging.
 
-Device side of the protocol (:mod:`snake_driver.protocol`, independent of ``dynamixel_sdk``):
-PING, READ, WRITE, SYNC READ, SYNC WRITE, status packets with the error field, CRC-16 (a packet with
-a bad CRC is dropped silently, as devices do), byte stuffing.  Other instructions get an
-Instruction Error; BULK READ / WRITE are ignored.  Passive joints are driven from outside with
+Device side of the protocol (:mod:`snake_driver.protocol`, independent of ``dynamixel_sdk``): PING,
+READ, WRITE, SYNC READ, SYNC WRITE, status packets with the error field, CRC-16 (a packet with a
+bad CRC is dropped silently, as devices do), byte stuffing.  Other instructions get an Instruction
+Error; BULK READ / WRITE are ignored.  Passive joints are driven from outside with
 :meth:`MotorBoardEmulator.set_passive_angle`.
 
 Threads: :meth:`MotorBoardEmulator.start` runs the serial service in a thread, so a host process
@@ -80,8 +80,8 @@ class MotorBoardEmulator:
         self.goal_log = deque(maxlen=goal_log_size)
         self.goal_listeners = []
         self.stats = {'packets_received': 0, 'crc_errors': 0, 'dropped_in': 0, 'corrupted_in': 0,
-                          'statuses_sent': 0, 'dropped_out': 0, 'corrupted_out': 0, 'sync_writes': 0,
-                          'sync_reads': 0, 'port_reopens': 0}
+                      'statuses_sent': 0, 'dropped_out': 0, 'corrupted_out': 0, 'sync_writes': 0,
+                      'sync_reads': 0, 'port_reopens': 0}
         self._faults = FaultInjector(faults or FaultConfig(), random.Random(seed), self.stats)
         self.port = PtyPort(link_path)
         self._parser = proto.PacketParser()
@@ -89,7 +89,7 @@ class MotorBoardEmulator:
         self._physics_thread = None
         self._running = False
 
-    # -- life cycle --------------------------------------------------------------------------------
+    # -- life cycle -------------------------------------------------------------------------------
     @property
     def port_path(self):
         """Return the path a driver should open: the stable link if any, else the pty slave."""
@@ -258,7 +258,7 @@ class MotorBoardEmulator:
         config = self._joint(joint)
         if config.active:
             raise EmulatorError(f'joint {config.name!r} is active: its angle comes from its servo; '
-                             f'use set_position() to move it')
+                                f'use set_position() to move it')
         with self._lock:
             servo = self.servo(joint)
             if velocity is None:

@@ -1,8 +1,8 @@
 """
 The errors of the emulated motor boards; every one derives from :class:`EmulatorError`.
 
-``EmulatorError`` is a :class:`~snake_sim.errors.SimulationError`, so a ``ValueError``: it reports bad input (a fault rate, a joint, a command-line
-option), and callers catch ``ValueError`` for it.
+``EmulatorError`` is a :class:`~snake_sim.errors.SimulationError`, so a ``ValueError``: it reports
+bad input (a fault rate, a joint, a command-line option), and callers catch ``ValueError`` for it.
 """
 
 

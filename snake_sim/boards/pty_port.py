@@ -30,7 +30,7 @@ class PtyPort:
     def is_open(self):
         return self.master is not None
 
-    def open(self):
+    def open(self):  # noqa: A003 (the name of the interface it implements)
         """Return a new pty (and the link pointing at it)."""
         master, slave = os.openpty()
         # Raw mode on our end of the line discipline: no echo of status packets back to us, no

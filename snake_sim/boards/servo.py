@@ -129,7 +129,7 @@ class EmulatedServo:
         if bits & self.get(ct.SHUTDOWN):
             self._put(ct.TORQUE_ENABLE, 0)
 
-    # -- protocol operations ------------------------------------------------------------------------
+    # -- protocol operations ----------------------------------------------------------------------
     def _refresh_present(self, now):
         noise = (self._rng.gauss(0.0, self.position_noise_ticks)
                  if self.position_noise_ticks > 0 else 0.0)

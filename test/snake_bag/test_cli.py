@@ -22,7 +22,8 @@ def test_info_lists_topics_counts_and_compression(system_bag, ros_env, repo_root
     folder, result = system_bag
     output = snake_bag(ros_env, repo_root, 'info', str(folder))
     assert output.returncode == 0, output.stderr
-    line = next(l for l in output.stdout.splitlines() if TOPICS['joint_states'].name in l)
+    line = next(text for text in output.stdout.splitlines()
+                if TOPICS['joint_states'].name in text)
     assert f'Count: {len(result.times):>7}' in line and 'Rate:    20.00 Hz' in line
     assert 'zstd' in output.stdout and 'Duration:          3.0' in output.stdout
 

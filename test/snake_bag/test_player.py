@@ -247,9 +247,9 @@ def test_the_schedule_of_the_sample_bag_on_a_fake_clock(sample_bag):
     """
     Check the times the player publishes at, and the /clock it publishes, on a fake clock.
 
-    They are ``Timeline.wall_time_of`` and ``bag_time_now``: the recorded intervals over the rate, in log-time order,
-    the bag clock reading each message's log time at its wall time, and a pause shifting what
-    follows by its length.
+    They are ``Timeline.wall_time_of`` and ``bag_time_now``: the recorded intervals over the rate,
+    in log-time order, the bag clock reading each message's log time at its wall time, and a pause
+    shifting what follows by its length.
     """
     from test.support import FakeClock
     _, written = sample_bag

@@ -28,7 +28,7 @@ def write_params(path, values):
 
 
 def test_rerun_with_the_recorded_gains_reproduces_the_recorded_commands(tmp_path, ros_env,
-                                                                         repo_root):
+                                                                        repo_root):
     folder = tmp_path / 'case2_run'
     result = write_system_bag(str(folder), seconds=3.0)
     with open(f'{repo_root}/config/scenarios/case2.yaml') as handle:
@@ -97,7 +97,7 @@ def test_the_old_name_robot_description_warns_and_gives_the_same_controller(tmp_
     assert (params, core.gains, core.joint_names) == (new_params, new_core.gains,
                                                       new_core.joint_names)
     assert params.robot_model.name == 'eight_link'
-    assert (f"snake bag rerun: warning: params {old}: robot_description is deprecated, use robot "
+    assert (f'snake bag rerun: warning: params {old}: robot_description is deprecated, use robot '
             "(the old name goes in the next release): using robot = 'eight_link'") in \
         capsys.readouterr().err
 

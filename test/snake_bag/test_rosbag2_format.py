@@ -64,7 +64,7 @@ def test_metadata_yaml_matches_what_rosbag2_jazzy_writes():
 
 def test_channel_qos_metadata_is_a_yaml_dump_of_the_list():
     profiles = [qos_profile_dict(durability='transient_local', depth=1,
-                                     lifespan_ns=10_000_000_000)]
+                                 lifespan_ns=10_000_000_000)]
     text = fmt.channel_qos_metadata(profiles)
     assert text.startswith('- history: keep_last\n  depth: 1\n  reliability: reliable\n'
                            '  durability: transient_local\n')

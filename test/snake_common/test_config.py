@@ -32,7 +32,7 @@ def test_a_bare_name_that_is_not_shipped_is_the_file_beside_the_referrer(tmp_pat
 def test_a_copy_of_a_shipped_file_under_its_name_is_refused_as_ambiguous(tmp_path):
     (tmp_path / 'seven_link.yaml').write_text('robot: {}\n')
     with pytest.raises(ConfigError, match=r"robot: 'seven_link.yaml' is ambiguous: both .*"
-                                          r"robots/seven_link.yaml \(shipped\) and "):
+                                          r'robots/seven_link.yaml \(shipped\) and '):
         resolve_config('seven_link.yaml', 'robots', tmp_path, field='robot')
     # the way out the message names
     assert resolve_config('./seven_link.yaml', 'robots', tmp_path) == \

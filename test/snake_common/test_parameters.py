@@ -21,7 +21,7 @@ def test_a_range_is_integer_for_integers_and_floating_point_otherwise():
 def test_an_unknown_kind_or_level_is_named():
     with pytest.raises(ValueError, match="kind: must be one of .*, got 'float'"):
         parameter_descriptor('rate', 'float', 0.0, 1.0)
-    with pytest.raises(ValueError, match="diagnostic level: must be one of OK, WARN, ERROR, "
+    with pytest.raises(ValueError, match='diagnostic level: must be one of OK, WARN, ERROR, '
                                          "STALE, got 'FINE'"):
         diagnostic_level('FINE')
 

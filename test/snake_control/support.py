@@ -16,7 +16,7 @@ CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
 
 def paper_robots():
     return [load_robot(os.path.join(CONFIG, name)) for name in ('seven_link.yaml',
-                                                              'eight_link.yaml')]
+                                                                'eight_link.yaml')]
 
 
 def random_valid_robots(count, seed=0, max_links=14):

@@ -138,7 +138,7 @@ def test_the_declared_defaults_are_controller_params_defaults(robot_name):
         for spec in PARAMETERS:
             descriptor = node.describe_parameter(spec.name)
             assert (descriptor.description, descriptor.read_only) == (spec.description,
-                                                                       spec.read_only)
+                                                                      spec.read_only)
             if spec.kind == 'double' and spec.low is not None:
                 bounds = descriptor.floating_point_range[0]
                 assert (bounds.from_value, bounds.to_value) == (spec.low, spec.high), spec.name
@@ -172,7 +172,7 @@ def test_a_startup_value_out_of_range_stops_the_node_with_the_reason(ros_env):
     assert 'Traceback' not in output.stderr
 
 
-OLD_NAME_WARNING = ("robot_description is deprecated, use robot (the old name goes in the next "
+OLD_NAME_WARNING = ('robot_description is deprecated, use robot (the old name goes in the next '
                     "release): using robot = 'eight_link'")
 
 

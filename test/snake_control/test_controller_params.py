@@ -205,7 +205,7 @@ def test_a_trajectory_file_whose_scenario_is_not_a_mapping_is_a_trajectory_error
         ControllerParams.from_mapping({}).with_changes({'trajectory': str(path)})
 
 
-OLD_NAME_WARNING = ("robot_description is deprecated, use robot (the old name goes in the next "
+OLD_NAME_WARNING = ('robot_description is deprecated, use robot (the old name goes in the next '
                     "release): using robot = 'eight_link'")
 
 

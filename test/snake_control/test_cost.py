@@ -60,7 +60,7 @@ def test_normalization_makes_V_and_manipulabilities_independent_of_link_length(r
         assert getattr(manipulabilities(robot, q), key) == pytest.approx(
             getattr(manipulabilities(scaled, q_scaled), key), rel=1e-9)
     assert cost_value(robot, q, 5, 1) == pytest.approx(cost_value(scaled, q_scaled, 5, 1),
-                                                        rel=1e-9)
+                                                       rel=1e-9)
 
 
 def test_papers_weights_for_the_seven_link_robot():
@@ -75,8 +75,8 @@ def test_manipulability_definitions():
     q = random_configuration(robot, np.random.default_rng(8))
     A, B = constraint_matrices(robot, q)
     measures = manipulabilities(robot, q)
-    l = robot.half_link_length
-    assert measures.manipulability_a == pytest.approx(np.sqrt(np.linalg.det(A.T @ A)) / l ** 2)
-    assert measures.manipulability_b == pytest.approx(np.sqrt(np.linalg.det(B @ B.T)) / l ** 5)
+    half = robot.half_link_length
+    assert measures.manipulability_a == pytest.approx(np.sqrt(np.linalg.det(A.T @ A)) / half ** 2)
+    assert measures.manipulability_b == pytest.approx(np.sqrt(np.linalg.det(B @ B.T)) / half ** 5)
     assert cost_value(robot, q, 2.0, 3.0) == pytest.approx(
-        2.0 / l ** 4 * np.linalg.det(A.T @ A) + 3.0 / l ** 10 * np.linalg.det(B @ B.T))
+        2.0 / half ** 4 * np.linalg.det(A.T @ A) + 3.0 / half ** 10 * np.linalg.det(B @ B.T))

@@ -32,7 +32,7 @@ def test_wheels_do_not_slip_sideways_for_motions_in_the_null_space_of_J(robot):
     rng = np.random.default_rng(robot.links)
     for _ in range(10):
         q = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-np.pi, np.pi), rng.uniform(-1.2, 1.2,
-                                                                                  robot.links - 1)]
+                                                                                 robot.links - 1)]
         basis = null_space(constraint_jacobian(robot, q))
         q_rate = basis @ rng.normal(size=basis.shape[1])
         lateral, velocity = wheel_lateral_velocity(robot, q, q_rate)

@@ -4,8 +4,8 @@ Properties of the kinematic model, the law.
 8) and the cost for random valid robots and configurations (hypothesis; strategies and margins:
 test/snake_control/strategies.py.
 
-References are written here from the paper's formulas: ``J`` from the wheel centres'
-lateral velocities (complex step), ``V`` from ``det(A^T A)`` and ``det(B B^T)``, its gradient by central
+References are written here from the paper's formulas: ``J`` from the wheel centres' lateral
+velocities (complex step), ``V`` from ``det(A^T A)`` and ``det(B B^T)``, its gradient by central
 differences, ``B+`` by numpy's SVD pseudo-inverse.
 """
 import math

@@ -21,7 +21,7 @@ def test_paper_robots_load_with_the_papers_dimensions():
     ({'links': 7, 'wheeled_links': (2, 3, 4, 5, 6)}, 'condition 2', 'link 7'),
     ({'links': 8, 'wheeled_links': (2, 3, 4, 6, 8), 'passive_joints': (2,)}, 'condition 3', 'link 3'),
     ({'links': 8, 'wheeled_links': (2, 4, 6, 7, 8), 'passive_joints': (2,),
-          'shape_controllable_points': (2, 4)}, 'condition 4', 'joint 4'),
+      'shape_controllable_points': (2, 4)}, 'condition 4', 'joint 4'),
     ({'links': 7, 'wheeled_links': (4, 7)}, 'inequality (7)', 'm = 2'),
     ({'links': 7, 'wheeled_links': (2, 3, 4, 5, 6, 7)}, 'inequality (7)', 'm = 6'),
 ])

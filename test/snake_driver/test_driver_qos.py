@@ -1,9 +1,9 @@
 """
 The driver's command subscription reads its QoS from the contract.
 
-It is reliable (commands are not a sensor stream); a best-effort commanding publisher never matches it and is named, with both
-profiles, in the driver's diagnostics and log.  The driver is built in-process without its bus
-thread: only the ROS side is under test.
+It is reliable (commands are not a sensor stream); a best-effort commanding publisher never matches
+it and is named, with both profiles, in the driver's diagnostics and log.  The driver is built
+in-process without its bus thread: only the ROS side is under test.
 """
 from test.support import RosTestNode, watch_diagnostics
 

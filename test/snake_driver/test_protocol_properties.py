@@ -120,7 +120,7 @@ def test_a_corrupted_packet_is_dropped_and_the_next_one_is_found(device_id, inst
 @given(st.integers(0, 0xFFFF), st.integers(1, 8), st.data())
 def test_sync_write_params_round_trip(address, length, data):
     records = data.draw(st.lists(st.tuples(st.integers(0, 252), st.binary(min_size=length,
-                                                                            max_size=length)),
+                                                                          max_size=length)),
                                  min_size=1, max_size=10), 'records')
     params = address.to_bytes(2, 'little') + length.to_bytes(2, 'little') + b''.join(
         bytes([device]) + block for device, block in records)
