@@ -272,3 +272,29 @@ def test_the_schedule_of_the_sample_bag_on_a_fake_clock(sample_bag):
     timeline.resume()
     for t, wall in zip(log_times[middle:], due[middle:]):
         assert timeline.wall_time_of(t) == pytest.approx(wall + 3.0, abs=1e-6)
+
+
+# Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
+
+def test_timeline_pause_and_resume_are_idempotent_and_toggle_alternates():
+    now = [10.0]
+    timeline = Timeline(1, clock=lambda: now[0])
+    assert timeline.rate == 1.0 and not timeline.paused
+    timeline.start(0)
+    now[0] = 11.0
+    timeline.pause()
+    now[0] = 12.0
+    timeline.pause()                                   # a second pause keeps the first one's time
+    assert timeline.bag_time_now() == 1_000_000_000
+    timeline.resume()                                  # at wall 12.0, bag 1 s
+    now[0] = 13.0
+    timeline.resume()                                  # not paused: no effect
+    assert timeline.bag_time_now() == 2_000_000_000
+    timeline.toggle()
+    assert timeline.paused
+    now[0] = 15.0
+    assert timeline.bag_time_now() == 2_000_000_000
+    timeline.toggle()
+    assert not timeline.paused
+    now[0] = 16.0
+    assert timeline.bag_time_now() == 3_000_000_000

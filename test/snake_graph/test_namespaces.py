@@ -22,9 +22,11 @@ from snake_sim.experiment import load_experiment
 import yaml
 
 RUN_SECONDS = 12.0
-#: two robots' simulators, cameras and vision at 60 Hz need more than this machine's 2 cores;
-#: at 30 Hz (a common camera rate) the two loops fit beside the test run
-CAMERA_RATE = 30.0
+#: Two robots at the demo's rates (1 kHz physics, 60 Hz cameras, 200 Hz bus cycle each) need
+#: more than this machine's 2 cores; at half those rates (30 Hz is a common camera rate) the two
+#: loops fit beside the test run.
+LIGHTER_RATES = {'sim': {'camera_rate': 30.0, 'physics_rate': 500.0},
+                 'driver': {'cycle_rate': 100.0}}
 ROBOTS = (('/snake_a', 'case2'), ('/snake_b', 'case4'))
 #: contract topic key -> the node (in the robot's namespace) that publishes it
 PUBLISHERS = {'joint_states': 'driver_node', 'head_pose': 'vision_node',
@@ -94,7 +96,7 @@ def test_two_robots_in_one_domain_track_without_cross_talk_into_one_bag(tmp_path
     robots = [(space, load_experiment(name)) for space, name in ROBOTS]
     graph = ExperimentGraph(None, tmp_path / 'two', record=True, record_images=False,
                             domain_id=int(os.environ['ROS_DOMAIN_ID']), robots=robots,
-                            node_overrides={'sim': {'camera_rate': CAMERA_RATE}})
+                            node_overrides=LIGHTER_RATES)
     with graph:
         graph.start(timeout=90.0)
         observer = graph.observer

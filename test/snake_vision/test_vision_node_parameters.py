@@ -120,7 +120,7 @@ def check_warning_period(vision):
     before = bad_image_warnings()
     pairs = vision.node.statistics.pairs
     for _ in range(3):
-        vision.send_pair(encoding='yuv422')
+        vision.send_pair(encoding='32FC1')
     vision.wait_for_pairs(pairs + 3)
     assert bad_image_warnings() == before + 3
 
@@ -150,7 +150,7 @@ CASES = {
 #: effects that need a node that has had no CameraInfo yet
 UNCALIBRATED = {'max_pending_pairs'}
 READ_ONLY = {'markers_config': 'markers', 'extrinsics_config': 'extrinsics',
-             'diagnostics_period': 0.5}
+             'diagnostics_period': 0.5, 'image_transport': 'compressed'}
 
 
 def test_every_live_parameter_has_a_case(vision):
