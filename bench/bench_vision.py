@@ -1,9 +1,12 @@
-"""Vision benchmark: pose accuracy over the field of view, stereo pairs processed per second
-(640x480 and 1280x1024, full frame and window tracking), rendering time, and the
-image-stamp-to-pose-publish latency through ROS between processes; the same accuracy grid and
-pairs per second for raw cameras through a distorting lens with toe-in
-(``config/vision/cameras_raw.yaml``; the vision node rectifies the centroids).  ``--processing``:
-only the pairs-per-second figures at 640x480 (rectified and raw), for side-by-side runs.
+"""
+Vision benchmark.
+
+Pose accuracy over the field of view, stereo pairs processed per second (640x480 and 1280x1024,
+full frame and window tracking), rendering time, and the image-stamp-to-pose-publish latency
+through ROS between processes; the same accuracy grid and pairs per second for raw cameras through
+a distorting lens with toe-in (``config/vision/cameras_raw.yaml``; the vision node rectifies the
+centroids).  ``--processing``: only the pairs-per-second figures at 640x480 (rectified and raw),
+for side-by-side runs.
 
 Run: ``python bench/bench_vision.py``.  Prints ``name: value unit`` lines on stdout only
 (progress on stderr).  Targets (issue 4): >= 500 pairs/s at 640x480 with tracking, >= 150 full
@@ -23,12 +26,12 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
 from snake_control.robot import load_robot  # noqa: E402
+from snake_sim.cameras.renderer import load_scene, StereoRenderer  # noqa: E402
 from snake_vision.accuracy import common_view, evaluate, pose_grid  # noqa: E402
-from snake_vision.camera_model import StereoIntrinsics, StereoRig, load_stereo_rig  # noqa: E402
+from snake_vision.camera_model import load_stereo_rig, StereoIntrinsics, StereoRig  # noqa: E402
 from snake_vision.frame_processor import StereoFrameProcessor  # noqa: E402
 from snake_vision.image_conversion import array_to_image  # noqa: E402
 from snake_vision.marker_config import load_marker_layout  # noqa: E402
-from snake_sim.cameras.renderer import StereoRenderer, load_scene  # noqa: E402
 
 CONFIG = os.path.join(REPO, 'config')
 
@@ -51,8 +54,12 @@ def renderer_at(width, height):
 
 
 def sequence(renderer, frames, rng):
-    """Image message pairs of the head moving on a small circle (60 Hz steps), back and forth so
-    that consecutive frames are always close (as for a tracked camera stream)."""
+    """
+    Image message pairs of the head moving on a small circle.
+
+    60 Hz steps), back and forth so that consecutive frames are always close (as for a tracked
+    camera stream.
+    """
     pairs = []
     joints = [0.3, -0.2, 0.4, 0.1, -0.3, 0.2]
     for k in range(frames):
@@ -88,12 +95,14 @@ def render_time(renderer, rng, count=60):
 
 
 def ros_latency(seconds=5.0):
-    """Median and 90th percentile of the vision node's own stamp-to-publish latency with the
-    simulated cameras at 60 Hz in another process, from its diagnostics."""
+    """
+    Return the median and 90th percentile of the vision node's own stamp-to-publish latency.
+
+    With the simulated cameras at 60 Hz in another process, from its diagnostics.
+    """
+    from msg_schemas.contract import TOPICS
     import rclpy
     from rclpy.node import Node
-
-    from msg_schemas.contract import TOPICS
     env = dict(os.environ)
     env.setdefault('AMENT_PREFIX_PATH', os.path.dirname(os.path.dirname(sys.executable)))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -3,6 +3,7 @@ Bags we write are read back identically by rosbags (AnyReader), mcap_ros2 and ou
 
 Splits, the rosbag2 records, and the write errors.
 """
+import errno
 from pathlib import Path
 from test.snake_bag.support import (
     add_topic,
@@ -136,7 +137,6 @@ def test_every_completed_chunk_is_in_the_file_before_close(tmp_path):
 
 
 # Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
-import errno  # noqa: E402  (kept with the tests that use it)
 
 
 class _FailingFile:

@@ -1,11 +1,13 @@
-"""Recovery of a cut-off MCAP file keeps the messages of every complete chunk, and reindex
-rebuilds metadata.yaml from the files."""
+"""
+Recovery of a cut-off MCAP file keeps the messages of every complete chunk.
+
+And reindex rebuilds metadata.yaml from the files.
+"""
 import os
+from test.snake_bag.support import messages_of_complete_chunks, write_sample_bag
 
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
-
-from test.snake_bag.support import messages_of_complete_chunks, write_sample_bag
 from snake_bag import rosbag2_format as fmt
 from snake_bag.reader import BagReader
 from snake_bag.recover import recover_bag, reindex

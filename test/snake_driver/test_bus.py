@@ -1,7 +1,10 @@
-"""The bus layer (snake_driver.bus) against the emulator: torque for chosen motors and re-arming
-a tripped watchdog, the two writes the driver's health check and e-stop rely on."""
-import pytest
+"""
+The bus layer (snake_driver.bus) against the emulator.
 
+Torque for chosen motors and re-arming a tripped watchdog, the two writes the driver's health check
+and e-stop rely on.
+"""
+import pytest
 from snake_common.config import config_path
 from snake_driver import control_table as ct
 from snake_driver.bus import DynamixelBus

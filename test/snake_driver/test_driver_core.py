@@ -1,12 +1,15 @@
-"""The driver's cycle (snake_driver.driver_core) against the emulator, with a fake clock: start-up,
-command timeout, rejection, scaling, limits, e-stop, missing motor, faults, reconnection.
+"""
+The driver's cycle (snake_driver.driver_core) against the emulator, with a fake clock.
+
+Start-up, command timeout, rejection, scaling, limits, e-stop, missing motor, faults, reconnection.
 
 The driver and the emulator share one :class:`test.support.FakeClock`: the servos' Bus Watchdog
 counts the same seconds as the driver's cycle, so a stall of the machine between two cycles
-cannot trip it (only the test moving the clock can)."""
-import numpy as np
-import pytest
+cannot trip it (only the test moving the clock can).
+"""
+from test.support import FakeClock, wait_for
 
+import pytest
 from snake_common.config import config_path
 from snake_driver import control_table as ct
 from snake_driver import units
@@ -14,7 +17,6 @@ from snake_driver.driver_core import DriverCore
 from snake_driver.joint_table import load_joint_table
 from snake_driver.settings import DriverSettings
 from snake_sim.boards.emulator import MotorBoardEmulator
-from test.support import FakeClock, wait_for
 
 PERIOD = 0.005
 
@@ -38,7 +40,7 @@ def emulator(table, clock, tmp_path):
 def make_core(table, emulator, clock, **overrides):
     # The status timeout (2 x latency_timer_ms + 2 ms) is wall time: the emulator thread must
     # answer within it, which a loaded machine may not do within 10 ms (latency 4 ms).
-    settings = dict(port=emulator.port_path, latency_timer_ms=16.0, state_timeout=1.0)
+    settings = {'port': emulator.port_path, 'latency_timer_ms': 16.0, 'state_timeout': 1.0}
     settings.update(overrides)
     logs, states = [], []
     core = DriverCore(table, DriverSettings(**settings), clock=clock,
@@ -57,9 +59,12 @@ ACTIVE_COMMAND = {'joint_1': 0.5, 'joint_3': -0.25, 'joint_4': 0.1, 'joint_5': 0
 
 
 def drain(core):
-    """Wait until the emulator has handled every packet sent so far: it serves them in order, so
-    the answer to a PING comes after the cycle's Sync Write (which has no answer) was applied and
-    stamped with the clock's current time."""
+    """
+    Wait until the emulator has handled every packet sent so far.
+
+    It serves them in order, so the answer to a PING comes after the cycle's Sync Write (which has
+    no answer) was applied and stamped with the clock's current time.
+    """
     core.bus.ping(1)
 
 
@@ -362,7 +367,7 @@ class _TorqueOffFailsBus:
     def __init__(self, *args, **kwargs):
         pass
 
-    def open(self):
+    def open(self):  # noqa: A003 (the port interface it stands in for)
         pass
 
     def configure(self, watchdog_units):
@@ -392,7 +397,7 @@ def test_a_port_failure_repeating_while_estopped_is_logged_once_and_cycling_goes
 
 
 def _counting_factory(calls, fail_goal_writes=0):
-    """A bus factory whose buses count health checks and can report failed goal writes."""
+    """Return a bus factory whose buses count health checks and can report failed goal writes."""
     from dynamixel_sdk import COMM_TX_FAIL
     from snake_driver.bus import DynamixelBus
 
@@ -488,7 +493,7 @@ def test_torque_on_after_release_is_logged(running):
 
 def test_every_tripped_watchdog_is_counted_and_named_once(running, emulator, table):
     core, clock, logs, _ = running
-    active = [joint for joint in table.active]
+    active = list(table.active)
     drain(core)
     clock.now += 0.2                                   # silence past the 100 ms watchdog
     emulator.step(0.0)                                 # (the emulator runs on the same clock)
@@ -520,7 +525,7 @@ def test_after_a_port_loss_the_snapshot_says_not_connected_as_a_bool(running, em
 
 
 def test_after_an_estop_release_only_zero_goals_are_written_until_a_new_command(running,
-                                                                                  emulator):
+                                                                                emulator):
     core, clock, _, _ = running
     core.request_estop('test')
     tick(core, clock)

@@ -4,8 +4,10 @@ The dispatch of instruction packets (snake_sim.boards.emulator) driven by dynami
 Over its pty: PING, status packets that need byte stuffing.
 """
 from test.snake_sim.boards.support import PH
+from test.support import wait_for
 
 import dynamixel_sdk as sdk
+from snake_driver import control_table as ct
 from snake_driver.bus import DynamixelBus
 
 
@@ -33,12 +35,10 @@ def test_stuffed_status_packets_reach_the_sdk_intact(emulator, table):
 
 
 # Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
-from snake_driver import control_table as ct  # noqa: E402  (kept with the test that uses it)
-from test.support import wait_for  # noqa: E402
 
 
 def test_sync_writes_are_counted_and_an_unknown_id_does_not_stop_the_others(port, emulator,
-                                                                               table):
+                                                                            table):
     group = sdk.GroupSyncWrite(port, PH, ct.GOAL_VELOCITY.address, 4)
     group.addParam(99, [5, 0, 0, 0])                           # no such motor, first in line
     for joint in table.active:
