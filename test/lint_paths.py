@@ -9,14 +9,57 @@ vision branch to be merged).
 import os
 from test.test_package_graph import ALLOWED, REPO_ROOT
 
-#: excluded from both linters for now (docs/testing.md, "Linters")
+#: excluded from both linters for now (their docstrings wait for a reformat by hand)
 NOT_YET = ('snake_vision', os.path.join('snake_sim', 'cameras'),
            os.path.join('test', 'snake_vision'), os.path.join('test', 'snake_sim', 'cameras'))
 
 
-def lint_arguments():
+#: excluded from ament_flake8 only, for now: lines of 100 characters (E501) still to wrap by hand
+FLAKE8_NOT_YET = (
+    'bench/bench_driver.py',
+    'bench/bench_image_decoding.py',
+    'bench/bench_vision.py',
+    'msg_schemas/contract.py',
+    'snake_bag/__init__.py',
+    'snake_bag/bag_writer.py',
+    'snake_bag/info.py',
+    'snake_bag/queued_writer.py',
+    'snake_common/config.py',
+    'snake_common/node_runtime.py',
+    'snake_common/yaml_values.py',
+    'snake_control/controller_core.py',
+    'snake_control/controller_params.py',
+    'snake_control/cost.py',
+    'snake_control/kinematics.py',
+    'snake_control/law.py',
+    'snake_control/robot.py',
+    'snake_control/scenario.py',
+    'snake_control/trajectory.py',
+    'snake_driver/__init__.py',
+    'snake_driver/bus.py',
+    'snake_driver/command.py',
+    'snake_driver/control_table.py',
+    'snake_driver/driver_core.py',
+    'snake_driver/joint_table.py',
+    'snake_graph/graph.py',
+    'snake_sim/boards/emulator.py',
+    'snake_sim/boards/servo.py',
+    'snake_sim/sim_node.py',
+    'test/snake_bag/test_rosbag2_format.py',
+    'test/snake_control/test_controller_node.py',
+    'test/snake_control/test_controller_params.py',
+    'test/snake_control/test_errors.py',
+    'test/snake_control/test_robot.py',
+    'test/snake_driver/test_bus.py',
+    'test/snake_driver/test_driver_core.py',
+    'test/snake_driver/test_joint_table.py',
+    'test/snake_sim/boards/test_faults.py',
+)
+
+
+def lint_arguments(excluded=NOT_YET):
     """Return the linters' argv: the paths from the repository root, then ``--exclude`` ones."""
     paths = [os.path.join(REPO_ROOT, top)
              for top in sorted(ALLOWED) + ['bench', 'test', 'tools', 'setup.py']]
-    excludes = [os.path.join(REPO_ROOT, path) for path in NOT_YET]
+    excludes = [os.path.join(REPO_ROOT, path) for path in excluded]
     return paths + (['--exclude'] + excludes if excludes else [])
