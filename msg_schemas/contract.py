@@ -173,7 +173,8 @@ def message_class(type_name):
         package, kind, short = type_name.split('/')
         return getattr(importlib.import_module(f'{package}.{kind}'), short)
     except (ValueError, ImportError, AttributeError):
-        raise UnknownMessageTypeError(f'message type {type_name!r} is not installed here') from None
+        raise UnknownMessageTypeError(
+            f'message type {type_name!r} is not installed here') from None
 
 
 # History depths: a second of messages.  A reliable publisher drops a sample that a subscriber has
@@ -252,7 +253,8 @@ _SPECS = [
                           'head_pose_age [s] of it at the tick (labels in layout.dim[0].label).'),
     TopicSpec('body_markers', '/snake/controller/body_markers',
               'visualization_msgs/msg/MarkerArray', 'controller_node', 10.0,
-              description='The body as the controller sees it (links, wheels, head), frame world.'),
+              description=('The body as the controller sees it (links, wheels, head), '
+                           'frame world.')),
     # simulation (evaluation only: no node of the loop subscribes)
     TopicSpec('sim_true_head_pose', '/sim/true_head_pose', 'geometry_msgs/msg/PoseStamped',
               'snake_sim', 50.0, depth=depth_for_rate(50.0),

@@ -94,7 +94,8 @@ def resolve_config(reference, folder, relative_to=None, field='reference'):
     >>> resolve_config('no_such_robot', 'robots', field='robot')  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    snake_common.config.ConfigError: robot: 'no_such_robot' is not a file (looked for .../robots/no_such_robot.yaml); shipped: eight_link, seven_link
+    snake_common.config.ConfigError: robot: 'no_such_robot' is not a file
+    (looked for .../robots/no_such_robot.yaml); shipped: eight_link, seven_link
     """
     if not isinstance(reference, str) or not reference.strip():
         raise ConfigError(f'{field}: expected a name or a path, got {reference!r}')

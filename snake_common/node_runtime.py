@@ -57,7 +57,8 @@ def parse_help(name, description, argv):
     own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
     parser = argparse.ArgumentParser(
         prog=name, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog='ROS arguments follow --ros-args, e.g. --ros-args --params-file FILE -p NAME:=VALUE')
+        epilog=('ROS arguments follow --ros-args, e.g. --ros-args --params-file FILE '
+                '-p NAME:=VALUE'))
     parser.parse_args(own)
 
 

@@ -12,7 +12,8 @@ the configuration files may write them as strings, evaluated here by a restricte
     >>> number('__import__("os")', field='w0[2]')
     Traceback (most recent call last):
     ...
-    ValueError: w0[2]: '__import__("os")' is not a number or an arithmetic expression of numbers and pi
+    ValueError: w0[2]: '__import__("os")' is not a number or an arithmetic expression of numbers
+    and pi
     >>> number('(-2)**0.5', field='w0[2]')
     Traceback (most recent call last):
     ...

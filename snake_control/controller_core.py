@@ -5,7 +5,8 @@ The node (:mod:`snake_control.controller_node`) feeds this class the latest head
 state and calls :meth:`ControllerCore.tick` at the control rate; everything it decides is here so
 that a test can drive it without ROS.
 
-Safety rules (each returns zero velocity with a reason, and resumes by itself once inputs are good):
+Safety rules (each returns zero velocity with a reason, and resumes by itself once inputs are
+good):
 
 - not activated (the trajectory's time base starts at activation, not at process start);
 - no head pose yet, or a head pose older than ``input_timeout`` (by its stamp) or from the future;

@@ -234,7 +234,8 @@ def renamed_parameters(values, where='', warn=None):
     :class:`ControllerParameterError` naming both.
 
     >>> renamed_parameters({'robot_description': 'eight_link', 'alpha': 0.1}, warn=print)
-    robot_description is deprecated, use robot (the old name goes in the next release): using robot = 'eight_link'
+    robot_description is deprecated, use robot (the old name goes in the next release):
+    using robot = 'eight_link'
     {'alpha': 0.1, 'robot': 'eight_link'}
     """
     values = dict(values)

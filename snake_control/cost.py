@@ -100,7 +100,8 @@ def manipulabilities_from_determinants(robot, det_ata, det_bbt):
 def manipulabilities(robot, q, matrices=None):
     """:class:`Manipulabilities` of configuration ``q`` (``matrices``: precomputed ``(A, B)``)."""
     A, B = constraint_matrices(robot, q) if matrices is None else matrices
-    return manipulabilities_from_determinants(robot, float(np.linalg.det(A.T @ A)), float(np.linalg.det(B @ B.T)))
+    return manipulabilities_from_determinants(robot, float(np.linalg.det(A.T @ A)),
+                                              float(np.linalg.det(B @ B.T)))
 
 
 def cost_value(robot, q, a, b, matrices=None):
@@ -121,7 +122,8 @@ def cost_gradient_and_measures(robot, q, a, b, evaluation=None):
         evaluation = evaluate_constraints(robot, q)
     A, B = constraint_matrices(robot, q, evaluation.jacobian)
     terms = gradient_terms(robot, evaluation, A, B, a, b)
-    return terms.eta, manipulabilities_from_determinants(robot, terms.det_ata, terms.det_bbt), terms.cost
+    measures = manipulabilities_from_determinants(robot, terms.det_ata, terms.det_bbt)
+    return terms.eta, measures, terms.cost
 
 
 @dataclass(frozen=True)

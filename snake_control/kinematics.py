@@ -10,7 +10,8 @@ Conventions (docs/conventions.md, section 1):
   ``P_i = P_{i-1} + 2 l (cos theta_i, sin theta_i)``; the wheel of link ``i`` is at
   ``C_i = P_{i-1} + l (cos theta_i, sin theta_i)``.  Head-first motion is along
   ``-(cos theta_h, sin theta_h)``.
-- No side slip of wheeled link ``i``: ``n_i . dC_i/dt = 0`` with ``n_i = (-sin theta_i, cos theta_i)``:
+- No side slip of wheeled link ``i``: ``n_i . dC_i/dt = 0`` with
+  ``n_i = (-sin theta_i, cos theta_i)``:
 
       -sin(theta_i) x_h' + cos(theta_i) y_h'
           + sum_{k<i} 2 l cos(theta_i - theta_k) theta_k' + l theta_i' = 0,
@@ -84,11 +85,11 @@ def index_structure(robot):
     theta_index = np.array([2 + j for j in robot.active_joints], dtype=int)
     theta_joint_columns = np.array([j - 1 for j in robot.active_joints], dtype=int)
     before_wheel_float = before_wheel.astype(float)
-    for array in (wheel_rows, before_wheel, before_wheel_float, at_wheel, behind_joint, w_index, theta_index,
-                  theta_joint_columns):
+    for array in (wheel_rows, before_wheel, before_wheel_float, at_wheel, behind_joint, w_index,
+                  theta_index, theta_joint_columns):
         array.setflags(write=False)
-    return _Structure(wheel_rows, before_wheel, before_wheel_float, at_wheel, behind_joint, w_index, theta_index,
-                      theta_joint_columns)
+    return _Structure(wheel_rows, before_wheel, before_wheel_float, at_wheel, behind_joint,
+                      w_index, theta_index, theta_joint_columns)
 
 
 def _as_configuration(robot, q):
@@ -200,7 +201,8 @@ def constraint_jacobian_derivatives(robot, q):
     derivatives = np.zeros((n + 2, m, n + 2))
     link_index = np.arange(n)
     for column in range(2, n + 2):
-        # d theta_i / d q_column for every link i (0-based): theta_h moves all, phi_j the links > j.
+        # d theta_i / d q_column for every link i (0-based): theta_h moves all, phi_j the links
+        # > j.
         joint = column - 2
         moved = np.ones(n) if joint == 0 else (link_index >= joint).astype(float)
         moved_wheel = moved[structure.wheel_rows]

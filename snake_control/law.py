@@ -6,8 +6,8 @@ The redundancy control law, eq. (8) of the paper.
 - ``u``: active joint velocities [rad/s], active joints ascending (``robot.active_joints``);
 - ``w = [x_h, y_h, theta_h, phi_p ...]``; the error ``w - w_d`` has its angle components
   (``theta_h`` and the passive joint angles) wrapped to ``(-pi, pi]``;
-- ``K``: positive diagonal gains (one per component of ``w``), ``alpha >= 0``; ``a, b > 0`` weigh the
-  cost ``V`` (:mod:`snake_control.cost`).
+- ``K``: positive diagonal gains (one per component of ``w``), ``alpha >= 0``; ``a, b > 0`` weigh
+  the cost ``V`` (:mod:`snake_control.cost`).
 
 The first (main) term makes ``B u = A (w_d' - K e)``; with ``A`` of full column rank the plant
 ``A w' = B u`` then gives ``e' = -K e`` (the paper's eq. (11) prints the sign of ``K`` wrongly,
@@ -45,7 +45,8 @@ def wrap_angle(angle):
     The rounding of ``angle - 2 pi k`` can land a hair outside, e.g. at ``-11 pi`` (as a float):
     a result above ``pi`` (at or below ``-pi``) takes one more turn off (on).
 
-    >>> float(wrap_angle(-11 * np.pi)) <= np.pi, float(wrap_angle(3 * np.pi)), float(wrap_angle(-np.pi))
+    >>> (float(wrap_angle(-11 * np.pi)) <= np.pi, float(wrap_angle(3 * np.pi)),
+    ...  float(wrap_angle(-np.pi)))
     (True, 3.141592653589793, 3.141592653589793)
     """
     angle = np.asarray(angle, dtype=float)
@@ -142,7 +143,8 @@ def control_input(robot, q, w_desired, w_desired_rate, gains):
     error = tracking_error(robot, q[w_index], w_desired)
     reference_rate = w_desired_rate - gains.gain_vector(robot) * error
     terms = gradient_terms(robot, evaluation, A, B, gains.a, gains.b)
-    # B+ v = B^T (B B^T)^-1 v, and (B B^T)^-1 = adj / det (B has full row rank under conditions 1-4).
+    # B+ v = B^T (B B^T)^-1 v, and (B B^T)^-1 = adj / det (B has full row rank under conditions
+    # 1-4).
     gram_inverse = terms.adj_bbt / terms.det_bbt
     main_term = B.T @ (gram_inverse @ (A @ reference_rate))
     null_space_term = gains.alpha * (terms.eta - B.T @ (gram_inverse @ (B @ terms.eta)))

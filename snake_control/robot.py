@@ -13,8 +13,9 @@ A description is redundancy controllable (paper section IV) when
 
 - condition 1: the head link (link 1) is wheelless;
 - condition 2: the tail link (link n) is wheeled;
-- condition 3: if joint ``j`` is a shape-controllable point, link ``j + 1`` is wheelless (the reading of
-  the paper's "i-th link" that fits its 8-link robot: passive joint 2, wheelless link 3);
+- condition 3: if joint ``j`` is a shape-controllable point, link ``j + 1`` is wheelless (the
+  reading of the paper's "i-th link" that fits its 8-link robot: passive joint 2, wheelless link
+  3);
 - condition 4: the passive joints are exactly the shape-controllable points;
 - inequality (7): ``3 + s <= m < (n - 1) - s`` with ``m`` wheeled links and ``s`` passive joints.
 
@@ -23,10 +24,12 @@ Example::
     >>> robot = RobotDescription(links=7, half_link_length=0.0335, wheeled_links=(2, 4, 5, 6, 7))
     >>> robot.validate().active_joints
     (1, 2, 3, 4, 5, 6)
-    >>> RobotDescription(links=7, half_link_length=0.0335, wheeled_links=(1, 2, 4, 5, 6, 7)).validate()
+    >>> RobotDescription(links=7, half_link_length=0.0335,
+    ...                  wheeled_links=(1, 2, 4, 5, 6, 7)).validate()
     Traceback (most recent call last):
     ...
-    snake_control.errors.RedundancyConditionError: condition 1 violated: the head link (link 1) must be wheelless, but link 1 is in wheeled_links
+    snake_control.errors.RedundancyConditionError: condition 1 violated: the head link (link 1)
+    must be wheelless, but link 1 is in wheeled_links
 """
 from dataclasses import dataclass, field
 import math
@@ -124,7 +127,8 @@ class RobotDescription:
         """
         where = f' (in {self.source})' if self.source != '<inline>' else ''
         if not isinstance(self.links, int) or isinstance(self.links, bool) or self.links < 2:
-            raise RobotDescriptionError(f'links must be an integer >= 2, got {self.links!r}{where}')
+            raise RobotDescriptionError(
+                f'links must be an integer >= 2, got {self.links!r}{where}')
         if (not isinstance(self.half_link_length, (int, float))
                 or isinstance(self.half_link_length, bool)
                 or not math.isfinite(self.half_link_length) or self.half_link_length <= 0):
@@ -175,7 +179,8 @@ class RobotDescription:
         for value in values:
             if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
                 raise RobotDescriptionError(
-                    f'{field_name} must hold {what} numbers in {low}..{high}, got {value!r}{where}')
+                    f'{field_name} must hold {what} numbers in {low}..{high}, '
+                    f'got {value!r}{where}')
         if len(set(values)) != len(values):
             raise RobotDescriptionError(
                 f'{field_name} lists a {what} twice: {list(values)!r}{where}')
@@ -192,7 +197,8 @@ def robot_from_dict(data, source='<inline>'):
     ``data`` is the mapping under a YAML's ``robot:`` key.
     """
     if not isinstance(data, dict):
-        raise RobotDescriptionError(f'robot description must be a mapping, got {data!r} ({source})')
+        raise RobotDescriptionError(
+            f'robot description must be a mapping, got {data!r} ({source})')
     unknown = sorted(set(data) - set(_FIELDS))
     if unknown:
         raise RobotDescriptionError(

@@ -7,7 +7,7 @@ Scenarios: a robot, an initial state, a desired trajectory, gains and run settin
       name: case2
       description: ...                       # one line, used as the figure label
       robot: seven_link                      # config/robots/<robot>.yaml, or a path to a YAML
-      initial: {w: [...], theta: [...]}      # w = [x_h, y_h, theta_h, phi_p ...], theta = active phis
+      initial: {w: [...], theta: [...]}   # w = [x_h, y_h, theta_h, phi_p ...], theta = active phis
       trajectory: [...]                      # snake_control.trajectory components, one per w entry
       gains: {K: [...], alpha: 0.005, a: 5, b: 1}
       duration: 30.0                         # [s]

@@ -124,7 +124,8 @@ def component_from_config(config, where='trajectory'):
         omega = (_number(config, 'angular_frequency', where) if 'angular_frequency' in config
                  else 2.0 * math.pi * _number(config, 'frequency', where))
         return Sinusoid(_number(config, 'amplitude', where), omega,
-                        _number(config, 'phase', where, 0.0), _number(config, 'offset', where, 0.0))
+                        _number(config, 'phase', where, 0.0),
+                        _number(config, 'offset', where, 0.0))
     if kind == 'sum':
         _fields(config, where, ('terms',))
         if not isinstance(config['terms'], list) or not config['terms']:

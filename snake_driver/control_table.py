@@ -68,7 +68,8 @@ OPERATING_MODE_VELOCITY = 1
 BUS_WATCHDOG_UNIT_S = 0.020
 BUS_WATCHDOG_ERROR = 0xFF
 
-#: the one contiguous block read each cycle: Present Velocity (128..131) + Present Position (132..135)
+#: the one contiguous block read each cycle: Present Velocity (128..131) + Present Position
+#: (132..135)
 STATE_BLOCK_ADDRESS = PRESENT_VELOCITY.address
 STATE_BLOCK_SIZE = PRESENT_VELOCITY.size + PRESENT_POSITION.size
 

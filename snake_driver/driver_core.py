@@ -310,7 +310,8 @@ class DriverCore:
             if self._estop_requested:
                 return zero, 'e-stop'
             command, command_time = self._command, self._command_time
-        if self._last_good_read is None or now - self._last_good_read > self.settings.state_timeout:
+        if (self._last_good_read is None
+                or now - self._last_good_read > self.settings.state_timeout):
             return zero, 'bus state stale'
         if command is None:
             return zero, 'no valid command'
@@ -397,12 +398,14 @@ class DriverCore:
         rate = ((len(starts) - 1) / (starts[-1] - starts[0])
                 if len(starts) > 1 and starts[-1] > starts[0] else 0.0)
         with self._lock:
-            rejected, last_rejection, accepted = self._rejected, self._last_rejection, self._accepted
+            rejected, last_rejection = self._rejected, self._last_rejection
+            accepted = self._accepted
             estop, estop_reason = self._estop_requested, self._estop_reason
         return {
             'port': self.settings.port, 'connected': self.connected, 'estop': estop,
             'estop_reason': estop_reason, 'cycles': self.cycles,
-            'cycle_rate_measured': rate, 'cycle_time_mean': float(np.mean(times)) if times else 0.0,
+            'cycle_rate_measured': rate,
+            'cycle_time_mean': float(np.mean(times)) if times else 0.0,
             'cycle_time_max': float(np.max(times)) if times else 0.0,
             'read_error_rate': (1.0 - sum(recent) / len(recent)) if recent else 0.0,
             'counts': dict(self.counts), 'goal_state': self.goal_state,
