@@ -14,6 +14,7 @@ Bags follow rosbag2's conventions exactly (Jazzy, metadata version 9, MCAP stora
 - :mod:`snake_bag.recorder_node`  the recorder node, console script ``recorder_node``
 - :mod:`snake_bag.player`   the player's plan and timing (pure)
 - :mod:`snake_bag.player_node`  the node that publishes a bag (``snake bag play``)
-- :mod:`snake_bag.bag_series`, :mod:`snake_bag.plot`, :mod:`snake_bag.info`, :mod:`snake_bag.rerun`  the bag tools
+- :mod:`snake_bag.bag_series`, :mod:`snake_bag.plot`, :mod:`snake_bag.info`, :mod:`snake_bag.rerun`
+  the bag tools
 - :mod:`snake_bag.cli`      ``snake bag info|play|plot|rerun|recover|reindex``
 """

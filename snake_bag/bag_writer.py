@@ -262,8 +262,8 @@ class BagWriter:
                   for t in self.topics.values()]
         files = [fmt.file_information(f.path, f.start_ns, f.end_ns - f.start_ns, f.message_count)
                  for f in self._files]
-        return fmt.bag_metadata(start, duration, sum(t.message_count for t in self.topics.values()),
-                                topics, files, self.options.custom_data)
+        count = sum(t.message_count for t in self.topics.values())
+        return fmt.bag_metadata(start, duration, count, topics, files, self.options.custom_data)
 
     def _write_metadata_yaml(self):
         fmt.write_metadata_yaml(self.folder, self.metadata())

@@ -36,7 +36,8 @@ def info_text(reader):
     type_width = max([len(t.type_name) for t in topics] + [1])
     for index, topic in enumerate(topics):
         prefix = 'Topic information: ' if index == 0 else ' ' * 19
-        lines.append(f'{prefix}Topic: {topic.name:<{width}} | Type: {topic.type_name:<{type_width}}'
+        lines.append(f'{prefix}Topic: {topic.name:<{width}}'
+                     f' | Type: {topic.type_name:<{type_width}}'
                      f' | Count: {topic.message_count:>7} | Rate: {topic.rate_hz:8.2f} Hz'
                      f' | Serialization Format: {topic.serialization_format}')
     if not topics:

@@ -48,7 +48,8 @@ class QueuedBagWriter:
         size = len(data)
         with self._lock:
             if self._queued_bytes + size > self.max_queue_bytes:
-                self.dropped_queue_full[topic_name] = self.dropped_queue_full.get(topic_name, 0) + 1
+                dropped = self.dropped_queue_full
+                dropped[topic_name] = dropped.get(topic_name, 0) + 1
                 return False
             self._queued_bytes += size
             self._queue.append(('msg', (topic_name, data, log_time_ns, publish_time_ns, sequence),

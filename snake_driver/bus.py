@@ -219,8 +219,9 @@ class DynamixelBus:
                         value -= 1 << bits
                 return value
             last = result if result != sdk.COMM_SUCCESS else status_error_name(error)
+        reason = last if isinstance(last, str) else result_name(last)
         raise MotorConfigError(f'reading {register.name} ({register.address}) of motor ID '
-                               f'{motor_id} failed: {last if isinstance(last, str) else result_name(last)}')
+                               f'{motor_id} failed: {reason}')
 
     # -- start-up ---------------------------------------------------------------------------------
     def configure(self, watchdog_units):

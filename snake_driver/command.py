@@ -4,7 +4,8 @@ From a joint-velocity command message to safe goal velocities (pure functions, n
 Order of operations in the driver, each cycle:
 
 1. :func:`validate_command` - the message must name every active joint exactly once and nothing
-   else, with one finite velocity per name; otherwise it is rejected (the driver then commands zero).
+   else, with one finite velocity per name; otherwise it is rejected (the driver then commands
+   zero).
 2. :func:`stop_at_position_limits` - a joint at or beyond a position limit and commanded further
    out gets zero (motion back inside is allowed).
 3. :func:`scale_to_limits` - if any joint exceeds its velocity limit, the *whole* vector is scaled

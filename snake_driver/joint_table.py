@@ -121,7 +121,8 @@ def joint_table_from_dict(data, robot, source='<inline>'):
             f'{where}')
     rows = data.get('joints')
     if not isinstance(rows, list) or not rows:
-        raise JointTableError(f'driver_joints.joints must be a non-empty list, got {rows!r}{where}')
+        raise JointTableError(
+            f'driver_joints.joints must be a non-empty list, got {rows!r}{where}')
 
     robot_names = tuple(robot.joint_names)
     passive_names = set(robot.passive_joint_names)
@@ -146,7 +147,8 @@ def joint_table_from_dict(data, robot, source='<inline>'):
         seen_names.add(name)
         motor_id = row['id']
         if isinstance(motor_id, bool) or not isinstance(motor_id, int) or not 0 <= motor_id <= 252:
-            raise JointTableError(f'{at}.id must be a Dynamixel ID 0..252, got {motor_id!r}{where}')
+            raise JointTableError(
+                f'{at}.id must be a Dynamixel ID 0..252, got {motor_id!r}{where}')
         if motor_id in seen_ids:
             raise JointTableError(f'{at}.id {motor_id} is already used by joint '
                                   f'{seen_ids[motor_id]!r}{where}')

@@ -78,7 +78,8 @@ def check_namespace(namespace):
     >>> check_namespace('snake b')
     Traceback (most recent call last):
     ...
-    snake_graph.errors.GraphError: namespace 'snake b' is not a ROS 2 namespace: it must start with / and its tokens must be letters, digits and _, not starting with a digit
+    snake_graph.errors.GraphError: namespace 'snake b' is not a ROS 2 namespace: it must start
+    with / and its tokens must be letters, digits and _, not starting with a digit
     """
     import re
     normal = '/' + namespace.strip('/') if namespace.startswith('/') else None
@@ -321,7 +322,8 @@ class ExperimentGraph:
                     'AMENT_PREFIX_PATH'):
             os.environ[key] = self.env[key]
         self.controller_overrides = dict(controller_overrides or {})
-        self.node_overrides = {name: dict(values) for name, values in (node_overrides or {}).items()}
+        self.node_overrides = {name: dict(values)
+                               for name, values in (node_overrides or {}).items()}
         unknown = sorted(set(self.node_overrides) - set(NODE_MODULES) - {'controller'})
         if unknown:
             raise GraphError(f'node_overrides: unknown process {unknown[0]!r} (known: '

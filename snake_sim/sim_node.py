@@ -3,9 +3,9 @@
 
 One process with three parts:
 
-- the motor boards: :class:`snake_sim.boards.emulator.MotorBoardEmulator` serving Dynamixel Protocol 2.0
-  on a pseudo-terminal (``port_link`` is a stable symlink to it), so the real ``driver_node``
-  talks to it;
+- the motor boards: :class:`snake_sim.boards.emulator.MotorBoardEmulator` serving Dynamixel
+  Protocol 2.0 on a pseudo-terminal (``port_link`` is a stable symlink to it), so the real
+  ``driver_node`` talks to it;
 - the floor: :class:`snake_sim.plant.KinematicPlant` integrated at ``physics_rate`` (1 kHz) in
   real time from the servos' actual joint velocities; the passive joints move as the constraints
   dictate and are fed back to their (torque-off) servos' potentiometers;

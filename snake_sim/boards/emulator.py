@@ -257,8 +257,8 @@ class MotorBoardEmulator:
         """
         config = self._joint(joint)
         if config.active:
-            raise EmulatorError(f'joint {config.name!r} is active: its angle comes from its servo; '
-                                f'use set_position() to move it')
+            raise EmulatorError(f'joint {config.name!r} is active: its angle comes from its '
+                                f'servo; use set_position() to move it')
         with self._lock:
             servo = self.servo(joint)
             if velocity is None:
@@ -344,7 +344,8 @@ class MotorBoardEmulator:
             servo.touch(now)
             level = servo.table[ct.STATUS_RETURN_LEVEL.address]
             if inst == proto.INST_PING:
-                data = struct.pack('<HB', servo.get(ct.MODEL_NUMBER), servo.get(ct.FIRMWARE_VERSION))
+                data = struct.pack('<HB', servo.get(ct.MODEL_NUMBER),
+                                   servo.get(ct.FIRMWARE_VERSION))
                 responses.append(proto.encode_status(servo.motor_id, servo.error_byte(), data))
                 continue
             if inst == proto.INST_READ:

@@ -177,7 +177,8 @@ class EmulatedServo:
             elif register is ct.TORQUE_ENABLE and value == 1 and (
                     self.table[ct.HARDWARE_ERROR_STATUS.address] & self.get(ct.SHUTDOWN)):
                 return proto.ERR_RESULT_FAIL
-            elif register.minimum is not None and not register.minimum <= value <= register.maximum:
+            elif (register.minimum is not None
+                  and not register.minimum <= value <= register.maximum):
                 return proto.ERR_DATA_RANGE
         self.table[address:end] = data
         if ct.BUS_WATCHDOG in registers:
