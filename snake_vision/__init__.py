@@ -1,4 +1,5 @@
-"""Head pose from stereo colour markers: what runs on the real robot's camera computer.
+"""
+Head pose from stereo colour markers: what runs on the real robot's camera computer.
 
 Node: :mod:`vision_node` (``vision_node``), wiring ROS to :mod:`frame_processor`.  Pure modules
 (no rclpy) it runs on: :mod:`stamp_sync`, :mod:`image_cdr`, :mod:`image_conversion`,

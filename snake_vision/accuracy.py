@@ -1,4 +1,5 @@
-"""Pose accuracy over a grid of true poses: shared by the tests and ``bench/bench_vision.py``.
+"""
+Pose accuracy over a grid of true poses: shared by the tests and ``bench/bench_vision.py``.
 
 Images are rendered by :class:`~snake_sim.cameras.renderer.StereoRenderer` for head poses on
 a grid over the part of the marker plane both cameras see (shrunk by a margin so that every
@@ -15,7 +16,6 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
-
 from snake_vision.blob_detection import FrameImage
 from snake_vision.errors import MeasurementError
 from snake_vision.image_encodings import compress_bgr, encode_bgr, frame_array
@@ -58,15 +58,21 @@ class AccuracyReport:
 
 
 def geometry_of(renderer):
-    """The :class:`StereoGeometry` the vision node builds from the renderer's CameraInfo (with
-    the lenses of raw cameras, whose centroids it rectifies)."""
+    """
+    Return the :class:`StereoGeometry` the vision node builds from the renderer's CameraInfo.
+
+    With the lenses of raw cameras, whose centroids it rectifies.
+    """
     p_left, p_right = renderer.rig.intrinsics.projection_matrices()
     return StereoGeometry(p_left, p_right, renderer.rig.extrinsics.left, renderer.rig.lenses)
 
 
 def common_view(renderer, height, margin):
-    """``(x_min, x_max, y_min, y_max)`` of the plane ``z = height`` inside both images, shrunk
-    by ``margin`` [m] (inner box of each camera's footprint, intersected)."""
+    """
+    ``(x_min, x_max, y_min, y_max)`` of the plane ``z = height`` inside both images.
+
+    Shrunk by ``margin`` [m] (inner box of each camera's footprint, intersected).
+    """
     intr = renderer.rig.intrinsics
     corners = np.array([[0, 0, 1], [intr.width - 1, 0, 1], [intr.width - 1, intr.height - 1, 1],
                         [0, intr.height - 1, 1]], dtype=float)
@@ -92,8 +98,11 @@ def pose_grid(region, nx, ny, ntheta):
 
 
 def through_encoding(bgr, encoding='bgr8', jpeg_quality=95):
-    """The :class:`FrameImage` the vision node makes of the bgr8 array ``bgr`` sent in
-    ``encoding`` (module docstring)."""
+    """
+    The :class:`FrameImage` the vision node makes of the bgr8 array ``bgr`` sent in ``encoding``.
+
+    Module docstring.
+    """
     if encoding in ('jpeg', 'png'):
         image_format, data = compress_bgr(bgr, encoding, jpeg_quality)
         message = SimpleNamespace(format=image_format, data=data)
@@ -106,9 +115,12 @@ def through_encoding(bgr, encoding='bgr8', jpeg_quality=95):
 
 def evaluate(renderer, poses, rng, layout=None, joint_spread=0.6, geometry=None,
              encoding='bgr8', jpeg_quality=95):
-    """:class:`AccuracyReport` of the poses ``(x_h, y_h, theta_h)`` (list); ``geometry``: what the
-    measurement assumes (default: the renderer's own rig, i.e. a perfect calibration);
-    ``encoding``, ``jpeg_quality``: :func:`through_encoding`."""
+    """
+    :class:`AccuracyReport` of the poses ``(x_h, y_h, theta_h)`` (list); ``geometry``.
+
+    What the measurement assumes (default: the renderer's own rig, i.e. a perfect calibration);
+    ``encoding``, ``jpeg_quality``: :func:`through_encoding`.
+    """
     layout = layout or renderer.layout
     geometry = geometry or geometry_of(renderer)
     report = AccuracyReport()

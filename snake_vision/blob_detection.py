@@ -1,5 +1,7 @@
-"""Marker blobs in one image: threshold (HSV bounds or brightness), filter by area and roundness,
-sub-pixel centroid.
+"""
+Marker blobs in one image.
+
+Threshold (HSV bounds or brightness), filter by area and roundness, sub-pixel centroid.
 
 Pixel convention: the centre of pixel ``(0, 0)`` is ``(u, v) = (0.0, 0.0)`` (``u`` column, ``v`` row).
 
@@ -19,7 +21,6 @@ import math
 
 import cv2
 import numpy as np
-
 from snake_vision.errors import DetectionError
 from snake_vision.marker_config import COLOUR
 
@@ -39,7 +40,8 @@ class Blob:
 
 
 class FrameImage:
-    """One camera image and its lazily computed full-frame conversions (computed at most once).
+    """
+    One camera image and its lazily computed full-frame conversions (computed at most once).
 
     ``array``: (H, W, 3) uint8 in ``order`` 'bgr' or 'rgb', or (H, W) uint8 for 'mono'.
     """
@@ -86,7 +88,7 @@ class FrameImage:
         return cv2.cvtColor(np.ascontiguousarray(region), code)
 
     def signal(self, colour, window):
-        """The centroid weight (see module docstring) over ``window``, float32."""
+        """Return the centroid weight (see module docstring) over ``window``, float32."""
         x0, y0, x1, y1 = window
         region = self.array[y0:y1, x0:x1]
         if not colour:
@@ -97,20 +99,26 @@ class FrameImage:
                 - np.minimum(np.minimum(b, g), r))
 
     def clip_window(self, u, v, half_size):
-        """Window ``(x0, y0, x1, y1)`` (end exclusive) of half-size ``half_size`` around ``(u, v)``,
-        clipped to the image; ``None`` if it lies entirely outside."""
+        """
+        Window ``(x0, y0, x1, y1)`` (end exclusive) of half-size ``half_size`` around ``(u, v)``.
+
+        Clipped to the image; ``None`` if it lies entirely outside.
+        """
         x0, x1 = max(int(math.floor(u)) - half_size, 0), min(int(math.ceil(u)) + half_size + 1,
-                                                              self.width)
+                                                             self.width)
         y0, y1 = max(int(math.floor(v)) - half_size, 0), min(int(math.ceil(v)) + half_size + 1,
-                                                              self.height)
+                                                             self.height)
         if x1 - x0 < 3 or y1 - y0 < 3:
             return None
         return x0, y0, x1, y1
 
 
 def _widened(x0, x1, width, block=_SIMD_BLOCK):
-    """Columns ``[x0, x1)`` grown (right first, then left) to a multiple of ``block`` pixels,
-    within ``[0, width)``."""
+    """
+    Columns ``[x0, x1)`` grown (right first, then left) to a multiple of ``block`` pixels.
+
+    Within ``[0, width)``.
+    """
     wanted = -(-(x1 - x0) // block) * block
     x1 = min(x0 + wanted, width)
     return max(x1 - wanted, 0), x1
@@ -194,8 +202,11 @@ def _median(values):
 
 
 def search(frame, layout, marker_index, window=None):
-    """Blobs of marker ``marker_index`` (colour mode) or of any marker (brightness mode) in
-    ``window`` (``(x0, y0, x1, y1)``) or the full frame (``None``)."""
+    """
+    Blobs of marker ``marker_index`` (colour mode) or of any marker.
+
+    Brightness mode) in ``window`` (``(x0, y0, x1, y1)``) or the full frame (``None``.
+    """
     if layout.detection == COLOUR:
         marker = layout.markers[marker_index]
         mask = colour_mask(frame, marker.hsv_low, marker.hsv_high, window)

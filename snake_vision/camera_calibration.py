@@ -1,4 +1,5 @@
-"""Extrinsic calibration of the stereo rig from known floor markers: ``snake calibrate-cameras``.
+"""
+Extrinsic calibration of the stereo rig from known floor markers: ``snake calibrate-cameras``.
 
 Given one image per camera of a known target lying on the floor, finds the target's points in
 both images, solves ``cv2.solvePnP`` per camera (planar IPPE, then Levenberg-Marquardt), and then
@@ -36,10 +37,9 @@ import os
 import sys
 
 import numpy as np
-import yaml
-
 from snake_vision.errors import CalibrationError, CameraConfigError
 from snake_vision.floor_shapes import FloorDisc, FloorRegion
+import yaml
 
 
 @dataclass(frozen=True)
@@ -51,14 +51,20 @@ class FloorTargets:
     render_bgr: tuple
 
     def floor_shapes(self):
-        """The discs as :class:`~snake_vision.floor_shapes.FloorDisc` (what a simulated camera
-        draws, so that the tests render what they calibrate against)."""
+        """
+        Return the discs as :class:`~snake_vision.floor_shapes.FloorDisc`.
+
+        What a simulated camera draws, so that the tests render what they calibrate against.
+        """
         return [FloorDisc(float(x), float(y), self.diameter / 2.0, self.render_bgr)
                 for x, y, _ in self.points]
 
     def find(self, image, predicted, max_association_px, name):
-        """``(indices into points, pixels (M, 2))`` of the discs seen in ``image``; ``predicted``:
-        the points' prior projections (N, 2)."""
+        """
+        ``(indices into points, pixels (M, 2))`` of the discs seen in ``image``; ``predicted``.
+
+        The points' prior projections (N, 2).
+        """
         detected = detect_targets(image, self)
         match = associate(predicted, detected, max_association_px)
         indices = np.flatnonzero(match >= 0)
@@ -73,12 +79,14 @@ class FloorTargets:
 
 @dataclass(frozen=True)
 class FloorCheckerboard:
-    """A checkerboard lying on the floor (``z = 0``).
+    """
+    A checkerboard lying on the floor (``z = 0``).
 
     ``inner_corners = (columns, rows)`` as OpenCV counts them; inner corner ``(c, r)`` (0-based)
     is at ``origin + square (c e_x + r e_y)`` with ``e_x = (cos yaw, sin yaw)``, ``e_y =
     (-sin yaw, cos yaw)``.  The square touching inner corner (0, 0) from the ``-e_x, -e_y`` side is
-    dark; around the squares lies a light border ``margin`` squares wide."""
+    dark; around the squares lies a light border ``margin`` squares wide.
+    """
 
     inner_corners: tuple
     square: float
@@ -104,8 +112,11 @@ class FloorCheckerboard:
         return np.column_stack([xy, np.zeros(len(xy))])
 
     def floor_shapes(self):
-        """The board as :class:`~snake_vision.floor_shapes.FloorRegion` s: the light board with
-        its border, then all the dark squares as one pattern."""
+        """
+        Return the board as :class:`~snake_vision.floor_shapes.FloorRegion` s.
+
+        The light board with its border, then all the dark squares as one pattern.
+        """
         columns, rows = self.inner_corners
 
         def outline(low, high_c, high_r):
@@ -126,8 +137,11 @@ class FloorCheckerboard:
                 FloorRegion(outline(-1, columns, rows), self.dark_bgr, dark)]
 
     def find(self, image, predicted, max_association_px, name):
-        """``(indices into points, pixels (N, 2))`` of the inner corners in ``image``; the order
-        (OpenCV's or reversed) is the one closer to ``predicted``, the prior projections."""
+        """
+        ``(indices into points, pixels (N, 2))`` of the inner corners in ``image``.
+
+        The order (OpenCV's or reversed) is the one closer to ``predicted``, the prior projections.
+        """
         import cv2
         grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         pattern = tuple(int(v) for v in self.inner_corners)
@@ -157,9 +171,12 @@ class FloorCheckerboard:
         return np.arange(len(corners)), corners[orders[best]].astype(float)
 
     def _orderings(self):
-        """Index arrays that may map OpenCV's corner list onto :attr:`points`: OpenCV orders
-        the grid by the image, so rows and columns may each run either way (and be swapped on a
-        square grid)."""
+        """
+        Index arrays that may map OpenCV's corner list onto :attr:`points`.
+
+        OpenCV orders the grid by the image, so rows and columns may each run either way (and be
+        swapped on a square grid).
+        """
         columns, rows = self.inner_corners
         grid = np.arange(columns * rows).reshape(rows, columns)
         flips = [grid, grid[:, ::-1], grid[::-1, :], grid[::-1, ::-1]]
@@ -234,7 +251,11 @@ def _checkerboard_from(data, path):
 
 
 def load_floor_targets(path):
-    """Read ``floor_targets:`` (``points`` [[x, y], ...] on the floor, ``diameter``, HSV bounds)."""
+    """
+    Read ``floor_targets:``.
+
+    ``points`` [[x, y], ...] on the floor, ``diameter``, HSV bounds.
+    """
     path = os.fspath(path)
     try:
         with open(path, encoding='utf-8') as stream:
@@ -257,7 +278,7 @@ def load_floor_targets(path):
 
 def detect_targets(image, targets, min_area_px=6.0):
     """Sub-pixel centres (M, 2) of the target discs in a BGR image."""
-    from snake_vision.blob_detection import FrameImage, colour_mask, find_blobs
+    from snake_vision.blob_detection import colour_mask, find_blobs, FrameImage
     from snake_vision.marker_config import BlobLimits
     frame = FrameImage(image, 'bgr')
     mask = colour_mask(frame, targets.hsv_low, targets.hsv_high)
@@ -292,15 +313,17 @@ def _rig_residuals(params, intrinsics, object_points, pixels_per_side):
 
 def calibrate(left_image, right_image, intrinsics, targets, prior, max_association_px=40.0,
               lenses=None):
-    """``(StereoExtrinsics, report dict)`` from one image per camera of ``targets`` (a
-    :class:`FloorTargets` or :class:`FloorCheckerboard`).
+    """
+    ``(StereoExtrinsics, report dict)`` from one image per camera of ``targets``.
+
+    A :class:`FloorTargets` or :class:`FloorCheckerboard`.
 
     ``prior``: :class:`~snake_vision.camera_model.StereoExtrinsics` used only to associate the
     detections with the known points.  ``lenses``: ``None`` for rectified images, else the
-    ``(left, right)`` :class:`~snake_vision.lens.Lens` of raw images."""
+    ``(left, right)`` :class:`~snake_vision.lens.Lens` of raw images.
+    """
     import cv2
     from scipy.optimize import least_squares
-
     from snake_vision.camera_model import CameraPose, StereoExtrinsics, StereoRig
 
     prior_rig = StereoRig(intrinsics, prior)
@@ -350,7 +373,6 @@ def calibrate(left_image, right_image, intrinsics, targets, prior, max_associati
 
 def run(args):
     import cv2
-
     from snake_vision.camera_model import load_extrinsics, load_stereo_camera, write_extrinsics
     try:
         intrinsics, lenses = load_stereo_camera(args.cameras)
@@ -383,9 +405,12 @@ def run(args):
 
 
 def camera_info_pair_fields(intrinsics, lenses=None):
-    """``(left, right)`` :class:`~snake_vision.camera_info_yaml.CameraInfoFields` of a pair: the
-    rectified intrinsics (``D = 0``, ``R = I``) or, for raw cameras, each lens's ``K``, ``D``,
-    ``R`` with the rectified ``P``; camera names are the frame ids."""
+    """
+    ``(left, right)`` :class:`~snake_vision.camera_info_yaml.CameraInfoFields` of a pair.
+
+    The rectified intrinsics (``D = 0``, ``R = I``) or, for raw cameras, each lens's ``K``, ``D``,
+    ``R`` with the rectified ``P``; camera names are the frame ids.
+    """
     from snake_vision.camera_info_yaml import CameraInfoFields, rectified_pair_fields
     names = (intrinsics.left_frame_id, intrinsics.right_frame_id)
     rectified = rectified_pair_fields(intrinsics, *names)
@@ -399,8 +424,11 @@ def camera_info_pair_fields(intrinsics, lenses=None):
 
 
 def write_camera_info_pair(directory, intrinsics, lenses=None):
-    """Write ``left.yaml`` and ``right.yaml`` (:func:`camera_info_pair_fields`) into
-    ``directory``; returns their paths."""
+    """
+    Write ``left.yaml`` and ``right.yaml`` (:func:`camera_info_pair_fields`) into ``directory``.
+
+    Returns their paths.
+    """
     from snake_vision.camera_info_yaml import write_camera_info_yaml
     paths = (os.path.join(directory, 'left.yaml'), os.path.join(directory, 'right.yaml'))
     for path, fields in zip(paths, camera_info_pair_fields(intrinsics, lenses)):

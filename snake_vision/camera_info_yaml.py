@@ -39,9 +39,8 @@ import math
 import os
 
 import numpy as np
-import yaml
-
 from snake_vision.errors import CameraConfigError
+import yaml
 
 #: distortion model -> number of coefficients (CameraInfo.d), as sensor_msgs names them
 DISTORTION_MODELS = {'plumb_bob': 5, 'rational_polynomial': 8, 'equidistant': 4}
@@ -76,12 +75,14 @@ def _numbers(values, name, length):
 
 @dataclass(frozen=True)
 class CameraInfoFields:
-    """What a CameraInfo message (or one camera_info YAML) says about one camera.
+    """
+    What a CameraInfo message (or one camera_info YAML) says about one camera.
 
     ``k`` (9), ``d`` (as many as ``distortion_model`` has, or none), ``r`` (9), ``p`` (12): the
     row-major numbers of ``CameraInfo.k/d/r/p``.  Checked here: sizes, lengths, finiteness and
     the model name; what the numbers mean (a rotation ``R``, a rectified ``P``) is checked where
-    they are used (:func:`snake_vision.lens.stereo_from_camera_info`)."""
+    they are used (:func:`snake_vision.lens.stereo_from_camera_info`).
+    """
 
     width: int
     height: int
@@ -119,17 +120,23 @@ class CameraInfoFields:
 
     @property
     def rectified(self):
-        """True when the image is already rectified: no distortion and ``R`` the identity (or
-        all zero, as an uncalibrated driver leaves it), so that ``P`` alone describes it."""
+        """
+        Return True when the image is already rectified.
+
+        No distortion and ``R`` the identity (or all zero, as an uncalibrated driver leaves it), so
+        that ``P`` alone describes it.
+        """
         return not self.distorted and (self.r == IDENTITY_R or not any(self.r))
 
 
 def camera_info_from_message(info):
-    """:class:`CameraInfoFields` of a ``sensor_msgs/CameraInfo`` (any object with its fields).
+    """
+    :class:`CameraInfoFields` of a ``sensor_msgs/CameraInfo`` (any object with its fields).
 
     Without distortion (``d`` empty or all zero) the model name does not matter and is read as
     plumb_bob, so that a rectified camera whose driver leaves it empty or names another model
-    is accepted as before."""
+    is accepted as before.
+    """
     d, model = tuple(info.d), info.distortion_model
     if not any(d):
         d, model = (), model if model in DISTORTION_MODELS else 'plumb_bob'
@@ -153,8 +160,11 @@ def _matrix(data, key, rows, cols, source):
 
 
 def camera_info_from_dict(data, source=''):
-    """:class:`CameraInfoFields` from the mapping of a camera_info YAML; ``source`` (a path) is
-    appended to the error messages."""
+    """
+    :class:`CameraInfoFields` from the mapping of a camera_info YAML.
+
+    ``source`` (a path) is appended to the error messages.
+    """
     where = f' (in {source})' if source else ''
     if not isinstance(data, dict):
         raise CameraConfigError(f'a camera_info YAML must be a mapping, got {data!r}{where}')
@@ -203,15 +213,22 @@ def load_camera_info_yaml(path):
 
 
 def _format(values, columns):
-    """A flow list of ``values`` with ``columns`` numbers a line, as camera_calibration writes."""
+    """
+    Return a flow list of ``values`` with ``columns`` numbers a line.
+
+    As camera_calibration writes.
+    """
     text = [repr(float(v)) for v in values]
     lines = [', '.join(text[i:i + columns]) for i in range(0, len(text), columns)]
     return '[' + ',\n         '.join(lines) + ']'
 
 
 def camera_info_to_yaml(fields):
-    """The camera_info YAML text of ``fields``, in ``camera_calibration``'s layout (the numbers
-    in full precision, so that a read back is exact)."""
+    """
+    Return the camera_info YAML text of ``fields``, in ``camera_calibration``'s layout.
+
+    The numbers in full precision, so that a read back is exact.
+    """
     d = fields.d or (0.0,) * DISTORTION_MODELS[fields.distortion_model]
     name = fields.camera_name or 'camera'
     return '\n'.join([

@@ -1,4 +1,5 @@
-"""Rectified stereo pinhole cameras and their pose in the floor frame ``world``.
+"""
+Rectified stereo pinhole cameras and their pose in the floor frame ``world``.
 
 Conventions:
 
@@ -27,10 +28,9 @@ import math
 import os
 
 import numpy as np
-import yaml
-
 from snake_common.yaml_values import read_yaml_section
 from snake_vision.errors import CameraConfigError
+import yaml
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,11 @@ class StereoIntrinsics:
 
 @dataclass(frozen=True)
 class CameraPose:
-    """Pose of a camera in ``world``: ``rotation`` = ``R_wc`` (3, 3), ``translation`` = ``t_wc`` (3,)."""
+    """
+    Pose of a camera in ``world``: ``rotation`` = ``R_wc`` (3, 3), ``translation`` = ``t_wc``.
+
+    3,.
+    """
 
     rotation: np.ndarray
     translation: np.ndarray
@@ -108,7 +112,11 @@ class CameraPose:
         return np.asarray(points_camera) @ self.rotation.T + self.translation
 
     def shifted_along_x(self, distance):
-        """The pose of a camera ``distance`` metres along this camera's +x axis (same rotation)."""
+        """
+        Return the pose of a camera ``distance`` metres along this camera's +x axis.
+
+        Same rotation.
+        """
         return CameraPose(self.rotation, self.translation + distance * self.rotation[:, 0])
 
 
@@ -158,7 +166,8 @@ def _read_yaml(path, top_key):
 
 
 def intrinsics_from_dict(data, source='<inline>'):
-    """Build :class:`StereoIntrinsics` from the ``stereo_camera:`` mapping.
+    """
+    Build :class:`StereoIntrinsics` from the ``stereo_camera:`` mapping.
 
     Either ``fx`` (and optionally ``fy``, default ``fx``) or ``horizontal_fov_deg`` (square pixels);
     ``cx``/``cy`` default to the image centre ``(width - 1) / 2``, ``(height - 1) / 2``.
@@ -191,9 +200,11 @@ def intrinsics_from_dict(data, source='<inline>'):
 
 def intrinsics_from_camera_info(left, right, left_frame_id='stereo_left_optical',
                                 right_frame_id='stereo_right_optical'):
-    """``(StereoIntrinsics of the rectified P, lenses or None)`` of a CameraInfo pair
-    (:class:`~snake_vision.camera_info_yaml.CameraInfoFields`; checks:
-    :func:`snake_vision.lens.stereo_from_camera_info`).
+    """
+    ``(StereoIntrinsics of the rectified P, lenses or None)`` of a CameraInfo pair.
+
+    :class:`~snake_vision.camera_info_yaml.CameraInfoFields`; checks:
+    :func:`snake_vision.lens.stereo_from_camera_info`.
 
     >>> from snake_vision.camera_info_yaml import rectified_pair_fields
     >>> intr = StereoIntrinsics(640, 480, 500.0, 501.0, 319.5, 239.5, 0.3)
@@ -210,9 +221,12 @@ def intrinsics_from_camera_info(left, right, left_frame_id='stereo_left_optical'
 
 
 def load_stereo_camera(path):
-    """``(StereoIntrinsics, lenses or None)`` of ``config/vision/cameras.yaml``: either the
-    rectified intrinsics themselves (:func:`intrinsics_from_dict`; lenses ``None``) or
-    ``camera_info: {left: ..., right: ...}`` naming two camera_info YAML files."""
+    """
+    ``(StereoIntrinsics, lenses or None)`` of ``config/vision/cameras.yaml``.
+
+    Either the rectified intrinsics themselves (:func:`intrinsics_from_dict`; lenses ``None``) or
+    ``camera_info: {left: ..., right: ...}`` naming two camera_info YAML files.
+    """
     from snake_vision.camera_info_yaml import load_camera_info_yaml
     source = os.fspath(path)
     data = _read_yaml(path, 'stereo_camera')
@@ -235,8 +249,11 @@ def load_stereo_camera(path):
 
 
 def load_stereo_intrinsics(path):
-    """Read ``config/vision/cameras.yaml`` (top-level ``stereo_camera:``): the rectified
-    intrinsics (of the ``P`` matrices when it names camera_info files)."""
+    """
+    Read ``config/vision/cameras.yaml`` (top-level ``stereo_camera:``): the rectified intrinsics.
+
+    Of the ``P`` matrices when it names camera_info files.
+    """
     return load_stereo_camera(path)[0]
 
 

@@ -1,4 +1,5 @@
-"""The errors of snake_vision: every one derives from :class:`VisionError`.
+"""
+The errors of snake_vision: every one derives from :class:`VisionError`.
 
 Configuration and input errors also derive from ``ValueError`` (callers that catch
 ``ValueError`` keep working); each message names the field and the value.  The two errors of a
@@ -16,7 +17,11 @@ class VisionError(Exception):
 
 
 class CameraConfigError(VisionError, ValueError):
-    """A camera configuration (YAML or CameraInfo) that is malformed; the message names the field."""
+    """
+    A camera configuration (YAML or CameraInfo) that is malformed.
+
+    The message names the field.
+    """
 
 
 class MarkerConfigError(VisionError, ValueError):
@@ -52,10 +57,16 @@ class NoPoseError(VisionError):
 
 
 class MeasurementError(NoPoseError):
-    """The tracker measured no pose in this frame; ``reason``: ``marker_missing``,
-    ``no_stereo_match``, ``bad_geometry`` or ``unsupported_image``."""
+    """
+    The tracker measured no pose in this frame; ``reason``.
+
+    ``marker_missing``, ``no_stereo_match``, ``bad_geometry`` or ``unsupported_image``.
+    """
 
 
 class FrameRejected(NoPoseError):
-    """The frame processor gives no pose for this pair; ``reason``: the keys listed in
-    :mod:`snake_vision.frame_processor` (its own and the tracker's)."""
+    """
+    The frame processor gives no pose for this pair; ``reason``.
+
+    The keys listed in :mod:`snake_vision.frame_processor` (its own and the tracker's).
+    """

@@ -1,4 +1,5 @@
-"""Flat shapes on the floor (``z = 0`` of ``world``): the calibration targets' geometry.
+"""
+Flat shapes on the floor (``z = 0`` of ``world``): the calibration targets' geometry.
 
 The calibration (:mod:`snake_vision.camera_calibration`) describes its targets with these, and the
 simulated cameras draw the same objects, so a rendered target is exactly the one calibrated
@@ -21,11 +22,14 @@ class FloorDisc:
 
 @dataclass(frozen=True)
 class FloorRegion:
-    """A flat region of the floor painted ``bgr``: the points of the convex polygon ``outline``
-    ((k, 2) [m] in ``world`` at ``z = 0``, in order around it) where ``inside(x, y)`` holds
-    (``None``: all of it).  A pattern drawn as one region (e.g. all the dark squares of a
-    checkerboard) gets exact coverage where its parts touch; painting the parts one by one would
-    blend twice at the shared corners."""
+    """
+    A flat region of the floor painted ``bgr``.
+
+    The points of the convex polygon ``outline`` ((k, 2) [m] in ``world`` at ``z = 0``, in order
+    around it) where ``inside(x, y)`` holds (``None``: all of it).  A pattern drawn as one region
+    (e.g. all the dark squares of a checkerboard) gets exact coverage where its parts touch;
+    painting the parts one by one would blend twice at the shared corners.
+    """
 
     outline: tuple
     bgr: tuple
@@ -33,8 +37,11 @@ class FloorRegion:
 
 
 def convex_polygon_test(corners):
-    """``inside(x, y)``: whether points (arrays broadcast) lie in the convex polygon ``corners``
-    ((k, 2), either orientation), edges included.
+    """
+    ``inside(x, y)``.
+
+    Whether points (arrays broadcast) lie in the convex polygon ``corners`` ((k, 2), either
+    orientation), edges included.
 
     >>> inside = convex_polygon_test([(0, 0), (0, 1), (1, 1), (1, 0)])     # clockwise
     >>> inside(np.array([0.5, 1.0, 1.5]), np.array([0.5, 0.5, 0.5])).tolist()

@@ -1,4 +1,5 @@
-"""Everything the vision node does between receiving messages and publishing, without ROS.
+"""
+Everything the vision node does between receiving messages and publishing, without ROS.
 
 :class:`StereoFrameProcessor` takes CameraInfo and Image or CompressedImage messages (any
 objects with their fields; decoded by :func:`snake_vision.image_encodings.frame_array`),
@@ -15,11 +16,15 @@ from collections import Counter, deque
 import math
 
 import numpy as np
-
 from snake_vision.blob_detection import FrameImage
 from snake_vision.camera_info_yaml import camera_info_from_message
-from snake_vision.errors import (CameraConfigError, DetectionError, FrameRejected,
-                                 ImageConversionError, MeasurementError)
+from snake_vision.errors import (
+    CameraConfigError,
+    DetectionError,
+    FrameRejected,
+    ImageConversionError,
+    MeasurementError,
+)
 from snake_vision.image_encodings import frame_array
 from snake_vision.lens import stereo_from_camera_info
 from snake_vision.marker_tracker import MarkerTracker
@@ -27,7 +32,8 @@ from snake_vision.stereo_geometry import StereoGeometry
 
 
 def stamp_to_ns(stamp):
-    """Integer nanoseconds of a ``builtin_interfaces/Time`` (any object with ``sec``, ``nanosec``).
+    """
+    Integer nanoseconds of a ``builtin_interfaces/Time`` (any object with ``sec``, ``nanosec``).
 
     >>> from types import SimpleNamespace
     >>> stamp_to_ns(SimpleNamespace(sec=5, nanosec=7))
@@ -62,13 +68,17 @@ class StereoFrameProcessor:
         return self._geometry
 
     def set_camera_info(self, side, info):
-        """Store the CameraInfo of ``side`` (0 left, 1 right); the geometry is rebuilt when the
-        calibration changes.  A broken calibration is kept as an error, not raised: every pair
-        is then rejected with ``camera_info_invalid`` until a good one arrives.
+        """
+        Store the CameraInfo of ``side`` (0 left, 1 right).
+
+        The geometry is rebuilt when the calibration changes.  A broken calibration is kept as an
+        error, not raised: every pair is then rejected with ``camera_info_invalid`` until a good
+        one arrives.
 
         Raw cameras (non-zero ``d`` or a non-identity ``r``) are measured by rectifying the
         centroids (:func:`snake_vision.lens.stereo_from_camera_info`); ``d`` all zero with ``r``
-        the identity is the rectified case, unchanged."""
+        the identity is the rectified case, unchanged.
+        """
         # Compared as bytes: every CameraInfo of a stream comes here, and turning its four
         # arrays into tuples of floats costs 3x more.
         unchanged = (int(info.width), int(info.height), info.distortion_model,
@@ -103,10 +113,13 @@ class StereoFrameProcessor:
                 f'CameraInfo baseline {baseline:.4f} m; the left pose and the P matrices are used')
 
     def prepare(self, side, message):
-        """Start on the image of ``side`` (0 left, 1 right) while its partner is on its way:
-        convert it and search the tracking windows (``MarkerTracker.presearch``).  A following
-        :meth:`process` of a pair holding this same message uses the work.  Never raises: an
-        image that cannot be used is left for :meth:`process` to reject."""
+        """
+        Start on the image of ``side`` (0 left, 1 right) while its partner is on its way.
+
+        Convert it and search the tracking windows (``MarkerTracker.presearch``).  A following
+        :meth:`process` of a pair holding this same message uses the work.  Never raises: an image
+        that cannot be used is left for :meth:`process` to reject.
+        """
         self._prepared[side] = None
         if self._geometry is None:
             return
@@ -150,8 +163,11 @@ class StereoFrameProcessor:
 
 
 class VisionStatistics:
-    """Counters and recent samples for the node's diagnostics (all since start, plus a window of
-    the last ``window`` frames for rates and medians)."""
+    """
+    Counters and recent samples for the node's diagnostics.
+
+    All since start, plus a window of the last ``window`` frames for rates and medians.
+    """
 
     def __init__(self, window=300):
         self.pairs = 0
@@ -164,8 +180,12 @@ class VisionStatistics:
         self._full_frame = deque(maxlen=window)
 
     def record_pose(self, measurement, latency_s, processing_s=None):
-        """``latency_s``: publish time minus image stamp; ``processing_s``: publish time minus the
-        arrival of the pair's second image (the node's own share of the latency)."""
+        """
+        ``latency_s``: publish time minus image stamp; ``processing_s``.
+
+        Publish time minus the arrival of the pair's second image (the node's own share of the
+        latency).
+        """
         self.pairs += 1
         self.poses += 1
         self._outcomes.append(True)
@@ -213,8 +233,11 @@ class VisionStatistics:
 
 
 def health(statistics, processor, silent_topics, images_received, min_detection_rate=0.9):
-    """``(level, message)`` of the node's diagnostics; ``level`` names a
-    ``diagnostic_msgs/DiagnosticStatus`` level: ``'OK'``, ``'WARN'`` or ``'ERROR'``.
+    """
+    ``(level, message)`` of the node's diagnostics.
+
+    ``level`` names a ``diagnostic_msgs/DiagnosticStatus`` level: ``'OK'``, ``'WARN'`` or
+    ``'ERROR'``.
 
     ``silent_topics``: ``'<seconds> s on <topic>'`` for each image topic silent too long (the
     node's clock decides); ``images_received``: ``(left, right)`` counts since start.  Without

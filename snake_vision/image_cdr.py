@@ -1,5 +1,7 @@
-"""``sensor_msgs/Image`` and ``sensor_msgs/CompressedImage`` straight to and from their CDR bytes,
-without rclpy's message conversion.
+"""
+``sensor_msgs/Image`` and ``sensor_msgs/CompressedImage`` straight to and from their CDR bytes.
+
+Without rclpy's message conversion.
 
 rclpy's conversion costs more than measuring the pose (measured: docs/vision.md, section 3).
 The simulated cameras publish the bytes built here with ``publisher.publish(bytes)``; the vision
@@ -26,7 +28,6 @@ from dataclasses import dataclass
 import struct
 
 import numpy as np
-
 from snake_vision.errors import ImageCdrError
 from snake_vision.image_encodings import ENCODINGS
 

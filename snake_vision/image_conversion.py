@@ -1,4 +1,5 @@
-"""``sensor_msgs/Image`` <-> numpy without cv_bridge (not on this machine).
+"""
+``sensor_msgs/Image`` <-> numpy without cv_bridge (not on this machine).
 
 :func:`image_to_array` reads every encoding of :mod:`snake_vision.image_encodings` (bgr8, rgb8,
 mono8 and bgra8/rgba8 as views on the message's buffer, no copy; mono16, Bayer and YUV 4:2:2
@@ -10,7 +11,6 @@ Pure: works on any object with the Image fields; only :func:`array_to_image` imp
 message class.
 """
 import numpy as np
-
 from snake_vision.errors import ImageConversionError
 from snake_vision.image_encodings import frame_array
 
@@ -26,7 +26,11 @@ def image_to_array(message):
 
 
 def array_to_image(array, encoding, stamp=None, frame_id=''):
-    """A ``sensor_msgs/Image`` holding ``array`` (uint8, (H, W, 3) for bgr8/rgb8, (H, W) mono8)."""
+    """
+    Return a ``sensor_msgs/Image`` holding ``array``.
+
+    Uint8, (H, W, 3) for bgr8/rgb8, (H, W) mono8.
+    """
     from sensor_msgs.msg import Image
     if encoding not in ENCODINGS:
         raise ImageConversionError(f'unsupported encoding {encoding!r}')

@@ -1,4 +1,5 @@
-"""The encodings real cameras send, decoded to what the marker detector reads (no cv_bridge).
+"""
+The encodings real cameras send, decoded to what the marker detector reads (no cv_bridge).
 
 :func:`frame_array` takes a ``sensor_msgs/Image`` or a ``sensor_msgs/CompressedImage`` (any
 object with their fields, e.g. the views of :mod:`snake_vision.image_cdr`) and returns
@@ -57,7 +58,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-
 from snake_vision.errors import ImageConversionError
 
 
@@ -149,8 +149,10 @@ def decode_raw(encoding, width, height, step, is_bigendian, data):
 
 
 def scale_16_to_8(words):
-    """``round(v * 255 / 65535)`` of 16-bit values (any byte order) as uint8; exact inverse of
-    ``v = g * 257``.
+    """
+    ``round(v * 255 / 65535)`` of 16-bit values (any byte order) as uint8.
+
+    Exact inverse of ``v = g * 257``.
 
     >>> scale_16_to_8(np.array([[0, 257, 32896, 65535]], np.uint16)).tolist()
     [[0, 1, 128, 255]]
@@ -163,7 +165,8 @@ def scale_16_to_8(words):
 
 
 def compressed_codec(image_format):
-    """The codec (``'jpeg'`` or ``'png'``) of a CompressedImage ``format`` field.
+    """
+    Return the codec (``'jpeg'`` or ``'png'``) of a CompressedImage ``format`` field.
 
     >>> compressed_codec('bgr8; jpeg compressed bgr8'), compressed_codec('png')
     ('jpeg', 'png')
@@ -259,9 +262,12 @@ def encode_bgr(bgr, encoding):
 
 
 def compress_bgr(bgr, codec='jpeg', quality=95):
-    """``(format, data)`` of a CompressedImage of the bgr8 array ``bgr``: ``format`` as
-    image_transport writes it (``'bgr8; jpeg compressed bgr8'``), ``data`` the file bytes;
-    ``quality``: JPEG quality 1..100 (png: lossless)."""
+    """
+    ``(format, data)`` of a CompressedImage of the bgr8 array ``bgr``.
+
+    ``format`` as image_transport writes it (``'bgr8; jpeg compressed bgr8'``), ``data`` the file
+    bytes; ``quality``: JPEG quality 1..100 (png: lossless).
+    """
     if codec not in ('jpeg', 'png'):
         raise ImageConversionError(f'codec {codec!r} is not jpeg or png')
     if not 1 <= int(quality) <= 100:

@@ -1,4 +1,5 @@
-"""Raw (unrectified) cameras: from raw pixels to the rectified pixels of ``P`` and back.
+"""
+Raw (unrectified) cameras: from raw pixels to the rectified pixels of ``P`` and back.
 
 A raw camera of a stereo pair is described by its CameraInfo as ROS ``camera_calibration``
 writes it (:mod:`snake_vision.camera_info_yaml`): ``K`` and the distortion ``D`` of the lens
@@ -29,7 +30,6 @@ import math
 
 import cv2
 import numpy as np
-
 from snake_vision.camera_info_yaml import DISTORTION_MODELS
 from snake_vision.errors import CameraConfigError
 
@@ -40,8 +40,11 @@ _CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-10)
 
 
 class Lens:
-    """One raw camera: ``k`` (9), ``d``, ``model``, ``r`` (9), ``p`` (12), row-major as in
-    CameraInfo (validated by :func:`raw_camera`; this class assumes valid numbers)."""
+    """
+    One raw camera: ``k`` (9), ``d``, ``model``, ``r`` (9), ``p`` (12), row-major as in CameraInfo.
+
+    Validated by :func:`raw_camera`; this class assumes valid numbers.
+    """
 
     def __init__(self, k, d, model, r, p):
         self.k = np.asarray(k, dtype=float).reshape(3, 3)
@@ -55,7 +58,11 @@ class Lens:
         self._ray_from_rectified = self.r.T @ np.linalg.inv(self._p3)
 
     def rectify(self, pixels):
-        """Raw pixels (N, 2) -> rectified pixels (N, 2) of ``P`` (undistorted, rotated by ``R``)."""
+        """
+        Raw pixels (N, 2) -> rectified pixels (N, 2) of ``P``.
+
+        Undistorted, rotated by ``R``.
+        """
         points = np.ascontiguousarray(np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2))
         if len(points) == 0:
             return np.zeros((0, 2))
@@ -68,8 +75,12 @@ class Lens:
         return out.reshape(-1, 2)
 
     def distort(self, rectified_pixels):
-        """Rectified pixels (N, 2) of ``P`` -> raw pixels (N, 2): the ray of the rectified pixel,
-        rotated back into the raw camera (``R^T``), through the lens model and ``K``."""
+        """
+        Rectified pixels (N, 2) of ``P`` -> raw pixels (N, 2).
+
+        The ray of the rectified pixel, rotated back into the raw camera (``R^T``), through the
+        lens model and ``K``.
+        """
         pixels = np.asarray(rectified_pixels, dtype=float).reshape(-1, 2)
         rays = np.column_stack([pixels, np.ones(len(pixels))]) @ self._ray_from_rectified.T
         return self.project_rays(rays)
@@ -107,9 +118,11 @@ def raw_camera(fields, side):
 
 
 def stereo_from_camera_info(left, right):
-    """Validate the CameraInfo pair ``left``, ``right``
-    (:class:`~snake_vision.camera_info_yaml.CameraInfoFields`) and return ``(P_left, P_right,
-    baseline [m], lenses)``.
+    """
+    Validate the CameraInfo pair ``left``.
+
+    ``right`` (:class:`~snake_vision.camera_info_yaml.CameraInfoFields`) and return ``(P_left,
+    P_right, baseline [m], lenses)``.
 
     ``P`` must be a rectified pair in every case
     (:func:`~snake_vision.camera_model.projection_matrices_from_camera_info`).  ``lenses`` is
@@ -134,8 +147,10 @@ def stereo_from_camera_info(left, right):
 
 
 def rotation_about_y(angle):
-    """``R`` rotating by ``angle`` [rad] about the camera y axis (down): a toe-in of the raw
-    camera is undone by such an ``R``.
+    """
+    ``R`` rotating by ``angle`` [rad] about the camera y axis (down).
+
+    A toe-in of the raw camera is undone by such an ``R``.
 
     >>> rotation_about_y(math.pi / 2).round(12)
     array([[ 0.,  0.,  1.],

@@ -1,4 +1,5 @@
-"""The head-link markers and the detector's parameters (``config/vision/markers.yaml``).
+"""
+The head-link markers and the detector's parameters (``config/vision/markers.yaml``).
 
 Conventions (docs/conventions.md, section 1): the head link runs from the head point ``P_0 = (x_h, y_h)``
 to ``P_1 = P_0 + 2 l (cos theta_h, sin theta_h)``.  Marker ``k`` is a flat disc centred on the
@@ -17,7 +18,6 @@ import math
 import os
 
 import numpy as np
-
 from snake_common.yaml_values import read_yaml_section
 from snake_vision.errors import MarkerConfigError
 
@@ -134,7 +134,7 @@ def _finite(value):
 
 
 def _layout_is_symmetric(distances, tolerance=1e-3):
-    """True when reversing the link maps the marker set onto itself (identity ambiguous)."""
+    """Return True when reversing the link maps the marker set onto itself (identity ambiguous)."""
     mirrored = np.sort(distances.min() + distances.max() - distances)
     if np.allclose(mirrored, np.sort(distances), atol=tolerance):
         return True

@@ -1,5 +1,8 @@
-"""From a rectified stereo pair to the head pose: find each marker in both images, match, triangulate,
-fit the pose, and keep a track for the next frame.  Pure (no rclpy).
+"""
+From a rectified stereo pair to the head pose.
+
+Find each marker in both images, match, triangulate, fit the pose, and keep a track for the next
+frame.  Pure (no rclpy).
 
 Per marker (colour mode):
 
@@ -29,7 +32,6 @@ import itertools
 import math
 
 import numpy as np
-
 from snake_vision.blob_detection import search
 from snake_vision.errors import DetectionError, MeasurementError
 from snake_vision.marker_config import COLOUR
@@ -40,9 +42,11 @@ _MAX_STEREO_POINTS = 8   # brightness mode: candidates kept for the assignment s
 
 @dataclass(frozen=True)
 class HeadMeasurement:
-    """A measured head pose (docs/conventions.md, section 1) with what it was computed from.
+    """
+    A measured head pose (docs/conventions.md, section 1) with what it was computed from.
 
-    Marker arrays follow the order of the layout's markers."""
+    Marker arrays follow the order of the layout's markers.
+    """
 
     x_h: float
     y_h: float
@@ -103,11 +107,14 @@ class MarkerTracker:
                     self._tracks[index] = None
 
     def presearch(self, frame, side):
-        """Search ``frame`` (of ``side``: 0 left, 1 right) in the tracking windows now, before
-        its partner image arrives.  The blobs wait on the frame, keyed by marker and window:
-        :meth:`measure` of a pair holding this frame uses them where it searches the same
-        windows, and searches afresh where the tracks moved in between.  Raises
-        :class:`~snake_vision.blob_detection.DetectionError` like a search would."""
+        """
+        Search ``frame`` (of ``side``: 0 left, 1 right) in the tracking windows now.
+
+        Before its partner image arrives.  The blobs wait on the frame, keyed by marker and window:
+        :meth:`measure` of a pair holding this frame uses them where it searches the same windows,
+        and searches afresh where the tracks moved in between.  Raises
+        :class:`~snake_vision.blob_detection.DetectionError` like a search would.
+        """
         if not self.tracking:
             return
         name = ('left', 'right')[side]
@@ -207,8 +214,11 @@ class MarkerTracker:
                 geometry.rectify(1, raw_right))
 
     def _pair_costs(self, geometry, candidates_left, candidates_right, track, centroids=None):
-        """(n_l, n_r) costs; ``inf`` where a pair fails the epipolar or height gate (on the
-        rectified centroids; the nearness to the track on the raw ones)."""
+        """
+        (n_l, n_r) costs; ``inf`` where a pair fails the epipolar or height gate.
+
+        On the rectified centroids; the nearness to the track on the raw ones.
+        """
         gates = self.layout.gates
         raw_left, raw_right, rect_left, rect_right = centroids or self._rectified(
             geometry, candidates_left, candidates_right)

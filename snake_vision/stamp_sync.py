@@ -1,4 +1,5 @@
-"""Pair left and right frames by header stamp (message_filters is not on this machine).
+"""
+Pair left and right frames by header stamp (message_filters is not on this machine).
 
 :class:`StampSynchronizer` keeps a short buffer per side; each new item is paired with the
 closest-stamped item of the other side within ``tolerance_ns``.  Items older than a pair (on
@@ -25,8 +26,11 @@ class StampSynchronizer:
         self.dropped = 0
 
     def add(self, side, stamp_ns, item):
-        """Add ``item`` of ``side`` (:data:`LEFT`/:data:`RIGHT`); returns
-        ``(left_stamp_ns, left_item, right_item)`` if it completes a pair, else ``None``."""
+        """
+        Add ``item`` of ``side`` (:data:`LEFT`/:data:`RIGHT`).
+
+        Returns ``(left_stamp_ns, left_item, right_item)`` if it completes a pair, else ``None``.
+        """
         if side not in (LEFT, RIGHT):
             raise StampSyncError(f'side must be LEFT (0) or RIGHT (1), got {side!r}')
         other = self._buffers[1 - side]

@@ -1,4 +1,5 @@
-"""Triangulation of marker centroids and the head pose fit (pure numpy / OpenCV).
+"""
+Triangulation of marker centroids and the head pose fit (pure numpy / OpenCV).
 
 Frames and pixel conventions: :mod:`snake_vision.camera_model`.  The head pose follows
 docs/conventions.md, section 1: ``P_0 = (x_h, y_h)``, ``theta_h`` = direction from ``P_0`` toward ``P_1``;
@@ -21,11 +22,13 @@ import numpy as np
 
 
 class StereoGeometry:
-    """A validated rectified pair (``P`` matrices in the left camera frame) placed in ``world``.
+    """
+    A validated rectified pair (``P`` matrices in the left camera frame) placed in ``world``.
 
     ``lenses``: ``None`` when the images are rectified (centroids are rectified pixels as they
     are), else ``(left, right)`` :class:`~snake_vision.lens.Lens` of raw images: the tracker
-    maps the raw centroids to rectified pixels with :meth:`rectify` before it uses them."""
+    maps the raw centroids to rectified pixels with :meth:`rectify` before it uses them.
+    """
 
     def __init__(self, p_left, p_right, left_pose, lenses=None):
         self.lenses = lenses
@@ -49,11 +52,13 @@ class StereoGeometry:
         return self.lenses[side].rectify(pixels)
 
     def closed_form_height(self, u_left, v_left, u_right, v_right):
-        """World ``z`` of the rectified closed-form triangulation (arrays broadcast).
+        """
+        World ``z`` of the rectified closed-form triangulation (arrays broadcast).
 
         Fast gate for candidate pairs: ``Z = fx b / (u_l - u_r)``, ``X = (u_l - cx) Z / fx``,
         ``Y = (v - cy) Z / fy`` with ``v`` the mean row, then the left camera's pose; a
-        non-positive disparity gives NaN."""
+        non-positive disparity gives NaN.
+        """
         disparity = u_left - u_right
         with np.errstate(divide='ignore', invalid='ignore'):
             z = np.where(disparity > 0, self.fx * self.baseline / disparity, np.nan)
@@ -81,11 +86,13 @@ class StereoGeometry:
         return np.sqrt((errors[0] + errors[1]) / 2.0)
 
     def points_on_plane(self, left_pixels, right_pixels, height):
-        """World ``(x, y)`` (N, 2) of points known to lie at ``z = height`` seen at the centroids.
+        """
+        World ``(x, y)`` (N, 2) of points known to lie at ``z = height`` seen at the centroids.
 
         Per point, the four DLT rows ``(c p_3 - p_row) . [X, Y, height, 1] = 0`` (``c`` = u or v,
         both cameras) are solved for ``(X, Y)`` by least squares through the 2x2 normal
-        equations, all points at once (the rows are well conditioned: two views of one point)."""
+        equations, all points at once (the rows are well conditioned: two views of one point).
+        """
         left = np.asarray(left_pixels, dtype=float).reshape(-1, 2)
         right = np.asarray(right_pixels, dtype=float).reshape(-1, 2)
         pl, pr = self.world_p_left, self.world_p_right

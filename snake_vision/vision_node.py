@@ -1,4 +1,5 @@
-"""``vision_node``: head pose (x_h, y_h, theta_h) from the stereo markers.
+"""
+``vision_node``: head pose (x_h, y_h, theta_h) from the stereo markers.
 
 Subscribes (``msg_schemas.contract``, best effort: reliable and sensor-data cameras alike):
 ``left_image``, ``right_image`` (every encoding of :mod:`snake_vision.image_encodings`:
@@ -27,24 +28,26 @@ The work is in :mod:`snake_vision.frame_processor`; this file wires ROS to it.
 from collections import deque
 import sys
 
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped
-
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import yaw_quaternion
 from msg_schemas.qos_events import IncompatibleQosReporter
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
 from snake_common.config import ConfigError, resolve_config
 from snake_common.node_runtime import run_node
 from snake_common.parameters import diagnostic_level, parameter_descriptor, status_name_prefix
 from snake_common.warning_throttle import WarningThrottle
 from snake_vision.camera_model import load_extrinsics
-from snake_vision.errors import (CameraConfigError, FrameRejected, ImageCdrError,
-                                 MarkerConfigError)
-from snake_vision.frame_processor import (StereoFrameProcessor, VisionStatistics, health,
-                                          stamp_to_ns)
+from snake_vision.errors import CameraConfigError, FrameRejected, ImageCdrError, MarkerConfigError
+from snake_vision.frame_processor import (
+    health,
+    stamp_to_ns,
+    StereoFrameProcessor,
+    VisionStatistics,
+)
 from snake_vision.image_cdr import decode_compressed_image, decode_image
 from snake_vision.marker_config import load_marker_layout
 from snake_vision.stamp_sync import LEFT, RIGHT, StampSynchronizer
@@ -57,8 +60,12 @@ IMAGE_TRANSPORTS = {'raw': (decode_image, ('left_image', 'right_image')),
 
 
 class VisionNode(Node):
-    """The vision node; ``stamp_tolerance``, ``tracking``, ``warning_period`` and
-    ``max_pending_pairs`` may change while it runs, the configuration files may not."""
+    """
+    The vision node.
+
+    ``stamp_tolerance``, ``tracking``, ``warning_period`` and ``max_pending_pairs`` may change
+    while it runs, the configuration files may not.
+    """
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)

@@ -1,4 +1,5 @@
-"""Simulated rectified stereo cameras: the images the vision node would see of the robot.
+"""
+Simulated rectified stereo cameras: the images the vision node would see of the robot.
 
 Library API (embedded by the simulated robot, used by the tests and the benchmark)::
 
@@ -42,14 +43,13 @@ import os
 
 import cv2
 import numpy as np
-import yaml
-
 from snake_control.kinematics import forward_kinematics
 from snake_control.robot import load_robot
 from snake_sim.errors import SceneConfigError
-from snake_vision.camera_model import StereoRig, load_stereo_rig
-from snake_vision.floor_shapes import FloorDisc, FloorRegion, convex_polygon_test
+from snake_vision.camera_model import load_stereo_rig, StereoRig
+from snake_vision.floor_shapes import convex_polygon_test, FloorDisc, FloorRegion
 from snake_vision.marker_config import load_marker_layout, marker_points_world
+import yaml
 
 _SHIFT = 4                    # fixed-point bits for cv2 polygon vertices (1/16 px)
 _NOISE_MARGIN = 64            # pool is this much larger than the image in each direction
@@ -120,8 +120,11 @@ class StereoRenderer:
         self._ideal, self._maps = (None, None) if rig.lenses is None else self._raw_view()
 
     def _raw_view(self):
-        """``(ideal renderer on a canvas covering the raw view, per side (map_u, map_v))``:
-        ``map[v, u]`` = where raw pixel ``(u, v)`` falls on the canvas."""
+        """
+        ``(ideal renderer on a canvas covering the raw view, per side (map_u, map_v))``.
+
+        ``map[v, u]`` = where raw pixel ``(u, v)`` falls on the canvas.
+        """
         intr = self.rig.intrinsics
         v, u = np.mgrid[0:intr.height, 0:intr.width]
         raw = np.column_stack([u.reshape(-1), v.reshape(-1)]).astype(float)
@@ -149,15 +152,23 @@ class StereoRenderer:
                    load_marker_layout(markers_yaml), load_robot(robot_yaml), scene)
 
     def with_scene(self, **changes):
-        """A renderer identical but for the scene fields in ``changes`` (e.g. ``noise_sigma=0``)."""
+        """
+        Return a renderer identical but for the scene fields in ``changes`` (e.g.
+
+        ``noise_sigma=0``).
+        """
         return StereoRenderer(self.rig, self.layout, self.robot, replace(self.scene, **changes))
 
     # -- public --------------------------------------------------------------------------------
     def render(self, q, rng, floor_shapes=()):
-        """``(left_bgr, right_bgr)``, each (H, W, 3) uint8, of configuration ``q`` (``None``: no
-        robot) with optional calibration targets on the floor (``floor_shapes``: the
-        :class:`~snake_vision.floor_shapes.FloorRegion` s are painted first, in order, then the
-        :class:`~snake_vision.floor_shapes.FloorDisc` s); ``rng``: ``numpy.random.Generator``."""
+        """
+        ``(left_bgr, right_bgr)``, each (H, W, 3) uint8.
+
+        Of configuration ``q`` (``None``: no robot) with optional calibration targets on the floor
+        (``floor_shapes``: the :class:`~snake_vision.floor_shapes.FloorRegion` s are painted first,
+        in order, then the :class:`~snake_vision.floor_shapes.FloorDisc` s); ``rng``:
+        ``numpy.random.Generator``.
+        """
         body = None
         if q is not None:
             body = forward_kinematics(self.robot, q)
@@ -174,12 +185,15 @@ class StereoRenderer:
         return tuple(self._render_camera(side, body, rng, discs, regions) for side in (0, 1))
 
     def marker_points_world(self, q):
-        """True world centres (k, 3) of the markers for configuration ``q``."""
+        """Return True world centres (k, 3) of the markers for configuration ``q``."""
         return marker_points_world(self.layout, float(q[0]), float(q[1]), float(q[2]))
 
     def project(self, world_points):
-        """World points (N, 3) -> ``(left (N, 2), right (N, 2))`` pixel coordinates (of the raw
-        images for raw cameras)."""
+        """
+        World points (N, 3) -> ``(left (N, 2), right (N, 2))`` pixel coordinates.
+
+        Of the raw images for raw cameras.
+        """
         homogeneous = np.hstack([np.asarray(world_points, float), np.ones((len(world_points), 1))])
         out = []
         for side, p in enumerate(self.world_projections):
@@ -189,10 +203,13 @@ class StereoRenderer:
         return tuple(out)
 
     def camera_info_messages(self, stamp=None):
-        """``(left, right)`` ``sensor_msgs/CameraInfo`` of the rig: rectified ``R = I, D = 0,
-        K`` the rectified intrinsics; for raw cameras ``K``, ``D``, ``R`` of the lenses.  ``P``:
-        the rectified projection in both cases."""
-        from sensor_msgs.msg import CameraInfo     # the only ROS import: rendering needs none
+        """
+        ``(left, right)`` ``sensor_msgs/CameraInfo`` of the rig.
+
+        Rectified ``R = I, D = 0, K`` the rectified intrinsics; for raw cameras ``K``, ``D``, ``R``
+        of the lenses.  ``P``: the rectified projection in both cases.
+        """
+        from sensor_msgs.msg import CameraInfo  # the only ROS import: rendering needs none
         intr = self.rig.intrinsics
         p_left, p_right = intr.projection_matrices()
         messages = []
@@ -309,8 +326,11 @@ class StereoRenderer:
 
     @staticmethod
     def _tile_within(tile, pixel_to_floor, in_outline):
-        """Whether all of the pixels of ``tile`` see the floor inside a convex outline (true
-        when the tile's four outer corners do)."""
+        """
+        Whether all of the pixels of ``tile`` see the floor inside a convex outline.
+
+        True when the tile's four outer corners do.
+        """
         x0, y0, x1, y1 = tile
         u = np.array([x0, x1, x1, x0], dtype=float) - 0.5
         v = np.array([y0, y0, y1, y1], dtype=float) - 0.5
@@ -379,8 +399,11 @@ class StereoRenderer:
         self._blend(image, side, z, self._pixel_box(pixels), inside, bgr)
 
     def _pixel_box(self, pixels):
-        """``(x0, y0, x1, y1)`` (end exclusive) of the pixels around projected ``pixels``,
-        clipped to the image."""
+        """
+        ``(x0, y0, x1, y1)`` (end exclusive) of the pixels around projected ``pixels``.
+
+        Clipped to the image.
+        """
         x0 = max(int(math.floor(pixels[:, 0].min())) - 1, 0)
         x1 = min(int(math.ceil(pixels[:, 0].max())) + 2, self.width)
         y0 = max(int(math.floor(pixels[:, 1].min())) - 1, 0)

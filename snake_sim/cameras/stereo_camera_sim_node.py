@@ -1,4 +1,5 @@
-"""``stereo_camera_sim_node``: simulated stereo cameras publishing rendered pairs.
+"""
+``stereo_camera_sim_node``: simulated stereo cameras publishing rendered pairs.
 
 Publishes ``left_image``/``right_image`` (``encoding``, default bgr8: any encoding of
 :mod:`snake_vision.image_encodings`, converted from the rendered bgr8; with ``compressed`` =
@@ -22,18 +23,17 @@ embeds).
 import math
 import sys
 
+from msg_schemas.contract import TOPICS
+from msg_schemas.planar import fill_planar_pose
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-
-from msg_schemas.contract import TOPICS
-from msg_schemas.planar import fill_planar_pose
 from snake_common.config import ConfigError, resolve_config
 from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor
 from snake_control.errors import RobotDescriptionError
 from snake_control.robot import load_robot
-from snake_sim.cameras.renderer import StereoRenderer, load_scene
+from snake_sim.cameras.renderer import load_scene, StereoRenderer
 from snake_sim.cameras.stereo_publisher import COMPRESSED_FORMATS, StereoPairPublisher
 from snake_sim.errors import SceneConfigError, ScriptedMotionError
 from snake_vision.camera_model import load_stereo_rig
@@ -56,7 +56,7 @@ def checked_configuration(values, links):
 
 
 def checked_motion(value):
-    """The ``motion`` parameter, one of :data:`MOTIONS`."""
+    """Return the ``motion`` parameter, one of :data:`MOTIONS`."""
     if value not in MOTIONS:
         raise ScriptedMotionError(f'motion must be one of {MOTIONS}, got {value!r}')
     return value

@@ -1,4 +1,5 @@
-"""Publishing a rendered stereo pair: the four camera topics of ``msg_schemas.contract``.
+"""
+Publishing a rendered stereo pair: the four camera topics of ``msg_schemas.contract``.
 
 Shared by ``stereo_camera_sim_node`` and the simulated robot (``snake_sim.sim_node``), so that
 both publish the same messages in the same order:
@@ -19,7 +20,7 @@ of the first pair only hold that pair until they arrive (``max_pending_pairs``).
 from msg_schemas.contract import TOPICS
 from snake_vision.errors import ImageConversionError
 from snake_vision.image_cdr import encode_compressed_image, encode_image
-from snake_vision.image_encodings import ENCODINGS, compress_bgr, encode_bgr
+from snake_vision.image_encodings import compress_bgr, encode_bgr, ENCODINGS
 
 CAMERA_TOPICS = ('left_image', 'right_image', 'left_camera_info', 'right_camera_info')
 COMPRESSED_CAMERA_TOPICS = ('left_image_compressed', 'right_image_compressed',
@@ -28,8 +29,11 @@ COMPRESSED_FORMATS = ('', 'jpeg', 'png')
 
 
 def checked_image_format(encoding, compressed, jpeg_quality):
-    """The ``encoding``, ``compressed`` and ``jpeg_quality`` options, checked
-    (:class:`~snake_vision.errors.ImageConversionError` names the field)."""
+    """
+    Return the ``encoding``, ``compressed`` and ``jpeg_quality`` options, checked.
+
+    :class:`~snake_vision.errors.ImageConversionError` names the field.
+    """
     if encoding not in ENCODINGS:
         raise ImageConversionError(f'encoding must be one of {sorted(ENCODINGS)}, got '
                                    f'{encoding!r}')
@@ -42,9 +46,12 @@ def checked_image_format(encoding, compressed, jpeg_quality):
 
 
 class StereoPairPublisher:
-    """The camera publishers of ``node`` for a rig rendered by ``renderer``
-    (a :class:`~snake_sim.cameras.renderer.StereoRenderer`); images in ``encoding`` or, with
-    ``compressed`` = ``'jpeg'``/``'png'``, as CompressedImage (module docstring)."""
+    """
+    The camera publishers of ``node`` for a rig rendered by ``renderer``.
+
+    A :class:`~snake_sim.cameras.renderer.StereoRenderer`); images in ``encoding`` or, with
+    ``compressed`` = ``'jpeg'``/``'png'``, as CompressedImage (module docstring.
+    """
 
     def __init__(self, node, renderer, encoding='bgr8', compressed='', jpeg_quality=95):
         self.encoding, self.compressed, self.jpeg_quality = checked_image_format(
@@ -65,8 +72,11 @@ class StereoPairPublisher:
                 for key, publisher in self.publishers.items()}
 
     def publish(self, left, right, stamp):
-        """Publish the pair of bgr8 arrays ``left``, ``right`` and both CameraInfo with
-        ``stamp`` (a ``builtin_interfaces/Time``)."""
+        """
+        Publish the pair of bgr8 arrays ``left``, ``right`` and both CameraInfo with ``stamp``.
+
+        A ``builtin_interfaces/Time``.
+        """
         for key, array, frame_id in zip(self._image_keys, (left, right), self._frame_ids):
             self.publishers[key].publish(self.encode(array, stamp, frame_id))
         for key, info in zip(('left_camera_info', 'right_camera_info'), self._infos):
@@ -74,7 +84,7 @@ class StereoPairPublisher:
             self.publishers[key].publish(info)
 
     def encode(self, bgr, stamp, frame_id):
-        """The CDR bytes of one image message of the bgr8 array ``bgr``."""
+        """Return the CDR bytes of one image message of the bgr8 array ``bgr``."""
         if self.compressed:
             image_format, data = compress_bgr(bgr, self.compressed, self.jpeg_quality)
             return encode_compressed_image(data, image_format, stamp.sec, stamp.nanosec,

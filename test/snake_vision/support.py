@@ -1,5 +1,8 @@
-"""Shared set-up of the vision tests: config paths, angles.  The renderer-building helpers are in
-:mod:`test.snake_sim.cameras.support`."""
+"""
+Shared set-up of the vision tests: config paths, angles.
+
+The renderer-building helpers are in :mod:`test.snake_sim.cameras.support`.
+"""
 import math
 import os
 

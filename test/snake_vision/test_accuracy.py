@@ -1,19 +1,22 @@
-"""The issue's accuracy requirement: a grid of true poses over the common field of view,
-640x480 images, 60 deg horizontal field of view, 20 mm markers, pixel noise sigma 2 grey levels:
-RMS error < 1 mm and < 0.3 deg, no outlier above 5 mm or 2 deg; the same through every camera
-encoding (issue 11; figures per encoding: docs/vision.md, section 5)."""
+"""
+The issue's accuracy requirement.
+
+A grid of true poses over the common field of view, 640x480 images, 60 deg horizontal field of
+view, 20 mm markers, pixel noise sigma 2 grey levels: RMS error < 1 mm and < 0.3 deg, no outlier
+above 5 mm or 2 deg; the same through every camera encoding (issue 11; figures per encoding:
+docs/vision.md, section 5).
+"""
 import math
+from test.snake_sim.cameras.support import default_renderer, raw_renderer
+from test.snake_vision.support import MARKERS
 
 import numpy as np
 import pytest
-import yaml
-
 from snake_sim.cameras.renderer import StereoRenderer
 from snake_vision.accuracy import common_view, evaluate, pose_grid
 from snake_vision.marker_config import layout_from_dict
 from snake_vision.stereo_geometry import StereoGeometry
-from test.snake_sim.cameras.support import default_renderer, raw_renderer
-from test.snake_vision.support import MARKERS
+import yaml
 
 
 def _check(report, expected_poses):
@@ -102,9 +105,12 @@ def test_raw_cameras_with_a_distorting_lens_keep_the_accuracy():
 
 
 def test_raw_images_measured_as_if_rectified_are_clearly_wrong():
-    """The same raw images with the lenses ignored (P alone): most pairs fail the epipolar
-    gate, and the poses still measured are off by centimetres.  So the test above fails if
-    the undistortion is skipped."""
+    """
+    The same raw images with the lenses ignored (P alone).
+
+    Most pairs fail the epipolar gate, and the poses still measured are off by centimetres.  So the
+    test above fails if the undistortion is skipped.
+    """
     renderer = raw_renderer()
     poses = pose_grid(common_view(renderer, renderer.layout.height, 0.08), 4, 3, 4)
     p_left, p_right = renderer.rig.intrinsics.projection_matrices()

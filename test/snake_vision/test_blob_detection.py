@@ -1,13 +1,15 @@
-"""Marker blobs in one rendered image: sub-pixel centroids, the blob filter, hue wrap, the
-windowed colour conversion."""
+"""
+Marker blobs in one rendered image.
+
+Sub-pixel centroids, the blob filter, hue wrap, the windowed colour conversion.
+"""
 import math
+from test.snake_sim.cameras.support import configuration
 
 import cv2
 import numpy as np
 import pytest
-
-from snake_vision.blob_detection import FrameImage, colour_mask, search
-from test.snake_sim.cameras.support import configuration
+from snake_vision.blob_detection import colour_mask, FrameImage, search
 
 
 def test_centroids_are_sub_pixel(renderer):

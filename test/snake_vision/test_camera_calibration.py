@@ -1,21 +1,28 @@
-"""`snake calibrate-cameras`: camera poses in world from images of known floor markers or of a
-checkerboard on the floor."""
+"""
+`snake calibrate-cameras`.
+
+Camera poses in world from images of known floor markers or of a checkerboard on the floor.
+"""
 import argparse
 import math
+from test.snake_sim.cameras.support import default_renderer, raw_renderer
+from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, look_down_rotation, TARGETS
 
 import cv2
 import numpy as np
 import pytest
-
+from snake_sim.cameras.renderer import StereoRenderer
 from snake_vision import camera_calibration
 from snake_vision.accuracy import evaluate, geometry_of
 from snake_vision.camera_info_yaml import load_camera_info_yaml
-from snake_vision.camera_model import (CameraPose, StereoExtrinsics, StereoRig,
-                                       intrinsics_from_camera_info, load_extrinsics,
-                                       load_stereo_intrinsics)
-from snake_sim.cameras.renderer import StereoRenderer
-from test.snake_sim.cameras.support import default_renderer, raw_renderer
-from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, TARGETS, look_down_rotation
+from snake_vision.camera_model import (
+    CameraPose,
+    intrinsics_from_camera_info,
+    load_extrinsics,
+    load_stereo_intrinsics,
+    StereoExtrinsics,
+    StereoRig,
+)
 
 CHECKERBOARD = CONFIG + '/vision/floor_checkerboard.yaml'
 
@@ -28,7 +35,7 @@ def _rotation(axis, angle):
 
 @pytest.fixture(scope='module')
 def true_rig():
-    """The rig as mounted: 2-3 cm and about 1 deg away from the nominal YAML."""
+    """Return the rig as mounted: 2-3 cm and about 1 deg away from the nominal YAML."""
     intrinsics = load_stereo_intrinsics(CAMERAS)
     nominal = load_extrinsics(EXTRINSICS)
     rotation = _rotation('z', math.radians(1.2)) @ look_down_rotation() @ _rotation(
@@ -55,8 +62,11 @@ def _parse(argv):
 
 
 def _turned_board(tmp_path, degrees):
-    """The checkerboard turned by ``degrees`` about its centre (by 200 deg, OpenCV lists its
-    corners from another end than the YAML's order)."""
+    """
+    Return the checkerboard turned by ``degrees`` about its centre.
+
+    By 200 deg, OpenCV lists its corners from another end than the YAML's order.
+    """
     import yaml
     with open(CHECKERBOARD, encoding='utf-8') as stream:
         board = yaml.safe_load(stream)
@@ -131,7 +141,7 @@ def test_bad_prior_or_missing_image_fails_with_a_reason(tmp_path, true_rig, caps
 
 
 def test_checkerboard_out_of_view_or_badly_described_fails_with_a_reason(tmp_path, true_rig,
-                                                                        capsys):
+                                                                         capsys):
     import yaml
     _, (left, right) = _target_images(tmp_path, true_rig, CHECKERBOARD)
     with open(CHECKERBOARD, encoding='utf-8') as stream:
@@ -183,9 +193,12 @@ def test_camera_info_yaml_is_written_and_reads_back_the_intrinsics(tmp_path, tru
 
 
 def test_raw_cameras_are_calibrated_through_their_lenses(tmp_path, true_rig, capsys):
-    """Raw images of the mounted rig through the lenses of config/vision/cameras_raw.yaml: the
-    poses of the rectified cameras are recovered, and the camera_info YAML written holds the
-    lenses' K, D, R and the rectified P."""
+    """
+    Raw images of the mounted rig through the lenses of config/vision/cameras_raw.yaml.
+
+    The poses of the rectified cameras are recovered, and the camera_info YAML written holds the
+    lenses' K, D, R and the rectified P.
+    """
     raw = raw_renderer()
     mounted = StereoRig(true_rig.intrinsics, true_rig.extrinsics, raw.rig.lenses)
     renderer, (left, right) = _target_images(tmp_path, mounted)

@@ -3,10 +3,13 @@ import math
 
 import numpy as np
 import pytest
-
-from snake_vision.camera_info_yaml import (CameraInfoFields, camera_info_from_dict,
-                                           camera_info_from_message, load_camera_info_yaml,
-                                           write_camera_info_yaml)
+from snake_vision.camera_info_yaml import (
+    camera_info_from_dict,
+    camera_info_from_message,
+    CameraInfoFields,
+    load_camera_info_yaml,
+    write_camera_info_yaml,
+)
 from snake_vision.errors import CameraConfigError
 
 # Written out as ROS camera_calibration (cameracalibrator's "Save"/"Commit") writes left.yaml of

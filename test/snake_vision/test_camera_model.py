@@ -1,16 +1,22 @@
 """Camera YAML (intrinsics, extrinsics, the rig; or the camera_info files a cameras YAML names)
 and the CameraInfo P checks."""
 import math
+from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, look_down_rotation
 
 import numpy as np
 import pytest
-import yaml
-
-from snake_vision.camera_model import (CameraPose, StereoExtrinsics, load_extrinsics,
-                                       load_stereo_camera, load_stereo_intrinsics, load_stereo_rig,
-                                       projection_matrices_from_camera_info, write_extrinsics)
+from snake_vision.camera_model import (
+    CameraPose,
+    load_extrinsics,
+    load_stereo_camera,
+    load_stereo_intrinsics,
+    load_stereo_rig,
+    projection_matrices_from_camera_info,
+    StereoExtrinsics,
+    write_extrinsics,
+)
 from snake_vision.errors import CameraConfigError
-from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, look_down_rotation
+import yaml
 
 
 def test_default_rig_is_the_issue_rig():
@@ -104,5 +110,5 @@ def test_cameras_yaml_naming_camera_info_files(tmp_path):
     with pytest.raises(CameraConfigError, match=r'stereo_camera.camera_info must be'):
         load_stereo_camera(bad)
     bad.write_text('stereo_camera:\n  camera_info: {left: left.yaml, right: right.yaml}\n')
-    with pytest.raises(CameraConfigError, match=r"cannot read camera_info .*left.yaml"):
+    with pytest.raises(CameraConfigError, match=r'cannot read camera_info .*left.yaml'):
         load_stereo_camera(bad)

@@ -1,17 +1,19 @@
-"""Bad input never gives a pose: occluded marker, wrong encoding, size mismatch, broken
-CameraInfo; and the throttled, counted warnings."""
+"""
+Bad input never gives a pose: occluded marker, wrong encoding, size mismatch, broken CameraInfo.
+
+And the throttled, counted warnings.
+"""
 import math
+from test.snake_sim.cameras.support import configuration, default_renderer, raw_renderer
+from test.snake_vision.support import EXTRINSICS
 
 import cv2
 import numpy as np
 import pytest
-
 from snake_vision.camera_model import load_extrinsics
 from snake_vision.errors import FrameRejected
-from snake_vision.frame_processor import StereoFrameProcessor, VisionStatistics, health
+from snake_vision.frame_processor import health, StereoFrameProcessor, VisionStatistics
 from snake_vision.image_conversion import array_to_image
-from test.snake_sim.cameras.support import configuration, default_renderer, raw_renderer
-from test.snake_vision.support import EXTRINSICS
 
 Q = configuration(0.55, 0.75, 0.6)
 
@@ -92,8 +94,12 @@ def test_broken_camera_info_then_recovery(setup, broken):
 
 
 def test_raw_camera_info_is_measured_through_the_lens_and_a_broken_one_named():
-    """The raw renderer's CameraInfo (K, D, R of the lens, rectified P): the processor rectifies
-    the centroids; D and R changing alone rebuild the geometry; a broken R is rejected."""
+    """
+    The raw renderer's CameraInfo (K, D, R of the lens, rectified P).
+
+    The processor rectifies the centroids; D and R changing alone rebuild the geometry; a broken R
+    is rejected.
+    """
     raw = raw_renderer()
     processor = StereoFrameProcessor(raw.layout, load_extrinsics(EXTRINSICS))
     left, right = raw.render(Q, np.random.default_rng(22))

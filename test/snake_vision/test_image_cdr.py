@@ -3,10 +3,13 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
-
 from snake_vision.errors import ImageCdrError
-from snake_vision.image_cdr import (decode_compressed_image, decode_image,
-                                     encode_compressed_image, encode_image)
+from snake_vision.image_cdr import (
+    decode_compressed_image,
+    decode_image,
+    encode_compressed_image,
+    encode_image,
+)
 from snake_vision.image_conversion import array_to_image, image_to_array
 
 CASES = [('stereo_left_optical', 'bgr8', (480, 640, 3)), ('', 'mono8', (5, 7)),

@@ -1,12 +1,14 @@
-"""Properties of the Image CDR codec (snake_vision.image_cdr) for every encoding it supports,
-with rclpy's own serialization of ``sensor_msgs/Image`` as the independent reference.
+"""
+Properties of the Image CDR codec (snake_vision.image_cdr) for every encoding it supports.
+
+With rclpy's own serialization of ``sensor_msgs/Image`` as the independent reference.
 
 ``ENCODINGS``: every encoding of :mod:`snake_vision.image_encodings` with its bytes per pixel
 (the strategy picks a new one up).
 """
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 import numpy as np
-
 from snake_vision.image_cdr import decode_image, encode_image
 from snake_vision.image_encodings import ENCODINGS as LAYOUTS
 

@@ -3,13 +3,12 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
-
 from snake_vision.errors import ImageConversionError
 from snake_vision.image_conversion import array_to_image, image_to_array
 
 
 @pytest.mark.parametrize('encoding, shape, order', [('bgr8', (5, 7, 3), 'bgr'),
-                                                     ('rgb8', (5, 7, 3), 'rgb'),
+                                                    ('rgb8', (5, 7, 3), 'rgb'),
                                                      ('mono8', (5, 7), 'mono')])
 def test_round_trip_through_cdr(encoding, shape, order):
     array = np.random.default_rng(1).integers(0, 256, shape, dtype=np.uint8)
@@ -32,7 +31,7 @@ def test_padded_rows_are_read_by_step():
 
 
 def _message(**fields):
-    base = dict(height=2, width=2, encoding='bgr8', step=6, is_bigendian=0)
+    base = {'height': 2, 'width': 2, 'encoding': 'bgr8', 'step': 6, 'is_bigendian': 0}
     base.update(fields)
     message = Image(**{k: v for k, v in base.items() if k != 'data'})
     message.data = bytes(base.get('data', b'\0' * (message.step * message.height)))

@@ -1,15 +1,23 @@
-"""Every camera encoding decoded to what the detector reads, against references built by hand
-(numpy slicing for Bayer and alpha, the BT.601 formula for YUV, struct byte order for mono16),
-and the errors of bad images naming the field."""
+"""
+Every camera encoding decoded to what the detector reads.
+
+Against references built by hand (numpy slicing for Bayer and alpha, the BT.601 formula for YUV,
+struct byte order for mono16), and the errors of bad images naming the field.
+"""
 from types import SimpleNamespace
 
 import cv2
 import numpy as np
 import pytest
-
 from snake_vision.errors import ImageConversionError
-from snake_vision.image_encodings import (ENCODINGS, compress_bgr, compressed_codec,
-                                          decode_compressed, encode_bgr, frame_array)
+from snake_vision.image_encodings import (
+    compress_bgr,
+    compressed_codec,
+    decode_compressed,
+    encode_bgr,
+    ENCODINGS,
+    frame_array,
+)
 
 
 def _image(encoding, rows, width, is_bigendian=0):
@@ -25,8 +33,11 @@ def _padded(rows, extra=5):
 
 
 def _ramps(height=24, width=32):
-    """A bgr8 image whose channels are linear in the pixel position (bilinear interpolation
-    reproduces them exactly away from the border)."""
+    """
+    Return a bgr8 image whose channels are linear in the pixel position.
+
+    Bilinear interpolation reproduces them exactly away from the border.
+    """
     v, u = np.mgrid[0:height, 0:width]
     return np.stack([10 + 2 * u, 20 + 3 * v, 5 + u + v], axis=-1).astype(np.uint8)
 
@@ -177,7 +188,7 @@ def test_compress_bgr_writes_image_transports_format():
 
 
 def _fields(**changes):
-    fields = dict(encoding='bgr8', width=2, height=2, step=6, is_bigendian=0)
+    fields = {'encoding': 'bgr8', 'width': 2, 'height': 2, 'step': 6, 'is_bigendian': 0}
     fields.update(changes)
     fields.setdefault('data', b'\0' * (fields['step'] * fields['height']))
     return SimpleNamespace(**fields)

@@ -1,14 +1,18 @@
-"""Raw cameras: centroids undistorted and rectified, rectified points distorted, the CameraInfo
-pair checked.  References: the plumb-bob formula written out in numpy (test support)."""
+"""
+Raw cameras: centroids undistorted and rectified, rectified points distorted.
+
+The CameraInfo pair checked.  References: the plumb-bob formula written out in numpy (test
+support).
+"""
+from test.snake_sim.cameras.support import plumb_bob
+from test.snake_vision.support import CAMERAS
+
 import numpy as np
 import pytest
-
 from snake_vision.camera_info_yaml import CameraInfoFields, rectified_pair_fields
 from snake_vision.camera_model import load_stereo_intrinsics
 from snake_vision.errors import CameraConfigError
 from snake_vision.lens import Lens, rotation_about_y, stereo_from_camera_info
-from test.snake_sim.cameras.support import plumb_bob
-from test.snake_vision.support import CAMERAS
 
 K = np.array([[560.0, 0.0, 322.0], [0.0, 558.0, 236.0], [0.0, 0.0, 1.0]])
 D = (-0.28, 0.07, 1e-3, -5e-4, 0.0)

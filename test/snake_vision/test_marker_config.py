@@ -1,10 +1,10 @@
 """The marker layout YAML: defaults, errors that name the field, brightness-mode layouts."""
-import pytest
-import yaml
+from test.snake_vision.support import MARKERS
 
+import pytest
 from snake_vision.errors import MarkerConfigError
 from snake_vision.marker_config import layout_from_dict, load_marker_layout
-from test.snake_vision.support import MARKERS
+import yaml
 
 
 def _markers(**changes):

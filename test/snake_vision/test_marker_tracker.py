@@ -1,19 +1,21 @@
-"""Stereo matching and tracking on rendered pairs: distractors, the tracking window and its
-full-frame fallback, channel orders, brightness markers."""
+"""
+Stereo matching and tracking on rendered pairs.
+
+Distractors, the tracking window and its full-frame fallback, channel orders, brightness markers.
+"""
 import math
+from test.snake_sim.cameras.support import configuration, raw_renderer
+from test.snake_vision.support import angle_error, MARKERS
 
 import cv2
 import numpy as np
 import pytest
-import yaml
-
 from snake_vision.accuracy import common_view, geometry_of
 from snake_vision.blob_detection import FrameImage
 from snake_vision.errors import MeasurementError
 from snake_vision.marker_config import layout_from_dict
 from snake_vision.marker_tracker import MarkerTracker
-from test.snake_sim.cameras.support import configuration, raw_renderer
-from test.snake_vision.support import MARKERS, angle_error
+import yaml
 
 
 def _measure(renderer, left, right, tracker=None, order='bgr'):
@@ -102,9 +104,12 @@ def test_brightness_markers_identified_by_their_spacing(renderer):
 
 
 def test_raw_lens_tracking_windows_follow_the_markers_near_the_border():
-    """Raw cameras: the tracks stay in raw pixels, so the window of the next frame is where
-    the marker is in the raw image, even near the border where the lens moves it by more than
-    the window's half-size from its rectified position."""
+    """
+    Raw cameras: the tracks stay in raw pixels.
+
+    So the window of the next frame is where the marker is in the raw image, even near the border
+    where the lens moves it by more than the window's half-size from its rectified position.
+    """
     renderer = raw_renderer()
     data = yaml.safe_load(open(MARKERS))['markers']
     data['search_window_px'] = 8

@@ -1,6 +1,5 @@
 """Left/right pairing by header stamp."""
 import pytest
-
 from snake_vision.stamp_sync import LEFT, RIGHT, StampSynchronizer
 
 

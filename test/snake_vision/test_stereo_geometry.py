@@ -3,7 +3,6 @@ import math
 
 import numpy as np
 import pytest
-
 from snake_vision.accuracy import geometry_of
 from snake_vision.stereo_geometry import head_pose_from_markers
 

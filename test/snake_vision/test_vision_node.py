@@ -1,24 +1,26 @@
-"""Through ROS topics: the simulated cameras and the vision node in separate processes; and the
-vision node's handling of bad input arriving over DDS."""
+"""
+Through ROS topics: the simulated cameras and the vision node in separate processes.
+
+And the vision node's handling of bad input arriving over DDS.
+"""
 import contextlib
 import math
 import sys
+from test.snake_sim.cameras.support import configuration, default_renderer
+from test.support import start_process, stop_process, wait_for
 import threading
 
+from builtin_interfaces.msg import Time
 import cv2
+from diagnostic_msgs.msg import DiagnosticStatus as DiagnosticStatusLevel
+from msg_schemas.contract import TOPICS
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticStatus as DiagnosticStatusLevel
-from builtin_interfaces.msg import Time
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from msg_schemas.contract import TOPICS
 from snake_vision.frame_processor import stamp_to_ns
 from snake_vision.image_conversion import array_to_image
-from test.support import start_process, stop_process, wait_for
-from test.snake_sim.cameras.support import configuration, default_renderer
 
 CAMERA_KEYS = ('left_image', 'right_image', 'left_camera_info', 'right_camera_info')
 
@@ -77,8 +79,12 @@ def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env, cam
             return [stamp_to_ns(m.header.stamp) for m in list(received[key])]
 
         def rendered_after_first_pose():
-            """Stamps of the pairs rendered after the first pose: seen on any camera topic or the
-            true pose (a lossy Python subscriber may miss single messages on one topic)."""
+            """
+            Stamps of the pairs rendered after the first pose.
+
+            Seen on any camera topic or the true pose (a lossy Python subscriber may miss single
+            messages on one topic).
+            """
             poses = stamps('head_pose')
             if not poses:
                 return []
@@ -190,10 +196,12 @@ def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
 
 
 def test_missing_images_are_reported_by_topic_not_silent(ros_context):
-    """A node whose cameras send nothing, or only one of them, forms no pair and publishes no
-    pose; its diagnostics say which topic is silent."""
-    from diagnostic_msgs.msg import DiagnosticStatus
+    """
+    A node whose cameras send nothing, or only one of them, forms no pair and publishes no pose.
 
+    Its diagnostics say which topic is silent.
+    """
+    from diagnostic_msgs.msg import DiagnosticStatus
     from snake_vision.vision_node import VisionNode
     left_topic, right_topic = TOPICS['left_image'].name, TOPICS['right_image'].name
     vision = VisionNode(context=ros_context,
@@ -227,10 +235,12 @@ def test_missing_images_are_reported_by_topic_not_silent(ros_context):
 
 @pytest.mark.parametrize('reliability', ['reliable', 'best_effort'])
 def test_a_reliable_and_a_sensor_data_camera_both_yield_poses(ros_context, reliability):
-    """REP 2003: camera drivers often publish best effort (the sensor-data profile); the vision
-    node's best-effort subscriptions match such a camera as well as a reliable one."""
-    from rclpy.qos import ReliabilityPolicy
+    """
+    REP 2003: camera drivers often publish best effort (the sensor-data profile).
 
+    The vision node's best-effort subscriptions match such a camera as well as a reliable one.
+    """
+    from rclpy.qos import ReliabilityPolicy
     from snake_vision.vision_node import VisionNode
     renderer = default_renderer()
     q = configuration(0.4, 0.7, -0.8)
@@ -269,10 +279,12 @@ def test_a_reliable_and_a_sensor_data_camera_both_yield_poses(ros_context, relia
 
 
 def test_an_incompatible_peer_is_named_in_diagnostics_and_the_log(ros_context):
-    """A subscriber asking for transient-local head poses never matches the node's volatile
-    offer; both profiles and the policy are named in the diagnostics and a log line."""
-    from rclpy.qos import DurabilityPolicy
+    """
+    A subscriber asking for transient-local head poses never matches the node's volatile offer.
 
+    Both profiles and the policy are named in the diagnostics and a log line.
+    """
+    from rclpy.qos import DurabilityPolicy
     from snake_vision.vision_node import VisionNode
     vision = VisionNode(context=ros_context,
                         parameter_overrides=[Parameter('diagnostics_period', value=0.1)])
@@ -306,9 +318,12 @@ def test_an_incompatible_peer_is_named_in_diagnostics_and_the_log(ros_context):
 ], ids=['bayer_rggb8', 'jpeg_compressed'])
 def test_a_real_camera_encoding_through_dds_gives_true_poses(ros_context, ros_env, camera_args,
                                                              vision_args):
-    """The simulated cameras send Bayer raw on image_raw, or JPEG on image_raw/compressed; the
-    vision node (image_transport raw or compressed) measures every pose within 1 mm and
-    0.5 deg of the true pose of the same stamp."""
+    """
+    The simulated cameras send Bayer raw on image_raw, or JPEG on image_raw/compressed.
+
+    The vision node (image_transport raw or compressed) measures every pose within 1 mm and 0.5 deg
+    of the true pose of the same stamp.
+    """
     node = Node('vision_encoding_listener', context=ros_context)
     poses, truth = [], []
     _subscribe(node, 'head_pose', poses)

@@ -1,17 +1,19 @@
-"""Every live parameter of vision_node, set through its SetParameters service from another node:
-a good value changes what the node does with rendered stereo pairs sent over DDS, a bad value is
-refused with a reason naming the parameter, every read-only parameter is refused.  The
-parameters are listed from the running node (:func:`test_every_live_parameter_has_a_case`).
 """
+Every live parameter of vision_node, set through its SetParameters service from another node.
+
+A good value changes what the node does with rendered stereo pairs sent over DDS, a bad value is
+refused with a reason naming the parameter, every read-only parameter is refused.  The parameters
+are listed from the running node (:func:`test_every_live_parameter_has_a_case`).
+"""
+from test.live_parameters import assert_refused_naming, LiveParameterHarness
+from test.snake_sim.cameras.support import configuration
+
+from builtin_interfaces.msg import Time
+from msg_schemas.contract import TOPICS
 import numpy as np
 import pytest
-from builtin_interfaces.msg import Time
-
-from msg_schemas.contract import TOPICS
 from snake_vision.frame_processor import stamp_to_ns
 from snake_vision.image_conversion import array_to_image
-from test.live_parameters import LiveParameterHarness, assert_refused_naming
-from test.snake_sim.cameras.support import configuration
 
 CAMERA_KEYS = ('left_image', 'right_image', 'left_camera_info', 'right_camera_info')
 Q = configuration(0.5, 0.8, -1.0)
@@ -48,8 +50,11 @@ class Vision:
                                 'calibration')
 
     def send_pair(self, right_offset_ns=0, encoding='bgr8'):
-        """A rendered pair stamped at a new second (the right image ``right_offset_ns`` later);
-        returns the left stamp [ns]."""
+        """
+        Return a rendered pair stamped at a new second (the right image ``right_offset_ns`` later).
+
+        Returns the left stamp [ns].
+        """
         self.second += 1
         stamps = [Time(sec=self.second, nanosec=0), Time(sec=self.second,
                                                          nanosec=right_offset_ns)]

@@ -1,16 +1,21 @@
-"""Helpers of the tests that render the simulated stereo rig (here and in test/snake_vision):
-the default renderer of config/ and a bent seven-link configuration."""
+"""
+Helpers of the tests that render the simulated stereo rig (here and in test/snake_vision).
+
+The default renderer of config/ and a bent seven-link configuration.
+"""
 import functools
 
 import numpy as np
-
 from snake_common.config import config_path
 
 
 @functools.lru_cache(maxsize=None)
 def default_renderer():
-    """The rendered stereo rig of config/vision (640x480, 60 deg, sigma 2) with the seven-link
-    robot; built once per test process."""
+    """
+    The rendered stereo rig of config/vision (640x480, 60 deg, sigma 2) with the seven-link robot.
+
+    Built once per test process.
+    """
     from snake_sim.cameras.renderer import StereoRenderer
     return StereoRenderer.from_files(
         config_path('vision', 'cameras.yaml'), config_path('vision', 'extrinsics.yaml'),
@@ -36,9 +41,12 @@ def raw_renderer():
 
 
 def plumb_bob(k, d, rays):
-    """Raw pixels (N, 2) of camera-frame points ``rays`` (N, 3) through ``K`` (3, 3) and plumb
-    bob ``d = (k1, k2, p1, p2, k3)``, the formula written out (the tests' independent reference
-    for :mod:`snake_vision.lens` and the rendered lens)."""
+    """
+    Raw pixels (N, 2) of camera-frame points ``rays`` (N, 3) through ``K``.
+
+    3, 3) and plumb bob ``d = (k1, k2, p1, p2, k3)``, the formula written out (the tests'
+    independent reference for :mod:`snake_vision.lens` and the rendered lens.
+    """
     k1, k2, p1, p2, k3 = d
     x, y = rays[:, 0] / rays[:, 2], rays[:, 1] / rays[:, 2]
     r2 = x * x + y * y

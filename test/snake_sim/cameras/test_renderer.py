@@ -1,9 +1,9 @@
 """The simulated stereo cameras: geometry consistent with the CameraInfo, appearance, noise."""
+from test.snake_sim.cameras.support import configuration, plumb_bob, raw_renderer
+
 import numpy as np
 import pytest
-
 from snake_control.kinematics import forward_kinematics
-from test.snake_sim.cameras.support import configuration, plumb_bob, raw_renderer
 
 Q = configuration(0.5, 0.7, 0.4)
 
@@ -104,7 +104,7 @@ def test_raw_markers_are_where_the_lens_formula_puts_them():
         images = clean.render(q, np.random.default_rng(0))
         centres = raw.marker_points_world(q)
         for side, (image, pose, lens) in enumerate(zip(images, (extrinsics.left, extrinsics.right),
-                                                      raw.rig.lenses)):
+                                                       raw.rig.lenses)):
             rays = (centres - pose.translation) @ pose.rotation        # rectified camera frame
             expected = plumb_bob(lens.k, [-0.28, 0.07, 1e-3, -5e-4, 0.0], rays @ lens.r)
             ideal = rays[:, :2] / rays[:, 2:] * raw.rig.intrinsics.fx + [319.5, 239.5]

@@ -1,12 +1,17 @@
-"""The scripted scene of the simulated cameras, without ROS (the node itself runs in
-test/snake_vision/test_vision_node.py)."""
+"""
+The scripted scene of the simulated cameras, without ROS.
+
+The node itself runs in test/snake_vision/test_vision_node.py.
+"""
 import math
 
 import numpy as np
 import pytest
-
-from snake_sim.cameras.stereo_camera_sim_node import (checked_configuration, checked_motion,
-                                                      scripted_configuration)
+from snake_sim.cameras.stereo_camera_sim_node import (
+    checked_configuration,
+    checked_motion,
+    scripted_configuration,
+)
 from snake_sim.errors import ScriptedMotionError
 
 BASE = [0.5, 0.6, 1.0, 0.1, -0.2, 0.3, 0.0, 0.1, -0.1]

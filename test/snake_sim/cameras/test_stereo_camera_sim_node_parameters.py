@@ -1,17 +1,18 @@
-"""Every live parameter of stereo_camera_sim_node, set through its SetParameters service from
-another node: a good value changes the true head pose it publishes or how many pairs it
-publishes, a bad value is refused with a reason naming the parameter, every read-only parameter
-is refused.  The parameters are listed from the running node
+"""
+Every live parameter of stereo_camera_sim_node.
+
+Set through its SetParameters service from another node: a good value changes the true head pose it
+publishes or how many pairs it publishes, a bad value is refused with a reason naming the
+parameter, every read-only parameter is refused.  The parameters are listed from the running node
 (:func:`test_every_live_parameter_has_a_case`).
 """
 import math
-
-import numpy as np
-import pytest
+from test.live_parameters import assert_refused_naming, LiveParameterHarness
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import planar_pose
-from test.live_parameters import LiveParameterHarness, assert_refused_naming
+import numpy as np
+import pytest
 
 STRAIGHT = [0.5, 0.6, math.pi / 2] + [0.0] * 6
 DEFAULTS = {'configuration': STRAIGHT, 'motion': 'fixed', 'circle_radius': 0.2,

@@ -1,17 +1,22 @@
-"""The four camera messages of a rendered pair: order, one stamp, the bytes decode to the image.
-No ROS graph: a stand-in node records what would be published."""
-import numpy as np
+"""
+The four camera messages of a rendered pair: order, one stamp, the bytes decode to the image.
+
+No ROS graph: a stand-in node records what would be published.
+"""
+from test.snake_sim.cameras.support import configuration, default_renderer
+
 from builtin_interfaces.msg import Time
-
 from msg_schemas.contract import TOPICS
+import numpy as np
 import pytest
-
-from snake_sim.cameras.stereo_publisher import (CAMERA_TOPICS, COMPRESSED_CAMERA_TOPICS,
-                                                StereoPairPublisher)
+from snake_sim.cameras.stereo_publisher import (
+    CAMERA_TOPICS,
+    COMPRESSED_CAMERA_TOPICS,
+    StereoPairPublisher,
+)
 from snake_vision.errors import ImageConversionError
 from snake_vision.image_cdr import decode_compressed_image, decode_image
 from snake_vision.image_conversion import image_to_array
-from test.snake_sim.cameras.support import configuration, default_renderer
 
 
 class _RecordingNode:
@@ -79,9 +84,9 @@ def test_other_encodings_and_compressed_images():
         np.testing.assert_array_equal(image_to_array(view)[0], array)   # png is lossless
 
 
-@pytest.mark.parametrize('options, match', [(dict(encoding='nv12'), "encoding must be one of"),
-                                            (dict(compressed='tiff'), "compressed must be one"),
-                                            (dict(jpeg_quality=0), 'jpeg_quality must be')])
+@pytest.mark.parametrize('options, match', [({'encoding': 'nv12'}, 'encoding must be one of'),
+                                            ({'compressed': 'tiff'}, 'compressed must be one'),
+                                            ({'jpeg_quality': 0}, 'jpeg_quality must be')])
 def test_bad_image_options_name_the_parameter(options, match):
     with pytest.raises(ImageConversionError, match=match):
         StereoPairPublisher(_RecordingNode(), default_renderer(), **options)
