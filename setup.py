@@ -1,10 +1,10 @@
-"""ament_python package ``redundant_snake``.
+"""
+ament_python package ``redundant_snake``.
 
 Under colcon the console scripts land in ``install/redundant_snake/lib/redundant_snake/<exe>``
 (``setup.cfg``), which is where ``ros2 run redundant_snake <exe>`` looks; ``pip install -e .``
 into the project's venv puts the same executables on the venv's PATH.
 """
-import glob
 import os
 
 from setuptools import find_packages, setup

@@ -1,4 +1,5 @@
-"""Chunk compression of the recorded stereo images: bytes and recorder CPU per image, per codec.
+"""
+Chunk compression of the recorded stereo images: bytes and recorder CPU per image, per codec.
 
 Renders stereo pairs of experiment case 2 with snake_sim.cameras.renderer (the robot moving down
 y as in the run) in two scenes: the simulator's (noise sigma 2 grey levels, from its noise pool)
@@ -16,15 +17,14 @@ import os
 import sys
 import time
 
-import lz4.frame
-import numpy as np
-import zstandard
-
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
+import lz4.frame  # noqa: E402
+import numpy as np  # noqa: E402
 from snake_sim.cameras.renderer import StereoRenderer  # noqa: E402
 from snake_sim.experiment import load_experiment  # noqa: E402
+import zstandard  # noqa: E402
 
 CONFIG = os.path.join(REPO, 'config', 'vision')
 PAIRS = 12
@@ -61,8 +61,12 @@ def render_images(scene_changes, pairs=PAIRS):
 
 
 def measure(images, compress, repeats=5):
-    """(mean bytes per image, CPU ms per image: the least of ``repeats`` passes, as the other
-    processes on a shared machine only ever add to it)."""
+    """
+    Return (mean bytes per image, CPU ms per image).
+
+    The CPU time is the least of ``repeats`` passes, as the other processes on a shared machine
+    only ever add to it.
+    """
     compress(images[0])              # warm-up (allocations, tables)
     cpu = []
     for _ in range(repeats):

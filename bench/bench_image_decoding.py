@@ -1,32 +1,32 @@
-"""Camera encodings benchmark: per encoding, the cost of decoding one 640x480 image to what the
-detector reads, the message size, the cost of a tracked stereo pair (both decodes and the
-measurement), and the pose accuracy over the field of view (colour markers; brightness markers
-through mono8 / mono16; JPEG at three qualities).
+"""
+Camera encodings benchmark.
+
+Per encoding, the cost of decoding one 640x480 image to what the detector reads, the message size,
+the cost of a tracked stereo pair (both decodes and the measurement), and the pose accuracy over
+the field of view (colour markers; brightness markers through mono8 / mono16; JPEG at three
+qualities).
 
 Run: ``python bench/bench_image_decoding.py``.  Prints ``name: value unit`` lines on stdout only
 (progress on stderr).  Targets (issue 11): the accuracy of issue 4 in every encoding, RMS < 1 mm
 / 0.3 deg, max < 5 mm / 2 deg.  Figures of a run: docs/vision.md, section 5.
 """
-import math
 import os
 import sys
 import time
 from types import SimpleNamespace
 
-import numpy as np
-import yaml
-
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
+import numpy as np  # noqa: E402
 from snake_common.config import config_path  # noqa: E402
 from snake_sim.cameras.renderer import StereoRenderer  # noqa: E402
 from snake_vision.accuracy import common_view, evaluate, geometry_of, pose_grid  # noqa: E402
 from snake_vision.blob_detection import FrameImage  # noqa: E402
-from snake_vision.image_encodings import (ENCODINGS, compress_bgr, encode_bgr,  # noqa: E402
-                                          frame_array)
+from snake_vision.image_encodings import compress_bgr, encode_bgr, ENCODINGS, frame_array  # noqa: E402
 from snake_vision.marker_config import layout_from_dict  # noqa: E402
 from snake_vision.marker_tracker import MarkerTracker  # noqa: E402
+import yaml  # noqa: E402
 
 # One of each decoder (uyvy / yuyv are yuv422 / yuv422_yuy2 by another name).
 RAW = [name for name in ENCODINGS if name not in ('uyvy', 'yuyv')]
@@ -49,7 +49,7 @@ def renderer_of(layout=None):
 
 
 def message_of(bgr, name):
-    """The Image / CompressedImage fields a camera in ``name`` sends of ``bgr``."""
+    """Return the Image / CompressedImage fields a camera in ``name`` sends of ``bgr``."""
     if name in COMPRESSED:
         codec, quality = COMPRESSED[name]
         image_format, data = compress_bgr(bgr, codec, quality)

@@ -1,11 +1,13 @@
-"""Kill -9 the vision process of the running graph and restart it, many times (experiment case 2).
+"""
+Kill -9 the vision process of the running graph and restart it, many times (experiment case 2).
 
 Not part of `make bench`: a run of 200 restarts takes about 15 minutes.
 
     .venv/bin/python bench/stress_vision_restart.py [--restarts 200] [--per-graph 8]
 
 Each graph gets a new random ROS_DOMAIN_ID and runs `--per-graph` cycles, so that the head stays
-in the cameras' view.  A cycle (the waits are the random kill and restart times, not synchronization):
+in the cameras' view.  A cycle (the waits are the random kill and restart times, not
+synchronization):
 1. wait 0-2 s;
 2. SIGKILL the vision node;
 3. wait 0-2 s;
@@ -31,14 +33,17 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from snake_sim.experiment import load_experiment  # noqa: E402
 from snake_graph.errors import GraphError  # noqa: E402
 from snake_graph.graph import ExperimentGraph  # noqa: E402
+from snake_sim.experiment import load_experiment  # noqa: E402
 
 
 def mapped_ports(pid):
-    """Fast DDS port segments mapped by process ``pid`` (Linux /proc), e.g.
-    ``fastrtps_port24419 (deleted)``."""
+    """
+    Fast DDS port segments mapped by process ``pid`` (Linux /proc), e.g.
+
+    ``fastrtps_port24419 (deleted)``.
+    """
     try:
         with open(f'/proc/{pid}/maps', encoding='utf-8') as maps:
             return sorted({line.split(None, 5)[-1].strip().rsplit('/', 1)[-1]
@@ -48,8 +53,12 @@ def mapped_ports(pid):
 
 
 def classify(observer, window=3.0):
-    """Which failure: the simulator is stalled when no true pose (60 Hz) arrives within
-    ``window`` seconds; otherwise the vision node's diagnostics tell."""
+    """
+    Return which failure it is.
+
+    The simulator is stalled when no true pose (60 Hz) arrives within ``window`` seconds;
+    otherwise the vision node's diagnostics tell.
+    """
     true_poses = observer.count('sim_true_head_pose')
     deadline = time.monotonic() + window
     while observer.count('sim_true_head_pose') == true_poses:

@@ -1,4 +1,5 @@
-"""QoS in the two forms the project meets, and history depth from a rate: the one copy of each.
+"""
+QoS in the two forms the project meets, and history depth from a rate: the one copy of each.
 
 - the rosbag2 form (``metadata.yaml`` version 9, the MCAP channel metadata
   ``offered_qos_profiles``): a dict with policies as rmw names (``keep_last``, ``reliable``,
@@ -72,7 +73,7 @@ def qos_profile_dict(history='keep_last', depth=10, reliability='reliable',
 
 
 def _policy_name(value, names, field):
-    """A policy as its rmw name, from the name or (version <= 8) the rmw enum integer."""
+    """Return a policy as its rmw name, from the name or (version <= 8) the rmw enum integer."""
     if isinstance(value, int) and not isinstance(value, bool):
         by_int = _LIVELINESS_BY_INT if names is LIVELINESS_NAMES else dict(enumerate(names))
         if value not in by_int:
@@ -85,9 +86,11 @@ def _policy_name(value, names, field):
 
 
 def qos_profile_dict_from_yaml(entry):
-    """One offered profile as read from YAML (version 9 names or version <= 8 integers; missing
-    policies are ``unknown``, missing durations infinite) in the form of
-    :func:`qos_profile_dict`; :class:`QosError` names a bad field.
+    """
+    Return one offered profile as read from YAML, in the form of :func:`qos_profile_dict`.
+
+    The YAML has version 9 names or version <= 8 integers; missing policies are ``unknown``,
+    missing durations infinite.  :class:`QosError` names a bad field.
 
     >>> qos_profile_dict_from_yaml({'history': 1, 'depth': 5, 'reliability': 2})['reliability']
     'best_effort'
@@ -121,7 +124,8 @@ def depth_for_rate(rate_hz, seconds=1.0, minimum=10, maximum=5000):
 
 
 def profile_from_dict(qos):
-    """An ``rclpy.qos.QoSProfile`` from the rosbag2 form (``depth`` 0 is taken as 1).
+    """
+    Return an ``rclpy.qos.QoSProfile`` from the rosbag2 form (``depth`` 0 is taken as 1).
 
     Only what rmw can take is set: keep-last history of ``depth``, reliability and durability
     (best effort / transient local where named, else reliable / volatile), the finite deadline,
@@ -130,8 +134,13 @@ def profile_from_dict(qos):
     liveliness: an offer made from a recorded one is reported back as it was recorded.
     """
     from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
+    from rclpy.qos import (
+        DurabilityPolicy,
+        HistoryPolicy,
+        LivelinessPolicy,
+        QoSProfile,
+        ReliabilityPolicy,
+    )
     profile = QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=max(1, int(qos.get('depth', 10))),
         reliability=(ReliabilityPolicy.BEST_EFFORT if qos.get('reliability') == 'best_effort'
@@ -149,8 +158,11 @@ def profile_from_dict(qos):
 
 
 def profile_to_dict(profile):
-    """An rclpy ``QoSProfile`` (e.g. a publisher's offer from ``get_publishers_info_by_topic``)
-    in the rosbag2 form."""
+    """
+    Return an rclpy ``QoSProfile`` in the rosbag2 form.
+
+    E.g. a publisher's offer from ``get_publishers_info_by_topic``.
+    """
     def nanoseconds(duration):
         return getattr(duration, 'nanoseconds', None)
     return qos_profile_dict(

@@ -1,4 +1,5 @@
-"""Bags: the MCAP recorder node, the player and the bag tools (info, plot, rerun, recover).
+"""
+Bags: the MCAP recorder node, the player and the bag tools (info, plot, rerun, recover).
 
 Bags follow rosbag2's conventions exactly (Jazzy, metadata version 9, MCAP storage plugin), so
 ``ros2 bag info/play``, Foxglove and the ``rosbags`` library open them unchanged.
@@ -13,6 +14,7 @@ Bags follow rosbag2's conventions exactly (Jazzy, metadata version 9, MCAP stora
 - :mod:`snake_bag.recorder_node`  the recorder node, console script ``recorder_node``
 - :mod:`snake_bag.player`   the player's plan and timing (pure)
 - :mod:`snake_bag.player_node`  the node that publishes a bag (``snake bag play``)
-- :mod:`snake_bag.bag_series`, :mod:`snake_bag.plot`, :mod:`snake_bag.info`, :mod:`snake_bag.rerun`  the bag tools
+- :mod:`snake_bag.bag_series`, :mod:`snake_bag.plot`, :mod:`snake_bag.info`, :mod:`snake_bag.rerun`
+  the bag tools
 - :mod:`snake_bag.cli`      ``snake bag info|play|plot|rerun|recover|reindex``
 """

@@ -17,7 +17,7 @@ def _stamp(ns):
 
 
 def info_text(reader):
-    """The report for an open :class:`snake_bag.reader.BagReader`."""
+    """Return the report for an open :class:`snake_bag.reader.BagReader`."""
     files = ', '.join(h.path.rsplit('/', 1)[-1] for h in reader.files)
     lines = [
         f'Files:             {files}',
@@ -36,7 +36,8 @@ def info_text(reader):
     type_width = max([len(t.type_name) for t in topics] + [1])
     for index, topic in enumerate(topics):
         prefix = 'Topic information: ' if index == 0 else ' ' * 19
-        lines.append(f'{prefix}Topic: {topic.name:<{width}} | Type: {topic.type_name:<{type_width}}'
+        lines.append(f'{prefix}Topic: {topic.name:<{width}}'
+                     f' | Type: {topic.type_name:<{type_width}}'
                      f' | Count: {topic.message_count:>7} | Rate: {topic.rate_hz:8.2f} Hz'
                      f' | Serialization Format: {topic.serialization_format}')
     if not topics:

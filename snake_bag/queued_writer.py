@@ -6,7 +6,8 @@ from snake_bag.errors import BagError
 
 
 class QueuedBagWriter:
-    """A :class:`snake_bag.bag_writer.BagWriter` fed through a queue by a writer thread.
+    """
+    A :class:`snake_bag.bag_writer.BagWriter` fed through a queue by a writer thread.
 
     The subscription callbacks only append to the queue (cheap, never blocks on the disk); the
     thread writes, closes chunks on time and stops at the first write error, which
@@ -47,7 +48,8 @@ class QueuedBagWriter:
         size = len(data)
         with self._lock:
             if self._queued_bytes + size > self.max_queue_bytes:
-                self.dropped_queue_full[topic_name] = self.dropped_queue_full.get(topic_name, 0) + 1
+                dropped = self.dropped_queue_full
+                dropped[topic_name] = dropped.get(topic_name, 0) + 1
                 return False
             self._queued_bytes += size
             self._queue.append(('msg', (topic_name, data, log_time_ns, publish_time_ns, sequence),
@@ -100,7 +102,11 @@ class QueuedBagWriter:
                 self.on_error(message)
 
     def close(self, timeout=30.0):
-        """Write what is queued, finish the bag; returns :attr:`error` (None when all went well)."""
+        """
+        Write what is queued, finish the bag; returns :attr:`error`.
+
+        None when all went well.
+        """
         self._stop = True
         self._wake.set()
         self._thread.join(timeout)

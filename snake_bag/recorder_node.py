@@ -1,21 +1,22 @@
-"""``recorder_node``: records topics of the graph to a rosbag2-compatible MCAP bag.
+"""
+``recorder_node``: records topics of the graph to a rosbag2-compatible MCAP bag.
 
 Run::
 
     recorder_node --ros-args --params-file config/recorder.yaml -p output:=runs/today
     python -m snake_bag.recorder_node --ros-args -p output:=/tmp/bag -p compression:=zstd
 
-Every ``discovery_period`` the graph is polled (like ``ros2 bag record -a``): each selected
-topic with at least one publisher gets a raw subscription (the exact CDR bytes, never
-re-serialized) whose reliability/durability match its publishers (transient-local only if all of
-them are, so latched messages arrive) and whose depth is sized to the topic rate
+Every ``discovery_period`` the graph is polled (like ``ros2 bag record -a``): each selected topic
+with at least one publisher gets a raw subscription (the exact CDR bytes, never re-serialized)
+whose reliability/durability match its publishers (transient-local only if all of them are, so
+latched messages arrive) and whose depth is sized to the topic rate
 (:func:`snake_bag.recorder.queue_depth_for`).  Every ``drain_period`` the main thread takes all
 messages the middleware holds for the recorded topics (not through the executor: see
-``TakenByTheRecorder``) and only queues the bytes with the middleware's receive time (log time)
-and source timestamp (publish time); a writer thread writes them
-(:class:`snake_bag.queued_writer.QueuedBagWriter`).  The executor runs the discovery and diagnostics
-timers; QoS events of the recorded topics (message lost, incompatible QoS) are polled with the
-diagnostics.
+``TakenByTheRecorder``) and only queues the bytes with the middleware's receive time (log time) and
+source timestamp (publish time); a writer thread writes them
+(:class:`snake_bag.queued_writer.QueuedBagWriter`).  The executor runs the discovery and
+diagnostics timers; QoS events of the recorded topics (message lost, incompatible QoS) are polled
+with the diagnostics.
 
 SIGINT/SIGTERM: stop discovering, take what the middleware still holds, finish the MCAP file and
 metadata.yaml, print the statistics, exit 0.  A write error (disk full, unwritable path) stops
@@ -29,24 +30,31 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from msg_schemas.contract import message_class, TOPICS
+from msg_schemas.definitions import DefinitionCache
+from msg_schemas.errors import DefinitionError
+from msg_schemas.qos import profile_from_dict, profile_to_dict, qos_profile_dict
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import CallbackGroup
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
 from rclpy.exceptions import InvalidHandle, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from msg_schemas.contract import TOPICS, message_class
-from msg_schemas.definitions import DefinitionCache
-from msg_schemas.errors import DefinitionError
-from msg_schemas.qos import profile_from_dict, profile_to_dict, qos_profile_dict
 from snake_bag import rosbag2_format as fmt
-from snake_bag.recorder import (FIXED_AFTER_START, PARAMETERS, RecorderConfig,
-                                RecorderConfigError, TopicSelector, TopicStatistics,
-                                config_from_parameters, queue_depth_for, statistics_table)
 from snake_bag.bag_writer import BagWriter
 from snake_bag.errors import BagError
 from snake_bag.queued_writer import QueuedBagWriter
+from snake_bag.recorder import (
+    config_from_parameters,
+    FIXED_AFTER_START,
+    PARAMETERS,
+    queue_depth_for,
+    RecorderConfig,
+    RecorderConfigError,
+    statistics_table,
+    TopicSelector,
+    TopicStatistics,
+)
 from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor, status_name_prefix
 
@@ -57,9 +65,13 @@ _KINDS = {'str': 'string', 'int': 'integer', 'float': 'double', 'bool': 'bool',
 
 
 class TakenByTheRecorder(CallbackGroup):
-    """Callback group of the recorded topics: the executor never runs their subscriptions or
-    event handlers; :meth:`RecorderNode.drain` takes their messages in batches and
-    :meth:`RecorderNode.poll_events` their events (why: docs/runtime.md, section 4)."""
+    """
+    Callback group of the recorded topics.
+
+    The executor never runs their subscriptions or event handlers; :meth:`RecorderNode.drain` takes
+    their messages in batches and :meth:`RecorderNode.poll_events` their events (why:
+    docs/runtime.md, section 4).
+    """
 
     def can_execute(self, entity):
         return False
@@ -173,7 +185,7 @@ class RecorderNode(Node):
                 self._warn_once(('types', name), f'not recording {name}: it has several '
                                                  f'types {types}')
                 continue
-            infos = [i for i in self.get_publishers_info_by_topic(name)]
+            infos = list(self.get_publishers_info_by_topic(name))
             if not infos:
                 continue
             self._subscribe(name, types[0], infos)
@@ -239,8 +251,11 @@ class RecorderNode(Node):
 
     # -- taking messages ----------------------------------------------------------------
     def drain(self, limit=100000):
-        """Take every message the middleware holds for the recorded topics (at most
-        ``limit`` per topic) and queue them for the writer; returns how many were taken."""
+        """
+        Take every message the middleware holds for the recorded topics, queue it for the writer.
+
+        At most ``limit`` per topic; returns how many were taken.
+        """
         taken = 0
         for subscription, message_type, on_message in self._takers:
             try:
@@ -258,8 +273,11 @@ class RecorderNode(Node):
         return taken
 
     def poll_events(self):
-        """Run the event callbacks (message lost, incompatible QoS) of the recorded topics
-        whose status changed since the last poll."""
+        """
+        Run the event callbacks of the recorded topics whose status changed since the last poll.
+
+        The events are message lost and incompatible QoS.
+        """
         for subscription, _, _ in self._takers:
             for handler in subscription.event_handlers:
                 # Waitable API: take_data() only takes what a wait set reported ready;
@@ -309,15 +327,18 @@ class RecorderNode(Node):
 
     # -- the run loop (hooks of snake_common.node_runtime.run_node) ---------------------
     def spin_step(self):
-        """Timers (discovery, diagnostics) through the executor; recorded messages in batches
-        every ``drain_period``."""
+        """
+        Timers (discovery, diagnostics) through the executor.
+
+        Recorded messages in batches every ``drain_period``.
+        """
         self.executor.spin_once(timeout_sec=max(0.0, self._next_drain - time.monotonic()))
         if time.monotonic() >= self._next_drain:
             self.drain()
             self._next_drain = time.monotonic() + self.config.drain_period
 
     def finished(self):
-        """A write failure ends the recording."""
+        """Return a write failure ends the recording."""
         return self.stop_requested.is_set()
 
     def on_shutdown(self):
@@ -332,8 +353,11 @@ class RecorderNode(Node):
             print(f'recorder_node: bag {self.folder} closed', file=sys.stderr)
 
     def finish(self, drain_timeout=3.0, quiet_period=0.2):
-        """Take what the middleware still holds (until nothing arrived for ``quiet_period`` or
-        ``drain_timeout`` passed), then close the bag; returns the error or None."""
+        """
+        Take what the middleware still holds, then close the bag; returns the error or None.
+
+        Taking ends when nothing arrived for ``quiet_period`` or ``drain_timeout`` passed.
+        """
         self.stop_requested.set()
         self._discovery_timer.cancel()
         deadline = time.monotonic() + drain_timeout

@@ -1,4 +1,5 @@
-"""Where the package's configuration files are, and the one rule that turns a reference into a file.
+"""
+Where the package's configuration files are, and the one rule that turns a reference into a file.
 
 The configuration folder is the first of these that exists:
 
@@ -36,7 +37,7 @@ class ConfigError(ValueError):
 
 
 def config_candidates():
-    """The folders :func:`config_dir` looks in, in order (module docstring)."""
+    """Return the folders :func:`config_dir` looks in, in order (module docstring)."""
     share = os.path.join('share', PACKAGE, 'config')
     # <prefix>/lib/pythonX.Y/site-packages/ -> <prefix>
     installed_prefix = os.path.dirname(os.path.dirname(os.path.dirname(_PACKAGE_ROOT)))
@@ -48,7 +49,8 @@ def config_candidates():
 
 
 def config_dir():
-    """The directory holding ``robots/``, ``scenarios/`` and the nodes' parameter files.
+    """
+    Return the directory holding ``robots/``, ``scenarios/`` and the nodes' parameter files.
 
     :class:`ConfigError` lists where it looked when none of the places exists.
     """
@@ -61,7 +63,11 @@ def config_dir():
 
 
 def config_path(*parts):
-    """``config_path('robots', 'seven_link.yaml')`` -> absolute path inside :func:`config_dir`."""
+    """
+    Return the absolute path of ``parts`` inside :func:`config_dir`.
+
+    E.g. ``config_path('robots', 'seven_link.yaml')``.
+    """
     return os.path.join(config_dir(), *parts)
 
 
@@ -75,7 +81,8 @@ def shipped_names(folder):
 
 
 def resolve_config(reference, folder, relative_to=None, field='reference'):
-    """The absolute path of the file that ``reference`` names (module docstring: the rule).
+    """
+    Return the absolute path of the file that ``reference`` names (module docstring: the rule).
 
     ``folder`` is the sub-folder of ``config/`` for bare names; ``relative_to`` the folder of
     the referring file (``None``: the current directory).  The file must exist; otherwise
@@ -87,7 +94,8 @@ def resolve_config(reference, folder, relative_to=None, field='reference'):
     >>> resolve_config('no_such_robot', 'robots', field='robot')  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    snake_common.config.ConfigError: robot: 'no_such_robot' is not a file (looked for .../robots/no_such_robot.yaml); shipped: eight_link, seven_link
+    snake_common.config.ConfigError: robot: 'no_such_robot' is not a file
+    (looked for .../robots/no_such_robot.yaml); shipped: eight_link, seven_link
     """
     if not isinstance(reference, str) or not reference.strip():
         raise ConfigError(f'{field}: expected a name or a path, got {reference!r}')

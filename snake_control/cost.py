@@ -1,9 +1,10 @@
-"""Manipulabilities, the cost ``V`` of the paper's eq. (12), and its analytic gradient ``eta``.
+"""
+Manipulabilities, the cost ``V`` of the paper's eq. (12), and its analytic gradient ``eta``.
 
     V(q) = a' det(A^T A) + b' det(B B^T),   a' = a / l^(2 (q - 2)),   b' = b / l^(2 m)
 
-with ``q = dim w = 3 + s`` and ``m`` wheeled links (docs/conventions.md, section 2; for the paper's 7-link
-robot ``a' = a / l^2``, ``b' = b / l^10``).  The normalized manipulabilities are
+with ``q = dim w = 3 + s`` and ``m`` wheeled links (docs/conventions.md, section 2; for the paper's
+7-link robot ``a' = a / l^2``, ``b' = b / l^10``).  The normalized manipulabilities are
 
     manipulability_a = sqrt(det(A^T A)) / l^(q - 2),   manipulability_b = sqrt(det(B B^T)) / l^m.
 
@@ -37,9 +38,13 @@ Example::
 from dataclasses import dataclass
 
 import numpy as np
-
-from snake_control.kinematics import (constraint_jacobian_derivatives, constraint_matrices,
-                         evaluate_constraints, index_structure, state_indices)
+from snake_control.kinematics import (
+    constraint_jacobian_derivatives,
+    constraint_matrices,
+    evaluate_constraints,
+    index_structure,
+    state_indices,
+)
 
 
 @dataclass(frozen=True)
@@ -53,14 +58,19 @@ class Manipulabilities:
 
 
 def cost_weights(robot, a, b):
-    """``(a', b')`` normalizing the cost's two terms by the link length (module docstring)."""
+    """
+    Return ``(a', b')`` normalizing the cost's two terms by the link length.
+
+    Module docstring.
+    """
     length = robot.half_link_length
     return (a / length ** (2 * (robot.controlled_dim - 2)),
             b / length ** (2 * robot.wheeled_count))
 
 
 def _gram_adjugate(gram):
-    """``(det, adj)`` of a symmetric positive semi-definite matrix, stable when it is singular.
+    """
+    ``(det, adj)`` of a symmetric positive semi-definite matrix, stable when it is singular.
 
     Well-conditioned: ``adj = det * inv``.  Near-singular (``det`` below ``1e-10`` of the scale
     ``(trace / size)^size``): from ``gram = U diag(lambda) U^T``,
@@ -90,7 +100,8 @@ def manipulabilities_from_determinants(robot, det_ata, det_bbt):
 def manipulabilities(robot, q, matrices=None):
     """:class:`Manipulabilities` of configuration ``q`` (``matrices``: precomputed ``(A, B)``)."""
     A, B = constraint_matrices(robot, q) if matrices is None else matrices
-    return manipulabilities_from_determinants(robot, float(np.linalg.det(A.T @ A)), float(np.linalg.det(B @ B.T)))
+    return manipulabilities_from_determinants(robot, float(np.linalg.det(A.T @ A)),
+                                              float(np.linalg.det(B @ B.T)))
 
 
 def cost_value(robot, q, a, b, matrices=None):
@@ -101,7 +112,8 @@ def cost_value(robot, q, a, b, matrices=None):
 
 
 def cost_gradient_and_measures(robot, q, a, b, evaluation=None):
-    """``(eta, Manipulabilities, V)`` at ``q``; ``eta = dV/dtheta`` over the active joints.
+    """
+    ``(eta, Manipulabilities, V)`` at ``q``; ``eta = dV/dtheta`` over the active joints.
 
     ``evaluation``: the :class:`~snake_control.kinematics.ConstraintEvaluation` at ``q`` if the
     caller already has it.
@@ -110,7 +122,8 @@ def cost_gradient_and_measures(robot, q, a, b, evaluation=None):
         evaluation = evaluate_constraints(robot, q)
     A, B = constraint_matrices(robot, q, evaluation.jacobian)
     terms = gradient_terms(robot, evaluation, A, B, a, b)
-    return terms.eta, manipulabilities_from_determinants(robot, terms.det_ata, terms.det_bbt), terms.cost
+    measures = manipulabilities_from_determinants(robot, terms.det_ata, terms.det_bbt)
+    return terms.eta, measures, terms.cost
 
 
 @dataclass(frozen=True)
@@ -125,11 +138,13 @@ class GradientTerms:
 
 
 def gradient_terms(robot, evaluation, A, B, a, b):
-    """``eta``, the Gram determinants, ``adj(B B^T)`` and ``V`` from ``J``'s evaluation and ``A, B``.
+    """
+    ``eta``, the Gram determinants, ``adj(B B^T)`` and ``V`` from ``J``'s evaluation and ``A, B``.
 
     The contraction ``eta_j = < G, dJ/dphi_j >_F`` is evaluated in closed form: for joint ``j``
-    (1-based) only the links behind it turn, so with ``T_i = -G_ix cos theta_i - G_iy sin theta_i``,
-    ``H = cumsum_columns(G_angles)`` and ``S_ik = -2 l sin(theta_i - theta_k) H_ik`` (``k < i``):
+    (1-based) only the links behind it turn, so with
+    ``T_i = -G_ix cos theta_i - G_iy sin theta_i``, ``H = cumsum_columns(G_angles)`` and
+    ``S_ik = -2 l sin(theta_i - theta_k) H_ik`` (``k < i``):
 
         eta_j = sum_{i > j} T_i + sum_{i > j} sum_{k <= j} S_ik      (links i, k 1-based).
     """
@@ -155,13 +170,20 @@ def gradient_terms(robot, evaluation, A, B, a, b):
 
 
 def cost_gradient(robot, q, a, b):
-    """``eta = dV/dtheta`` (active joints ascending), analytic; see :func:`cost_gradient_and_measures`."""
+    """
+    ``eta = dV/dtheta`` (active joints ascending), analytic.
+
+    See :func:`cost_gradient_and_measures`.
+    """
     return cost_gradient_and_measures(robot, q, a, b)[0]
 
 
 def cost_gradient_from_derivatives(robot, q, a, b):
-    """``eta`` by contracting ``dV/dJ`` with the full analytic tensor ``dJ/dq`` (reference,
-    O(m n^2)): ``dV = a' tr(adj(A^T A) d(A^T A)) + b' tr(adj(B B^T) d(B B^T))``."""
+    """
+    ``eta`` by contracting ``dV/dJ`` with the full analytic tensor ``dJ/dq`` (reference, O(m n^2)).
+
+    ``dV = a' tr(adj(A^T A) d(A^T A)) + b' tr(adj(B B^T) d(B B^T))``.
+    """
     A, B = constraint_matrices(robot, q)
     weight_a, weight_b = cost_weights(robot, a, b)
     adj_ata = _gram_adjugate(A.T @ A)[1]
@@ -178,7 +200,8 @@ def cost_gradient_from_derivatives(robot, q, a, b):
 
 
 def cost_gradient_finite_difference(robot, q, a, b, step=1e-4):
-    """``eta`` by central finite differences of :func:`cost_value` (reference for tests, benchmarks).
+    """
+    ``eta`` by central finite differences of :func:`cost_value` (reference for tests, benchmarks).
 
     ``step`` is in radians (accuracy against the analytic gradient, measured: docs/control.md).
     """

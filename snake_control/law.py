@@ -1,17 +1,18 @@
-"""The redundancy control law, eq. (8) of the paper.
+"""
+The redundancy control law, eq. (8) of the paper.
 
     u = B+ A (w_d' - K (w - w_d)) + (I - B+ B) alpha eta,    B+ = B^T (B B^T)^-1,  eta = dV/dtheta
 
 - ``u``: active joint velocities [rad/s], active joints ascending (``robot.active_joints``);
 - ``w = [x_h, y_h, theta_h, phi_p ...]``; the error ``w - w_d`` has its angle components
   (``theta_h`` and the passive joint angles) wrapped to ``(-pi, pi]``;
-- ``K``: positive diagonal gains (one per component of ``w``), ``alpha >= 0``; ``a, b > 0`` weigh the
-  cost ``V`` (:mod:`snake_control.cost`).
+- ``K``: positive diagonal gains (one per component of ``w``), ``alpha >= 0``; ``a, b > 0`` weigh
+  the cost ``V`` (:mod:`snake_control.cost`).
 
 The first (main) term makes ``B u = A (w_d' - K e)``; with ``A`` of full column rank the plant
 ``A w' = B u`` then gives ``e' = -K e`` (the paper's eq. (11) prints the sign of ``K`` wrongly,
-docs/conventions.md, section 2).  The second term lies in the null space of ``B`` and so does not disturb
-``w``; it climbs ``V`` (``V' = ... + alpha eta^T (I - B+ B) eta >= 0``).
+docs/conventions.md, section 2).  The second term lies in the null space of ``B`` and so does not
+disturb ``w``; it climbs ``V`` (``V' = ... + alpha eta^T (I - B+ B) eta >= 0``).
 
 Example (the paper's case 2 at its initial state)::
 
@@ -32,19 +33,20 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-
 from snake_control.cost import gradient_terms, manipulabilities_from_determinants
 from snake_control.errors import GainError
 from snake_control.kinematics import constraint_matrices, evaluate_constraints, state_indices
 
 
 def wrap_angle(angle):
-    """Wrap radians to ``(-pi, pi]`` (element-wise).
+    """
+    Wrap radians to ``(-pi, pi]`` (element-wise).
 
     The rounding of ``angle - 2 pi k`` can land a hair outside, e.g. at ``-11 pi`` (as a float):
     a result above ``pi`` (at or below ``-pi``) takes one more turn off (on).
 
-    >>> float(wrap_angle(-11 * np.pi)) <= np.pi, float(wrap_angle(3 * np.pi)), float(wrap_angle(-np.pi))
+    >>> (float(wrap_angle(-11 * np.pi)) <= np.pi, float(wrap_angle(3 * np.pi)),
+    ...  float(wrap_angle(-np.pi)))
     (True, 3.141592653589793, 3.141592653589793)
     """
     angle = np.asarray(angle, dtype=float)
@@ -55,7 +57,11 @@ def wrap_angle(angle):
 
 @dataclass(frozen=True)
 class ControlGains:
-    """Gains of law (8): ``K`` (positive, one per component of ``w``), ``alpha >= 0``, ``a, b > 0``."""
+    """
+    Gains of law (8).
+
+    ``K`` (positive, one per component of ``w``), ``alpha >= 0``, ``a, b > 0``.
+    """
 
     K: tuple
     alpha: float = 0.0
@@ -94,7 +100,8 @@ class ControlGains:
 
 @dataclass(frozen=True)
 class ControlResult:
-    """``u`` and its parts, with the diagnostics a user plots.
+    """
+    ``u`` and its parts, with the diagnostics a user plots.
 
     ``error = w - w_d`` (angles wrapped), ``eta = dV/dtheta``; ``cost`` is ``V``.
     """
@@ -119,12 +126,16 @@ def tracking_error(robot, w, w_desired):
 
 
 def control_input(robot, q, w_desired, w_desired_rate, gains):
-    """Law (8) at configuration ``q`` for the desired ``w_d``, ``w_d'``; returns :class:`ControlResult`."""
+    """
+    Law (8) at configuration ``q`` for the desired ``w_d``, ``w_d'``.
+
+    Returns :class:`ControlResult`.
+    """
     q = np.asarray(q, dtype=float)
     w_desired = np.asarray(w_desired, dtype=float)
     w_desired_rate = np.asarray(w_desired_rate, dtype=float)
     if w_desired.shape != (robot.controlled_dim,) or w_desired_rate.shape != w_desired.shape:
-        raise ValueError(f'w_d and w_d\' must have 3 + s = {robot.controlled_dim} entries, got '
+        raise ValueError(f"w_d and w_d' must have 3 + s = {robot.controlled_dim} entries, got "
                          f'{w_desired.shape} and {w_desired_rate.shape}')
     evaluation = evaluate_constraints(robot, q)
     A, B = constraint_matrices(robot, q, evaluation.jacobian)
@@ -132,7 +143,8 @@ def control_input(robot, q, w_desired, w_desired_rate, gains):
     error = tracking_error(robot, q[w_index], w_desired)
     reference_rate = w_desired_rate - gains.gain_vector(robot) * error
     terms = gradient_terms(robot, evaluation, A, B, gains.a, gains.b)
-    # B+ v = B^T (B B^T)^-1 v, and (B B^T)^-1 = adj / det (B has full row rank under conditions 1-4).
+    # B+ v = B^T (B B^T)^-1 v, and (B B^T)^-1 = adj / det (B has full row rank under conditions
+    # 1-4).
     gram_inverse = terms.adj_bbt / terms.det_bbt
     main_term = B.T @ (gram_inverse @ (A @ reference_rate))
     null_space_term = gains.alpha * (terms.eta - B.T @ (gram_inverse @ (B @ terms.eta)))

@@ -1,13 +1,14 @@
-"""``snake paper``: reproduce the paper's simulations (section VI), CSV and figures per case.
+"""
+``snake paper``: reproduce the paper's simulations (section VI), CSV and figures per case.
 
     snake paper --case case2 --out out/paper        # one case
     snake paper --case all --out out/paper          # cases 1-4 and case1_as_printed
 
 For each case it writes ``<case>.csv`` (header
 ``t,x_h,y_h,theta_h,phi_1,...,phi_{n-1},u_1,...,u_p,manipulability_a,manipulability_b,V``, one row
-every 0.1 s over 0-30 s), ``<case>_time_responses.png`` (as Figs. 5, 6, 8),
-``<case>_movement.png`` (as Fig. 7), and ``summary.csv`` / ``summary.md`` with the final, minimum and
-20-30 s mean normalized manipulability of A.
+every 0.1 s over 0-30 s), ``<case>_time_responses.png`` (as Figs. 5, 6, 8), ``<case>_movement.png``
+(as Fig. 7), and ``summary.csv`` / ``summary.md`` with the final, minimum and 20-30 s mean
+normalized manipulability of A.
 """
 import csv
 import os
@@ -18,7 +19,7 @@ PAPER_CASES = ('case1', 'case2', 'case3', 'case4', 'case1_as_printed')
 
 
 def csv_header(robot):
-    """The CSV header for ``robot``: q, then u, then the diagnostics."""
+    """Return the CSV header for ``robot``: q, then u, then the diagnostics."""
     return (['t', 'x_h', 'y_h', 'theta_h'] + [f'phi_{j}' for j in range(1, robot.links)]
             + [f'u_{k}' for k in range(1, robot.input_dim + 1)]
             + ['manipulability_a', 'manipulability_b', 'V'])
@@ -39,8 +40,11 @@ def write_csv(path, result):
 
 
 def summarize(name, result):
-    """Figures of merit of one run: manipulability of A (final, min, mean over 20-30 s),
-    head tracking error after 5 s."""
+    """
+    Figures of merit of one run.
+
+    Manipulability of A (final, min, mean over 20-30 s), head tracking error after 5 s.
+    """
     late = result.times >= 20.0 - 1e-9
     settled = result.times >= 5.0 - 1e-9
     return {
@@ -70,7 +74,7 @@ def run_case(name, out_dir, figures=True):
             os.path.join(out_dir, f'{scenario.name}_time_responses.png'), title, result.times,
             result.q[:, :3], result.q[:, 3:], result.manipulability_a, result.manipulability_b,
             result.u, head_reference=result.w_desired[:, :3],
-            input_labels=[f'u_{k} (phi_{j}\')' for k, j in enumerate(robot.active_joints, 1)])
+            input_labels=[f"u_{k} (phi_{j}')" for k, j in enumerate(robot.active_joints, 1)])
         plot_body_snapshots(
             os.path.join(out_dir, f'{scenario.name}_movement.png'), title, robot, result.times,
             result.q, snapshot_times=np.linspace(0.0, scenario.duration, 4))

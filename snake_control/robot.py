@@ -1,4 +1,5 @@
-"""Description of a wheeled snake robot, and the paper's conditions for redundancy controllability.
+"""
+Description of a wheeled snake robot, and the paper's conditions for redundancy controllability.
 
 Conventions (docs/conventions.md, section 1), all indices 1-based as in the paper:
 
@@ -12,8 +13,9 @@ A description is redundancy controllable (paper section IV) when
 
 - condition 1: the head link (link 1) is wheelless;
 - condition 2: the tail link (link n) is wheeled;
-- condition 3: if joint ``j`` is a shape-controllable point, link ``j + 1`` is wheelless (the reading of
-  the paper's "i-th link" that fits its 8-link robot: passive joint 2, wheelless link 3);
+- condition 3: if joint ``j`` is a shape-controllable point, link ``j + 1`` is wheelless (the
+  reading of the paper's "i-th link" that fits its 8-link robot: passive joint 2, wheelless link
+  3);
 - condition 4: the passive joints are exactly the shape-controllable points;
 - inequality (7): ``3 + s <= m < (n - 1) - s`` with ``m`` wheeled links and ``s`` passive joints.
 
@@ -22,10 +24,12 @@ Example::
     >>> robot = RobotDescription(links=7, half_link_length=0.0335, wheeled_links=(2, 4, 5, 6, 7))
     >>> robot.validate().active_joints
     (1, 2, 3, 4, 5, 6)
-    >>> RobotDescription(links=7, half_link_length=0.0335, wheeled_links=(1, 2, 4, 5, 6, 7)).validate()
+    >>> RobotDescription(links=7, half_link_length=0.0335,
+    ...                  wheeled_links=(1, 2, 4, 5, 6, 7)).validate()
     Traceback (most recent call last):
     ...
-    snake_control.errors.RedundancyConditionError: condition 1 violated: the head link (link 1) must be wheelless, but link 1 is in wheeled_links
+    snake_control.errors.RedundancyConditionError: condition 1 violated: the head link (link 1)
+    must be wheelless, but link 1 is in wheeled_links
 """
 from dataclasses import dataclass, field
 import math
@@ -37,7 +41,8 @@ from snake_control.errors import RedundancyConditionError, RobotDescriptionError
 
 @dataclass(frozen=True)
 class RobotDescription:
-    """An n-link wheeled snake: geometry, wheels and passive joints (1-based indices).
+    """
+    An n-link wheeled snake: geometry, wheels and passive joints (1-based indices).
 
     ``joint_names`` defaults to ``joint_1 .. joint_{n-1}``; ``shape_controllable_points`` defaults
     to ``passive_joints`` (condition 4 checks that they agree when both are given).
@@ -71,7 +76,7 @@ class RobotDescription:
     # -- derived sizes -----------------------------------------------------------------------
     @property
     def joints(self):
-        """Number of joints, ``n - 1``."""
+        """Return the number of joints, ``n - 1``."""
         return self.links - 1
 
     @property
@@ -86,7 +91,11 @@ class RobotDescription:
 
     @property
     def active_joints(self):
-        """Active joints (1-based, ascending): the inputs ``u`` are their velocities, in this order."""
+        """
+        Active joints (1-based, ascending).
+
+        The inputs ``u`` are their velocities, in this order.
+        """
         passive = set(self.passive_joints)
         return tuple(j for j in range(1, self.links) if j not in passive)
 
@@ -110,14 +119,16 @@ class RobotDescription:
 
     # -- validation --------------------------------------------------------------------------
     def validate(self):
-        """Check the fields, then conditions 1-4 and inequality (7); return ``self``.
+        """
+        Check the fields, then conditions 1-4 and inequality (7); return ``self``.
 
         Raises :class:`RobotDescriptionError` for a malformed field and
         :class:`RedundancyConditionError` (naming the condition and the link or joint) otherwise.
         """
         where = f' (in {self.source})' if self.source != '<inline>' else ''
         if not isinstance(self.links, int) or isinstance(self.links, bool) or self.links < 2:
-            raise RobotDescriptionError(f'links must be an integer >= 2, got {self.links!r}{where}')
+            raise RobotDescriptionError(
+                f'links must be an integer >= 2, got {self.links!r}{where}')
         if (not isinstance(self.half_link_length, (int, float))
                 or isinstance(self.half_link_length, bool)
                 or not math.isfinite(self.half_link_length) or self.half_link_length <= 0):
@@ -168,7 +179,8 @@ class RobotDescription:
         for value in values:
             if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
                 raise RobotDescriptionError(
-                    f'{field_name} must hold {what} numbers in {low}..{high}, got {value!r}{where}')
+                    f'{field_name} must hold {what} numbers in {low}..{high}, '
+                    f'got {value!r}{where}')
         if len(set(values)) != len(values):
             raise RobotDescriptionError(
                 f'{field_name} lists a {what} twice: {list(values)!r}{where}')
@@ -179,9 +191,14 @@ _FIELDS = ('name', 'links', 'half_link_length', 'wheeled_links', 'passive_joints
 
 
 def robot_from_dict(data, source='<inline>'):
-    """Build and validate a :class:`RobotDescription` from the mapping under a YAML's ``robot:`` key."""
+    """
+    Build and validate a :class:`RobotDescription`.
+
+    ``data`` is the mapping under a YAML's ``robot:`` key.
+    """
     if not isinstance(data, dict):
-        raise RobotDescriptionError(f'robot description must be a mapping, got {data!r} ({source})')
+        raise RobotDescriptionError(
+            f'robot description must be a mapping, got {data!r} ({source})')
     unknown = sorted(set(data) - set(_FIELDS))
     if unknown:
         raise RobotDescriptionError(

@@ -1,4 +1,5 @@
-"""Scenarios: a robot, an initial state, a desired trajectory, gains and run settings, from YAML.
+"""
+Scenarios: a robot, an initial state, a desired trajectory, gains and run settings, from YAML.
 
 ``config/scenarios/<name>.yaml``::
 
@@ -6,7 +7,7 @@
       name: case2
       description: ...                       # one line, used as the figure label
       robot: seven_link                      # config/robots/<robot>.yaml, or a path to a YAML
-      initial: {w: [...], theta: [...]}      # w = [x_h, y_h, theta_h, phi_p ...], theta = active phis
+      initial: {w: [...], theta: [...]}   # w = [x_h, y_h, theta_h, phi_p ...], theta = active phis
       trajectory: [...]                      # snake_control.trajectory components, one per w entry
       gains: {K: [...], alpha: 0.005, a: 5, b: 1}
       duration: 30.0                         # [s]
@@ -19,14 +20,13 @@ from dataclasses import dataclass
 import os
 
 import numpy as np
-
-from snake_control.kinematics import compose_state
-from snake_control.errors import GainError, ScenarioError, TrajectoryError
-from snake_control.law import ControlGains
 from snake_common.config import ConfigError, resolve_config
+from snake_common.yaml_values import number, numbers, read_yaml_section
+from snake_control.errors import GainError, ScenarioError, TrajectoryError
+from snake_control.kinematics import compose_state
+from snake_control.law import ControlGains
 from snake_control.robot import load_robot
 from snake_control.trajectory import trajectory_from_config
-from snake_common.yaml_values import number, numbers, read_yaml_section
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,11 @@ def parse_initial_state(robot, initial):
 
 
 def parse_gains(robot, config, where='gains'):
-    """:class:`ControlGains` from ``{K: [...], alpha: .., a: .., b: ..}``, checked against ``robot``."""
+    """
+    :class:`ControlGains` from ``{K: [...], alpha: .., a: .., b: ..}``.
+
+    Checked against ``robot``.
+    """
     if not isinstance(config, dict):
         raise ScenarioError(f'{where} must be a mapping, got {config!r}')
     unknown = sorted(set(config) - {'K', 'alpha', 'a', 'b'})

@@ -1,5 +1,7 @@
-"""Host side of the motor bus over the official ``dynamixel_sdk`` (PortHandler, PacketHandler 2.0,
-GroupSyncRead / GroupSyncWrite).  No rclpy.
+"""
+Host side of the motor bus over the official ``dynamixel_sdk``.
+
+It uses PortHandler, PacketHandler 2.0, GroupSyncRead / GroupSyncWrite.  No rclpy.
 
 Eight quirks of ``dynamixel_sdk`` 4.1 shape this module (numbered as in docs/driver.md, section
 "dynamixel_sdk quirks"); :class:`TunedPortHandler` overrides one PortHandler method for each of
@@ -12,11 +14,15 @@ import termios
 
 import dynamixel_sdk as sdk
 import serial
-
 from snake_driver import control_table as ct
 from snake_driver import units
-from snake_driver.errors import (BusIOError, MotorConfigError, MotorMissingError, MotorModelError,
-                                 PortUnavailable)
+from snake_driver.errors import (
+    BusIOError,
+    MotorConfigError,
+    MotorMissingError,
+    MotorModelError,
+    PortUnavailable,
+)
 from snake_driver.settings import SUPPORTED_BAUD_RATES
 
 _RESULT_NAMES = {
@@ -43,8 +49,11 @@ def status_error_name(error):
 
 
 class TunedPortHandler(sdk.PortHandler):
-    """``dynamixel_sdk.PortHandler`` with the workarounds of quirks 1 (blocking reads), 2 (status
-    timeout from ``latency_timer_ms``) and 7 (exclusive open), docs/driver.md."""
+    """
+    ``dynamixel_sdk.PortHandler`` with the workarounds of quirks 1 (blocking reads).
+
+    2 (status timeout from ``latency_timer_ms``) and 7 (exclusive open), docs/driver.md.
+    """
 
     def __init__(self, port_name, latency_timer_ms=16.0, read_block_s=0.001):
         super().__init__(port_name)
@@ -101,8 +110,8 @@ class DynamixelBus:
         #: Velocity Limit (44) per active joint [LSB], read during configure()
         self.velocity_limit_raw = {}
 
-    # -- port --------------------------------------------------------------------------------------
-    def open(self):
+    # -- port -------------------------------------------------------------------------------------
+    def open(self):  # noqa: A003 (the name of the interface it implements)
         port = TunedPortHandler(self.port_name, self.latency_timer_ms)
         port.baudrate = self.baud_rate
         try:
@@ -133,8 +142,11 @@ class DynamixelBus:
         return self.port is not None
 
     def _guard(self, function, *args):
-        """Run one SDK call; a pyserial/OS error becomes :class:`BusIOError` (quirk 4,
-        docs/driver.md)."""
+        """
+        Run one SDK call; a pyserial/OS error becomes :class:`BusIOError`.
+
+        Quirk 4, docs/driver.md.
+        """
         if self.port is None:
             raise BusIOError(f'serial port {self.port_name!r} is not open')
         try:
@@ -145,7 +157,7 @@ class DynamixelBus:
             self.port.is_using = False
             raise BusIOError(f'serial port {self.port_name!r} failed: {error}') from None
 
-    # -- single-motor transactions with retries ------------------------------------------------------
+    # -- single-motor transactions with retries ---------------------------------------------------
     def _joint_name(self, motor_id):
         for joint in self.table.joints:
             if joint.motor_id == motor_id:
@@ -166,8 +178,12 @@ class DynamixelBus:
             f'{self.retries} attempts): check its ID, baud rate, power and cable')
 
     def write(self, motor_id, register, value):
-        """Write one register (with retries on timeouts); raise :class:`MotorConfigError` on a
-        status error, naming the register, the value and the error."""
+        """
+        Write one register (with retries on timeouts).
+
+        Raise :class:`MotorConfigError` on a status error, naming the register, the value and the
+        error.
+        """
         if register.size == 1:
             call, raw = self.packet.write1ByteTxRx, value & 0xFF
         elif register.size == 2:
@@ -203,13 +219,18 @@ class DynamixelBus:
                         value -= 1 << bits
                 return value
             last = result if result != sdk.COMM_SUCCESS else status_error_name(error)
+        reason = last if isinstance(last, str) else result_name(last)
         raise MotorConfigError(f'reading {register.name} ({register.address}) of motor ID '
-                               f'{motor_id} failed: {last if isinstance(last, str) else result_name(last)}')
+                               f'{motor_id} failed: {reason}')
 
-    # -- start-up ------------------------------------------------------------------------------------
+    # -- start-up ---------------------------------------------------------------------------------
     def configure(self, watchdog_units):
-        """Ping and check every motor, put active ones in velocity mode with the bus watchdog armed
-        and torque on; passive ones torque off.  Returns ``{motor_id: model_number}``."""
+        """
+        Ping and check every motor.
+
+        Put active ones in velocity mode with the bus watchdog armed and torque on; passive ones
+        torque off.  Returns ``{motor_id: model_number}``.
+        """
         models = {}
         for joint in self.table.joints:
             model = self.ping(joint.motor_id)
@@ -254,7 +275,7 @@ class DynamixelBus:
         for motor_id in (self._active_ids if motor_ids is None else motor_ids):
             self.write(motor_id, ct.TORQUE_ENABLE, 1 if enabled else 0)
 
-    # -- the cycle -----------------------------------------------------------------------------------
+    # -- the cycle --------------------------------------------------------------------------------
     def read_state(self):
         """One Sync Read of Present Velocity (128) + Present Position (132) for all joints."""
         result = self._guard(self._sync_read.txPacket)
@@ -285,8 +306,11 @@ class DynamixelBus:
         return result
 
     def read_watchdogs(self):
-        """Sync Read of Bus Watchdog (98) of the active joints: ``{id: value}`` (255 = tripped), or
-        ``None`` if the read failed."""
+        """
+        Sync Read of Bus Watchdog (98) of the active joints.
+
+        ``{id: value}`` (255 = tripped), or ``None`` if the read failed.
+        """
         group = sdk.GroupSyncRead(self.port, self.packet, ct.BUS_WATCHDOG.address, 1)
         for motor_id in self._active_ids:
             group.addParam(motor_id)

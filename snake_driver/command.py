@@ -1,9 +1,11 @@
-"""From a joint-velocity command message to safe goal velocities (pure functions, no ROS).
+"""
+From a joint-velocity command message to safe goal velocities (pure functions, no ROS).
 
 Order of operations in the driver, each cycle:
 
 1. :func:`validate_command` - the message must name every active joint exactly once and nothing
-   else, with one finite velocity per name; otherwise it is rejected (the driver then commands zero).
+   else, with one finite velocity per name; otherwise it is rejected (the driver then commands
+   zero).
 2. :func:`stop_at_position_limits` - a joint at or beyond a position limit and commanded further
    out gets zero (motion back inside is allowed).
 3. :func:`scale_to_limits` - if any joint exceeds its velocity limit, the *whole* vector is scaled
@@ -15,13 +17,13 @@ Vectors are ordered as the active joints of the joint table (ascending joint num
 import math
 
 import numpy as np
-
 from snake_driver.errors import CommandRejected, SettingsError
 
 
 def validate_command(names, velocities, active_names, passive_names=(), positions=(),
                      efforts=()):
-    """Check a ``sensor_msgs/JointState``-shaped command; return velocities in ``active_names`` order.
+    """
+    Check a ``sensor_msgs/JointState``-shaped command; return velocities in ``active_names`` order.
 
     ``positions`` and ``efforts`` are ignored (the contract leaves them empty) but must be empty or
     as long as ``names``, as a JointState requires.  Raises :class:`CommandRejected`.
@@ -63,7 +65,8 @@ def validate_command(names, velocities, active_names, passive_names=(), position
 
 
 def stop_at_position_limits(velocities, positions, lower, upper):
-    """Zero each velocity that pushes a joint at/over a limit further out.
+    """
+    Zero each velocity that pushes a joint at/over a limit further out.
 
     Returns ``(velocities, held)`` where ``held`` is a boolean array of the stopped joints.
     """
@@ -75,7 +78,8 @@ def stop_at_position_limits(velocities, positions, lower, upper):
 
 
 def scale_to_limits(velocities, limits):
-    """Scale the whole vector so that ``|v_i| <= limit_i`` for all i; return ``(scaled, factor)``.
+    """
+    Scale the whole vector so that ``|v_i| <= limit_i`` for all i; return ``(scaled, factor)``.
 
     ``factor`` is 1.0 when no joint exceeds its limit, otherwise ``min_i limit_i / |v_i|`` (< 1).
     """

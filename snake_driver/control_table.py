@@ -1,4 +1,5 @@
-"""The part of the ROBOTIS X-series control table (Protocol 2.0) that the driver and the emulator use.
+"""
+The part of the ROBOTIS X-series control table (Protocol 2.0) that the driver and the emulator use.
 
 Addresses, sizes and access from the e-Manual (XM430-W350 page; the other X-series models listed in
 :data:`X_SERIES_MODELS` share this layout and these units).  ``EEPROM`` registers can only be
@@ -67,7 +68,8 @@ OPERATING_MODE_VELOCITY = 1
 BUS_WATCHDOG_UNIT_S = 0.020
 BUS_WATCHDOG_ERROR = 0xFF
 
-#: the one contiguous block read each cycle: Present Velocity (128..131) + Present Position (132..135)
+#: the one contiguous block read each cycle: Present Velocity (128..131) + Present Position
+#: (132..135)
 STATE_BLOCK_ADDRESS = PRESENT_VELOCITY.address
 STATE_BLOCK_SIZE = PRESENT_VELOCITY.size + PRESENT_POSITION.size
 
@@ -122,5 +124,5 @@ def watchdog_register_value(timeout_s):
     units = int(round(timeout_s / BUS_WATCHDOG_UNIT_S))
     if not 1 <= units <= 127:
         raise SettingsError(f'bus watchdog timeout {timeout_s!r} s is outside 0.02..2.54 s '
-                         f'(register 98 takes 1..127 units of 20 ms)')
+                            f'(register 98 takes 1..127 units of 20 ms)')
     return units

@@ -1,4 +1,5 @@
-"""The driver's cycle, watchdogs, e-stop and reconnection, without ROS (the node wires it up).
+"""
+The driver's cycle, watchdogs, e-stop and reconnection, without ROS (the node wires it up).
 
 One cycle (:meth:`DriverCore.cycle`), at ``cycle_rate``:
 
@@ -25,7 +26,6 @@ import time
 
 import dynamixel_sdk as sdk
 import numpy as np
-
 from snake_driver import control_table as ct
 from snake_driver import units
 from snake_driver.bus import DynamixelBus
@@ -44,9 +44,13 @@ class JointStateSample:
 
 
 class DriverCore:
-    """See the module docstring.  ``publish_state(sample)`` and ``log(level, message)`` are
-    callbacks (level: ``'info'``, ``'warn'``, ``'error'``); ``stamp()`` returns the stamp put on a
-    reading, taken just before its Sync Read is sent."""
+    """
+    See the module docstring.
+
+    ``publish_state(sample)`` and ``log(level, message)`` are callbacks (level: ``'info'``,
+    ``'warn'``, ``'error'``); ``stamp()`` returns the stamp put on a reading, taken just before its
+    Sync Read is sent.
+    """
 
     def __init__(self, joint_table, settings, *, clock=time.monotonic, stamp=None,
                  publish_state=None, log=None, bus_factory=DynamixelBus):
@@ -100,16 +104,19 @@ class DriverCore:
 
         # statistics
         self.cycles = 0
-        self.counts = dict(reads=0, reads_ok=0, timeouts=0, corrupt=0, other_errors=0,
-                           writes=0, write_errors=0, port_failures=0, reconnects=0)
+        self.counts = {'reads': 0, 'reads_ok': 0, 'timeouts': 0, 'corrupt': 0, 'other_errors': 0,
+                       'writes': 0, 'write_errors': 0, 'port_failures': 0, 'reconnects': 0}
         self._recent = deque(maxlen=max(10, int(settings.cycle_rate)))   # ~1 s of read outcomes
         self._cycle_times = deque(maxlen=max(10, int(settings.cycle_rate)))
         self._cycle_starts = deque(maxlen=max(10, int(settings.cycle_rate)))
 
-    # -- called from any thread --------------------------------------------------------------------
+    # -- called from any thread -------------------------------------------------------------------
     def submit_command(self, names, velocities, positions=(), efforts=(), now=None):
-        """A received joint-velocity command.  Returns ``None`` if accepted, else the rejection
-        reason (the driver then commands zero)."""
+        """
+        Return a received joint-velocity command.
+
+        Returns ``None`` if accepted, else the rejection reason (the driver then commands zero).
+        """
         now = self.clock() if now is None else now
         try:
             vector = validate_command(names, velocities, self._active_names, self._passive_names,
@@ -137,12 +144,16 @@ class DriverCore:
             self._estop_applied.clear()
 
     def wait_estop_applied(self, timeout):
-        """True once the bus thread has sent zero + torque off after :meth:`request_estop`."""
+        """Return True once the bus thread sent zero + torque off after :meth:`request_estop`."""
         return self._estop_applied.wait(timeout)
 
     def reset_estop(self):
-        """Release the e-stop; torque comes back at the next cycle, motion with the next command
-        received after the reset.  Returns a message."""
+        """
+        Release the e-stop.
+
+        Torque comes back at the next cycle, motion with the next command received after the reset.
+        Returns a message.
+        """
         with self._lock:
             if not self._estop_requested:
                 return 'e-stop was not engaged'
@@ -157,10 +168,13 @@ class DriverCore:
         with self._lock:
             return self._estop_requested
 
-    # -- the bus thread ------------------------------------------------------------------------------
+    # -- the bus thread ---------------------------------------------------------------------------
     def _log_error(self, message, now, key=None):
-        """Log an error when it changes (``key``, default the message), or every 5 s while it
-        persists (throttled)."""
+        """
+        Log an error when it changes.
+
+        ``key``, default the message), or every 5 s while it persists (throttled.
+        """
         self._last_error = message
         key = message if key is None else key
         last_key, last_time = self._last_logged_error
@@ -222,7 +236,7 @@ class DriverCore:
         self._log_error(f'serial port failure: {error}; reconnecting (commanding zero)', now)
 
     def cycle(self, now=None):
-        """Run one bus cycle (see the module docstring)."""
+        """Run one bus cycle, as the module docstring describes."""
         start = self.clock() if now is None else now
         self._cycle_starts.append(start)
         self.cycles += 1
@@ -290,13 +304,14 @@ class DriverCore:
             self.log('info', 'torque on again (e-stop released)')
 
     def _goal(self, now):
-        """The goal velocities [rad/s] for this cycle, and why."""
+        """Return the goal velocities [rad/s] for this cycle, and why."""
         zero = np.zeros(len(self._active))
         with self._lock:
             if self._estop_requested:
                 return zero, 'e-stop'
             command, command_time = self._command, self._command_time
-        if self._last_good_read is None or now - self._last_good_read > self.settings.state_timeout:
+        if (self._last_good_read is None
+                or now - self._last_good_read > self.settings.state_timeout):
             return zero, 'bus state stale'
         if command is None:
             return zero, 'no valid command'
@@ -374,7 +389,7 @@ class DriverCore:
                 self.log('error', f'shutdown: could not turn torque off: {error}')
         self._disconnect()
 
-    # -- diagnostics -------------------------------------------------------------------------------
+    # -- diagnostics ------------------------------------------------------------------------------
     def snapshot(self):
         """Plain data for diagnostics (read by the node's timer; values are copies)."""
         recent = list(self._recent)
@@ -383,18 +398,19 @@ class DriverCore:
         rate = ((len(starts) - 1) / (starts[-1] - starts[0])
                 if len(starts) > 1 and starts[-1] > starts[0] else 0.0)
         with self._lock:
-            rejected, last_rejection, accepted = self._rejected, self._last_rejection, self._accepted
+            rejected, last_rejection = self._rejected, self._last_rejection
+            accepted = self._accepted
             estop, estop_reason = self._estop_requested, self._estop_reason
-        return dict(
-            port=self.settings.port, connected=self.connected, estop=estop,
-            estop_reason=estop_reason, cycles=self.cycles,
-            cycle_rate_measured=rate, cycle_time_mean=float(np.mean(times)) if times else 0.0,
-            cycle_time_max=float(np.max(times)) if times else 0.0,
-            read_error_rate=(1.0 - sum(recent) / len(recent)) if recent else 0.0,
-            counts=dict(self.counts), goal_state=self.goal_state,
-            last_goal_raw=self.last_goal_raw, commands_accepted=accepted,
-            commands_rejected=rejected, last_rejection=last_rejection,
-            last_error=self._last_error, hardware_errors=dict(self.hardware_errors),
-            watchdog_trips=self.watchdog_trips, held_at_limit=self.held_at_limit,
-            scale_factor=self.scale_factor, velocity_limits=tuple(self._limits))
-
+        return {
+            'port': self.settings.port, 'connected': self.connected, 'estop': estop,
+            'estop_reason': estop_reason, 'cycles': self.cycles,
+            'cycle_rate_measured': rate,
+            'cycle_time_mean': float(np.mean(times)) if times else 0.0,
+            'cycle_time_max': float(np.max(times)) if times else 0.0,
+            'read_error_rate': (1.0 - sum(recent) / len(recent)) if recent else 0.0,
+            'counts': dict(self.counts), 'goal_state': self.goal_state,
+            'last_goal_raw': self.last_goal_raw, 'commands_accepted': accepted,
+            'commands_rejected': rejected, 'last_rejection': last_rejection,
+            'last_error': self._last_error, 'hardware_errors': dict(self.hardware_errors),
+            'watchdog_trips': self.watchdog_trips, 'held_at_limit': self.held_at_limit,
+            'scale_factor': self.scale_factor, 'velocity_limits': tuple(self._limits)}

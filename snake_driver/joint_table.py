@@ -1,4 +1,5 @@
-"""The driver's joint table: which motor drives which joint of a robot description (pure, no ROS).
+"""
+The driver's joint table: which motor drives which joint of a robot description (pure, no ROS).
 
 YAML layout (``config/driver/<robot>_joints.yaml``)::
 
@@ -15,8 +16,8 @@ YAML layout (``config/driver/<robot>_joints.yaml``)::
           position_limits: [-1.57, 1.57] # [rad] joint angle limits, lower < upper
 
 The table must name every joint of the robot exactly once, and a joint is ``passive`` exactly when
-the robot description lists it in ``passive_joints``.  Rows are kept in joint order (joint 1 first),
-whatever their order in the file.
+the robot description lists it in ``passive_joints``.  Rows are kept in joint order (joint 1
+first), whatever their order in the file.
 """
 from dataclasses import dataclass
 import math
@@ -38,7 +39,11 @@ _TABLE_FIELDS = ('robot', 'model_number', 'joints')
 
 @dataclass(frozen=True)
 class JointConfig:
-    """One joint: ``number`` is the 1-based joint index of the robot (joint j joins links j, j+1)."""
+    """
+    One joint: ``number`` is the 1-based joint index of the robot.
+
+    Joint j joins links j, j+1.
+    """
 
     name: str
     number: int
@@ -116,7 +121,8 @@ def joint_table_from_dict(data, robot, source='<inline>'):
             f'{where}')
     rows = data.get('joints')
     if not isinstance(rows, list) or not rows:
-        raise JointTableError(f'driver_joints.joints must be a non-empty list, got {rows!r}{where}')
+        raise JointTableError(
+            f'driver_joints.joints must be a non-empty list, got {rows!r}{where}')
 
     robot_names = tuple(robot.joint_names)
     passive_names = set(robot.passive_joint_names)
@@ -141,7 +147,8 @@ def joint_table_from_dict(data, robot, source='<inline>'):
         seen_names.add(name)
         motor_id = row['id']
         if isinstance(motor_id, bool) or not isinstance(motor_id, int) or not 0 <= motor_id <= 252:
-            raise JointTableError(f'{at}.id must be a Dynamixel ID 0..252, got {motor_id!r}{where}')
+            raise JointTableError(
+                f'{at}.id must be a Dynamixel ID 0..252, got {motor_id!r}{where}')
         if motor_id in seen_ids:
             raise JointTableError(f'{at}.id {motor_id} is already used by joint '
                                   f'{seen_ids[motor_id]!r}{where}')

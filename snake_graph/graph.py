@@ -1,4 +1,5 @@
-"""The closed-loop node graph on the simulated robot: start, watch, stop (no ``launch`` here).
+"""
+The closed-loop node graph on the simulated robot: start, watch, stop (no ``launch`` here).
 
 :class:`ExperimentGraph` starts each node as its own process with its own parameter YAML
 (written into the run folder, so a run can be repeated by hand):
@@ -28,15 +29,14 @@ import sys
 import threading
 import time
 
-import numpy as np
-import yaml
-
-from msg_schemas.contract import TOPICS, resolve_in_namespace
+from msg_schemas.contract import resolve_in_namespace, TOPICS
 from msg_schemas.planar import planar_pose, stamp_seconds
+import numpy as np
 from snake_common.config import config_path
 from snake_common.yaml_values import read_yaml_section
 from snake_graph.dds_profile import RESTART_PARTICIPANT_IDS, write_profile_with_participant_id
 from snake_graph.errors import GraphError
+import yaml
 
 #: process name -> python module with main()
 NODE_MODULES = {
@@ -67,16 +67,19 @@ ROBOT_PROCESSES = ('sim', 'driver', 'vision', 'controller')
 
 
 def check_namespace(namespace):
-    """``namespace`` as ROS 2 accepts it for ``__ns`` (absolute, tokens of letters, digits and
-    ``_`` not starting with a digit), normalised without a trailing ``/``; raises
-    :class:`GraphError` naming it otherwise.
+    """
+    Return ``namespace`` normalised without a trailing ``/``, if ROS 2 accepts it for ``__ns``.
+
+    ROS 2 accepts an absolute name of tokens of letters, digits and ``_`` not starting with a
+    digit; otherwise this raises :class:`GraphError` naming it.
 
     >>> check_namespace('/snake_b/'), check_namespace('/')
     ('/snake_b', '/')
     >>> check_namespace('snake b')
     Traceback (most recent call last):
     ...
-    snake_graph.errors.GraphError: namespace 'snake b' is not a ROS 2 namespace: it must start with / and its tokens must be letters, digits and _, not starting with a digit
+    snake_graph.errors.GraphError: namespace 'snake b' is not a ROS 2 namespace: it must start
+    with / and its tokens must be letters, digits and _, not starting with a digit
     """
     import re
     normal = '/' + namespace.strip('/') if namespace.startswith('/') else None
@@ -89,7 +92,8 @@ def check_namespace(namespace):
 
 
 def process_key(namespace, name):
-    """The graph's key of process ``name`` of the robot in ``namespace``.
+    """
+    Return the graph's key of process ``name`` of the robot in ``namespace``.
 
     >>> process_key('/', 'driver'), process_key('/snake_b', 'driver')
     ('driver', 'snake_b/driver')
@@ -98,7 +102,7 @@ def process_key(namespace, name):
 
 
 def ros_environment(domain_id=None):
-    """This process's environment with the ROS settings every process of the graph needs."""
+    """Return this process's environment with the ROS settings every process of the graph needs."""
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', config_path('fastdds_profile.xml'))
@@ -112,7 +116,10 @@ def ros_environment(domain_id=None):
 
 
 def params_file_values(name):
-    """The ``ros__parameters`` of process ``name``'s params file in config/ ({} if it has none).
+    """
+    Return the ``ros__parameters`` of process ``name``'s params file in config/.
+
+    {} if it has none.
 
     >>> params_file_values('driver')['cycle_rate']
     200.0
@@ -128,7 +135,8 @@ def params_file_values(name):
 
 
 def without_images(exclude_regex):
-    """The recorder's ``exclude_regex`` that also leaves out the raw images.
+    """
+    Return the recorder's ``exclude_regex`` that also leaves out the raw images.
 
     >>> import re
     >>> [bool(re.fullmatch(without_images('/rosout'), name)) for name in (
@@ -142,9 +150,12 @@ def without_images(exclude_regex):
 
 
 class GraphObserver:
-    """In-process rclpy node recording what the evaluation needs (own context, own thread), for
-    the robots in ``namespaces``.  Queries take a ``namespace`` (default: the first one);
-    ``diagnostics`` holds every status of the global ``/diagnostics`` by name."""
+    """
+    In-process rclpy node recording what the evaluation needs (own context, own thread).
+
+    For the robots in ``namespaces``.  Queries take a ``namespace`` (default: the first one);
+    ``diagnostics`` holds every status of the global ``/diagnostics`` by name.
+    """
 
     #: everything the report needs
     ALL_TOPICS = ('sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
@@ -247,7 +258,7 @@ class GraphObserver:
             return self.counts[self._namespace(namespace), key]
 
     def first_received_in(self, namespace=None):
-        """key -> receive time of the first message of the robot in ``namespace``."""
+        """Return key -> receive time of the first message of the robot in ``namespace``."""
         namespace = self._namespace(namespace)
         with self.lock:
             return {key: at for (space, key), at in self.first_received.items()
@@ -275,13 +286,15 @@ class GraphObserver:
 
 
 class ExperimentGraph:
-    """Processes of one closed-loop run (see the module docstring).
+    """
+    Processes of one closed-loop run (see the module docstring).
 
     ``experiment`` runs in ``namespace``; ``robots`` (a list of ``(namespace, experiment)``)
     replaces both for a run of several robots side by side, each in its own namespace, all
     recorded into the one bag.  ``experiment`` and ``port_link`` are the first robot's.
     ``node_overrides`` (process name -> parameters, e.g. ``{'sim': {'camera_rate': 30.0}}``)
-    are set on that process of every robot, on top of its params file."""
+    are set on that process of every robot, on top of its params file.
+    """
 
     def __init__(self, experiment, run_dir, record=True, record_images=False, domain_id=None,
                  controller_overrides=None, observed_topics=GraphObserver.ALL_TOPICS,
@@ -309,7 +322,8 @@ class ExperimentGraph:
                     'AMENT_PREFIX_PATH'):
             os.environ[key] = self.env[key]
         self.controller_overrides = dict(controller_overrides or {})
-        self.node_overrides = {name: dict(values) for name, values in (node_overrides or {}).items()}
+        self.node_overrides = {name: dict(values)
+                               for name, values in (node_overrides or {}).items()}
         unknown = sorted(set(self.node_overrides) - set(NODE_MODULES) - {'controller'})
         if unknown:
             raise GraphError(f'node_overrides: unknown process {unknown[0]!r} (known: '
@@ -337,9 +351,12 @@ class ExperimentGraph:
 
     # -- parameters ----------------------------------------------------------------------------
     def overrides(self, namespace=None):
-        """name -> what this run sets on top of the node's params file in config/ (only what the
-        simulated robot and the run folder need), for the robot in ``namespace`` (default the
-        first) and the recorder."""
+        """
+        Return name -> what this run sets on top of the node's params file in config/.
+
+        Only what the simulated robot and the run folder need, for the robot in ``namespace``
+        (default the first) and the recorder.
+        """
         namespace = self.namespaces[0] if namespace is None else namespace
         experiment, port_link = self.robots[namespace], self.port_links[namespace]
         overrides = {
@@ -361,10 +378,13 @@ class ExperimentGraph:
         return overrides
 
     def parameters(self, namespace=None):
-        """name -> parameter dict of each node of the robot in ``namespace`` (default the first)
-        and of the recorder (written as ROS params YAML): the node's params file in config/
-        (:data:`PARAMS_FILES`), or for the controller the experiment's controller section, with
-        :meth:`overrides` applied."""
+        """
+        Return name -> parameters of each node of the robot in ``namespace`` and of the recorder.
+
+        The robot in ``namespace`` is by default the first.  Written as ROS params YAML: the node's
+        params file in config/ (:data:`PARAMS_FILES`), or for the controller the experiment's
+        controller section, with :meth:`overrides` applied.
+        """
         namespace = self.namespaces[0] if namespace is None else namespace
         overrides = self.overrides(namespace)
         # Every controller parameter, checked before any process starts.
@@ -375,8 +395,12 @@ class ExperimentGraph:
         return parameters
 
     def write_params_file(self, key):
-        """Write process ``key``'s parameters to ``params/<key>.yaml`` in the run folder (``/`` of
-        a namespaced key as ``_``, so the run can be repeated by hand); returns its path."""
+        """
+        Write process ``key``'s parameters to ``params/<key>.yaml`` in the run folder.
+
+        ``/`` of a namespaced key is written as ``_``, so the run can be repeated by hand; returns
+        the file's path.
+        """
         namespace, name = self.split_key(key)
         values = self.parameters(namespace if name != 'recorder' else None)[name]
         path = os.path.join(self.run_dir, 'params', f'{key.replace("/", "_")}.yaml')
@@ -387,10 +411,13 @@ class ExperimentGraph:
 
     # -- processes -----------------------------------------------------------------------------
     def start_process(self, key):
-        """(Re)start one node process (``key`` as :func:`process_key` makes it) with its
-        parameter file, in its robot's namespace; output goes to logs/<key>.log.
+        """
+        (Re)start one node process with its parameter file, in its robot's namespace.
 
-        A restart gets a participant ID of its own (:mod:`snake_graph.dds_profile` says why)."""
+        ``key`` is as :func:`process_key` makes it; output goes to logs/<key>.log.
+
+        A restart gets a participant ID of its own (:mod:`snake_graph.dds_profile` says why).
+        """
         namespace, name = self.split_key(key)
         arguments = [sys.executable, '-m', NODE_MODULES[name], '--ros-args', '--params-file',
                      self.write_params_file(key)]
@@ -408,8 +435,11 @@ class ExperimentGraph:
         return self.processes[key]
 
     def _restart_profile(self, key):
-        """A Fast DDS profile for restarting ``key``: the graph's, with the next unused
-        participant ID."""
+        """
+        Return a Fast DDS profile for restarting ``key``.
+
+        The graph's, with the next unused participant ID.
+        """
         participant_id = RESTART_PARTICIPANT_IDS[self.restarts % len(RESTART_PARTICIPANT_IDS)]
         self.restarts += 1
         return write_profile_with_participant_id(
@@ -447,12 +477,13 @@ class ExperimentGraph:
             time.sleep(0.02)
 
     def start(self, timeout=60.0, on_stage=None):
-        """Start every process and wait until every robot's loop is closed (but not yet
-        activated).
+        """
+        Start every process and wait until every robot's loop is closed (but not yet activated).
 
         ``on_stage(what, reached)`` (optional) is called before waiting for each of
         :data:`START_STAGES` (``reached=False``) and once it is reached (``reached=True``); with
-        several robots ``what`` names the namespace."""
+        several robots ``what`` names the namespace.
+        """
         on_stage = on_stage or (lambda what, reached: None)
         self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics,
                                       self.namespaces)

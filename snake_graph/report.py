@@ -1,4 +1,5 @@
-"""Evaluation of a closed-loop run: aligned series, the summary figures of merit, the figures.
+"""
+Evaluation of a closed-loop run: aligned series, the summary figures of merit, the figures.
 
 Time ``t`` is measured from the controller's activation (the trajectory's t = 0).  The tracking
 error is that of the head as the simulator truly moved it (``/sim/true_head_pose``) against
@@ -10,7 +11,6 @@ import json
 import os
 
 import numpy as np
-
 from snake_control.cost import manipulabilities
 from snake_control.law import wrap_angle
 from snake_control.trajectory import trajectory_from_config
@@ -44,7 +44,7 @@ def build_series(experiment, observer_series, activated_at):
     if true.size == 0:
         raise ValueError('no true head pose was received after activation')
     t = true[:, 0] - activated_at
-    joint_rows = [row for row in observer_series['joint_states']]
+    joint_rows = list(observer_series['joint_states'])
     joint_t = np.array([row[0] for row in joint_rows]) - activated_at
     names = list(robot.joint_names)
     joint_values = np.array([[dict(zip(row[1], row[2]))[name] for name in names]
@@ -53,7 +53,7 @@ def build_series(experiment, observer_series, activated_at):
     trajectory = trajectory_from_config(experiment.trajectory_config)
     desired = np.array([trajectory.value(time)[:3] for time in t])
     measures = [manipulabilities(robot, np.r_[true[k, 1:4], joints[k]]) for k in range(t.size)]
-    measured = np.array([row for row in observer_series['measured_pose']]) if observer_series[
+    measured = np.array(list(observer_series['measured_pose'])) if observer_series[
         'measured_pose'] else np.zeros((0, 4))
     command_rows = [row for row in observer_series['commands'] if row[0] >= activated_at]
     active_names = list(robot.active_joint_names)
@@ -69,8 +69,11 @@ def build_series(experiment, observer_series, activated_at):
 
 
 def summarize(series, transient=5.0):
-    """Figures of merit after the transient (``t >= transient``); a run shorter than the transient
-    is summarised as a whole (``transient_s`` says from when)."""
+    """
+    Figures of merit after the transient (``t >= transient``).
+
+    A run shorter than the transient is summarised as a whole (``transient_s`` says from when).
+    """
     if series.t.size and not np.any(series.t >= transient):
         transient = float(series.t[0])
     settled = series.t >= transient
@@ -100,8 +103,8 @@ def summarize(series, transient=5.0):
 
 
 def write_figures(experiment, series, out_dir):
-    from snake_control.figures import plot_body_snapshots, plot_time_responses
     import matplotlib.pyplot as plt
+    from snake_control.figures import plot_body_snapshots, plot_time_responses
 
     title = f'{experiment.name} on the simulated robot - {experiment.description}'
     robot = experiment.robot

@@ -1,5 +1,8 @@
-"""The errors of snake_sim (the stand-ins for the hardware): every one derives from
-:class:`SimulationError`, itself a ``ValueError`` (what the simulator's callers caught before).
+"""
+The errors of snake_sim (the stand-ins for the hardware).
+
+Every one derives from :class:`SimulationError`, itself a ``ValueError`` (what the simulator's
+callers caught before).
 
     >>> issubclass(SceneConfigError, SimulationError) and issubclass(SceneConfigError, ValueError)
     True
@@ -11,8 +14,12 @@ class SimulationError(ValueError):
 
 
 class SimulationConfigError(SimulationError):
-    """A simulated robot that cannot be built as configured (plant state, joint table against
-    the experiment); the message names the field and the value."""
+    """
+    A simulated robot that cannot be built as configured.
+
+    The plant state, or the joint table against the experiment; the message names the field and
+    the value.
+    """
 
 
 class SceneConfigError(SimulationError):

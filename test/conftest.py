@@ -1,16 +1,17 @@
-"""Test-wide set-up: the ROS environment of this machine, and a random DDS domain per run.
+"""
+Test-wide set-up: the ROS environment of this machine, and a random DDS domain per run.
 
 Every ROS process the tests start (in-process rclpy or a child process) inherits
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (no traffic off loopback), the project's Fast DDS
-profile (``config/fastdds_profile.xml``: shared memory for images, UDP on loopback), ``AMENT_PREFIX_PATH``
-(the venv is the ament prefix) and a ``ROS_DOMAIN_ID`` drawn at random for this pytest run, so
-that concurrent runs never see each other.
+profile (``config/fastdds_profile.xml``: shared memory for images, UDP on loopback),
+``AMENT_PREFIX_PATH`` (the venv is the ament prefix) and a ``ROS_DOMAIN_ID`` drawn at random for
+this pytest run, so that concurrent runs never see each other.
 
-Property tests (``test/*/test_*_properties.py``, hypothesis) run under the profile ``ci``: derandomized
-(the same examples on every run, so a failure reproduces), a bounded number of examples (the whole
-property suite stays well under a minute on 2 cores), no per-example deadline (the machine is shared
-and noisy) and no example database (nothing written into the tree).  ``SNAKE_HYPOTHESIS_PROFILE=deep``
-runs ten times as many random examples, for a search by hand.
+Property tests (``test/*/test_*_properties.py``, hypothesis) run under the profile ``ci``:
+derandomized (the same examples on every run, so a failure reproduces), a bounded number of
+examples (the whole property suite stays well under a minute on 2 cores), no per-example deadline
+(the machine is shared and noisy) and no example database (nothing written into the tree).
+``SNAKE_HYPOTHESIS_PROFILE=deep`` runs ten times as many random examples, for a search by hand.
 """
 import os
 import random
@@ -51,7 +52,10 @@ def repo_root():
 
 @pytest.fixture(scope='module')
 def renderer():
-    """The rendered stereo rig of config/vision, for the vision and the simulated-camera tests
-    (:func:`test.snake_sim.cameras.support.default_renderer`)."""
+    """
+    Return the rendered stereo rig of config/vision, for the vision and the simulated-camera tests.
+
+    :func:`test.snake_sim.cameras.support.default_renderer`.
+    """
     from test.snake_sim.cameras.support import default_renderer
     return default_renderer()

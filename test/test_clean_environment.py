@@ -1,4 +1,5 @@
-"""The executables in the venv work when a user runs them directly, with nothing exported.
+"""
+The executables in the venv work when a user runs them directly, with nothing exported.
 
 The environment of these runs holds only PATH, HOME and the two ROS settings every process here
 must have (loopback discovery, this run's domain): no AMENT_PREFIX_PATH, no Fast DDS profile, no
@@ -9,11 +10,10 @@ the venv's own ament index when AMENT_PREFIX_PATH is unset.
 import os
 import subprocess
 import sys
-
-import pytest
-from mcap.reader import make_reader
-
 from test.snake_bag.support import write_system_bag
+
+from mcap.reader import make_reader
+import pytest
 
 VENV_BIN = os.path.dirname(sys.executable)
 
@@ -48,7 +48,7 @@ def test_the_environment_really_is_clean(clean_env):
 
 
 def test_snake_bag_rerun_writes_a_bag_with_message_definitions(clean_env, recorded_bag,
-                                                                tmp_path, repo_root):
+                                                               tmp_path, repo_root):
     out = tmp_path / 'what_if'
     run_clean(clean_env, tmp_path, 'snake', 'bag', 'rerun', str(recorded_bag), '--params',
               os.path.join(repo_root, 'config', 'controller.yaml'), '--out', str(out))

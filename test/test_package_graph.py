@@ -1,4 +1,5 @@
-"""The package graph: which package may import which, no cycle, and pure model modules.
+"""
+The package graph: which package may import which, no cycle, and pure model modules.
 
 The imports are read from the source (every ``import`` statement, also those inside functions,
 which is where the project puts its heavy imports), not by importing anything.  ``ALLOWED`` is
@@ -63,7 +64,7 @@ def module_imports(path, module):
 
 
 def project_modules(root, packages):
-    """{module name: file path} of every module of ``packages`` under ``root``."""
+    """Return {module name: file path} of every module of ``packages`` under ``root``."""
     modules = {}
     for package in packages:
         for directory, _, files in os.walk(os.path.join(root, package)):
@@ -79,7 +80,11 @@ def project_modules(root, packages):
 
 
 def import_graph(root, packages):
-    """{module: set of the project's modules it imports} and {module: other imported names}."""
+    """
+    Return two maps of the modules of ``packages``.
+
+    {module: set of the project's modules it imports} and {module: other imported names}.
+    """
     modules = project_modules(root, packages)
     internal, external = {}, {}
     for module, path in modules.items():
@@ -90,7 +95,7 @@ def import_graph(root, packages):
 
 
 def package_edges(internal):
-    """{(importing package, imported package): [an import that makes the edge]}."""
+    """Return {(importing package, imported package): [an import that makes the edge]}."""
     edges = {}
     for module, imported in internal.items():
         for name in imported:
@@ -101,7 +106,7 @@ def package_edges(internal):
 
 
 def find_cycle(edges):
-    """A list of packages forming a cycle in ``edges`` (pairs), or ``None``."""
+    """Return a list of packages forming a cycle in ``edges`` (pairs), or ``None``."""
     graph = {}
     for source, target in edges:
         graph.setdefault(source, set()).add(target)
@@ -128,7 +133,7 @@ def find_cycle(edges):
 
 
 def forbidden_edges(edges, allowed):
-    """The edges that ``allowed`` does not permit, each with the imports that make it."""
+    """Return the edges that ``allowed`` does not permit, each with the imports that make it."""
     return {edge: where for edge, where in edges.items()
             if edge[1] not in allowed.get(edge[0], set())}
 

@@ -1,4 +1,5 @@
-"""package.xml declares what the code imports, and the license files agree.
+"""
+package.xml declares what the code imports, and the license files agree.
 
 The imports are read from the source (test_package_graph's reader, every import statement); the
 message packages the topic contract names by type string count as imported too (they are loaded
@@ -8,12 +9,11 @@ dependency nothing uses.
 """
 import os
 import sys
+from test.test_package_graph import ALLOWED, import_graph, module_imports, REPO_ROOT
 import xml.etree.ElementTree as ElementTree
 
-import yaml
-
 from msg_schemas.contract import TOPICS
-from test.test_package_graph import ALLOWED, REPO_ROOT, import_graph, module_imports
+import yaml
 
 #: import name -> rosdep key (ROS packages are their own key)
 ROSDEP_KEYS = {
@@ -23,6 +23,7 @@ ROSDEP_KEYS = {
     'mcap_ros2': 'python3-mcap-ros2-support-pip', 'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis-pip',
     'dynamixel_sdk': 'dynamixel_sdk',
+    'ament_flake8': 'ament_flake8', 'ament_pep257': 'ament_pep257',
 }
 ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'std_msgs', 'std_srvs', 'sensor_msgs',
                 'geometry_msgs', 'diagnostic_msgs', 'visualization_msgs', 'rosgraph_msgs',
@@ -30,6 +31,10 @@ ROS_PACKAGES = {'rclpy', 'builtin_interfaces', 'std_msgs', 'std_srvs', 'sensor_m
 #: declared without an import of their own: what mcap needs for the compressions we write
 RUNTIME_ONLY = {'python3-lz4': 'lz4 chunk compression through mcap',
                 'python3-zstandard': 'zstd chunk compression through mcap'}
+#: test dependencies without an import of their own: the flake8 plugins ament_flake8 loads
+TEST_RUNTIME_ONLY = dict.fromkeys((
+    'python3-flake8-builtins', 'python3-flake8-comprehensions', 'python3-flake8-docstrings',
+    'python3-flake8-import-order', 'python3-flake8-quotes'), 'a flake8 plugin ament_flake8 loads')
 
 
 def third_party(names):
@@ -79,6 +84,7 @@ def test_every_declared_dependency_is_used():
     used = {key_of(module) for module in code_imports()} | set(RUNTIME_ONLY)
     assert sorted(declared('exec_depend') - used) == []
     used_by_tests = {key_of(module) for module in imports_of_the_tests()}
+    used_by_tests |= set(TEST_RUNTIME_ONLY)
     assert sorted(declared('test_depend') - used_by_tests) == []
 
 

@@ -1,4 +1,5 @@
-"""One emulated ROBOTIS X-series servo: its control table, access rules, motion and Bus Watchdog.
+"""
+One emulated ROBOTIS X-series servo: its control table, access rules, motion and Bus Watchdog.
 
 Registers are those of :mod:`snake_driver.control_table`, with their access rules:
 
@@ -80,14 +81,14 @@ class EmulatedServo:
 
     @property
     def target_lsb(self):
-        """The velocity the servo drives toward: Goal Velocity, or 0 when stopped."""
+        """Return the velocity the servo drives toward: Goal Velocity, or 0 when stopped."""
         if (not self.torque_enabled or self.watchdog_error
                 or self.get(ct.OPERATING_MODE) != ct.OPERATING_MODE_VELOCITY):
             return 0
         return self.get(ct.GOAL_VELOCITY)
 
     def step(self, dt):
-        """Advance the first-order velocity lag and integrate the potentiometer by ``dt`` seconds."""
+        """Advance the first-order velocity lag, integrate the potentiometer by ``dt`` seconds."""
         if dt <= 0:
             return
         limit = self.get(ct.VELOCITY_LIMIT)
@@ -103,7 +104,7 @@ class EmulatedServo:
         self.position_ticks += rad / units.RAD_PER_TICK
 
     def touch(self, now):
-        """An instruction packet for this servo arrived (feeds the bus watchdog)."""
+        """Return an instruction packet for this servo arrived (feeds the bus watchdog)."""
         self.last_packet_time = now
 
     def check_watchdog(self, now):
@@ -128,7 +129,7 @@ class EmulatedServo:
         if bits & self.get(ct.SHUTDOWN):
             self._put(ct.TORQUE_ENABLE, 0)
 
-    # -- protocol operations ------------------------------------------------------------------------
+    # -- protocol operations ----------------------------------------------------------------------
     def _refresh_present(self, now):
         noise = (self._rng.gauss(0.0, self.position_noise_ticks)
                  if self.position_noise_ticks > 0 else 0.0)
@@ -176,7 +177,8 @@ class EmulatedServo:
             elif register is ct.TORQUE_ENABLE and value == 1 and (
                     self.table[ct.HARDWARE_ERROR_STATUS.address] & self.get(ct.SHUTDOWN)):
                 return proto.ERR_RESULT_FAIL
-            elif register.minimum is not None and not register.minimum <= value <= register.maximum:
+            elif (register.minimum is not None
+                  and not register.minimum <= value <= register.maximum):
                 return proto.ERR_DATA_RANGE
         self.table[address:end] = data
         if ct.BUS_WATCHDOG in registers:

@@ -1,9 +1,8 @@
 """Synthetic bags for the snake_bag tests: exact CDR from rosbags' serializer (no rclpy)."""
-import numpy as np
-from rosbags.typesys import Stores, get_typestore
-
 from msg_schemas.definitions import message_definition, type_description_hash
 from msg_schemas.qos import qos_profile_dict
+import numpy as np
+from rosbags.typesys import get_typestore, Stores
 from snake_bag.bag_writer import BagWriter
 from snake_bag.writer_options import WriterOptions
 
@@ -45,7 +44,8 @@ def add_topic(writer, name, type_name, durability='volatile'):
 
 def write_sample_bag(folder, options=None, joint_topic='/js', pose_topic='/pose', count=200,
                      period_ns=5_000_000, seed=0):
-    """A bag with JointState every ~period (jittered) and a PoseStamped every 4th step.
+    """
+    Return a bag with JointState every ~period (jittered) and a PoseStamped every 4th step.
 
     Returns the list of (topic, log_time_ns, data) in log-time order.
     """
@@ -69,8 +69,10 @@ def write_sample_bag(folder, options=None, joint_topic='/js', pose_topic='/pose'
 
 
 def write_system_bag(folder, seconds=4.0, with_command=True):
-    """A bag of this system's contract topics from a closed-loop simulation of paper case 2
-    (7-link robot): head_pose and joint_states at 20 Hz, joint_velocity_command if asked.
+    """
+    Write a bag of this system's contract topics from a closed-loop simulation of paper case 2.
+
+    The 7-link robot: head_pose and joint_states at 20 Hz, joint_velocity_command if asked.
 
     Returns the SimulationResult.
     """
@@ -111,13 +113,16 @@ def write_system_bag(folder, seconds=4.0, with_command=True):
 
 
 def messages_of_complete_chunks(path):
-    """``(topic, data)`` of the messages in the complete chunks of a cut-off MCAP file (what
-    SIGKILL leaves: no summary, maybe a record cut in two), read with the mcap library's own
-    stream reader.  Reading stops at the cut, which the library reports as
-    :class:`mcap.exceptions.EndOfFile`; any other error (a corrupt chunk, a bad CRC) is raised."""
+    """
+    Return ``(topic, data)`` of the messages in the complete chunks of a cut-off MCAP file.
+
+    The file is what SIGKILL leaves (no summary, maybe a record cut in two), read with the mcap
+    library's own stream reader.  Reading stops at the cut, which the library reports as
+    :class:`mcap.exceptions.EndOfFile`; any other error (a corrupt chunk, a bad CRC) is raised.
+    """
     from mcap.exceptions import EndOfFile
     from mcap.records import Channel, Chunk, Message
-    from mcap.stream_reader import StreamReader, breakup_chunk
+    from mcap.stream_reader import breakup_chunk, StreamReader
     channels, messages = {}, []
     with open(path, 'rb') as handle:
         try:

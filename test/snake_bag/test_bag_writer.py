@@ -1,14 +1,23 @@
-"""Bags we write are read back identically by rosbags (AnyReader), mcap_ros2 and our reader;
-splits, the rosbag2 records, and the write errors."""
-from pathlib import Path
+"""
+Bags we write are read back identically by rosbags (AnyReader), mcap_ros2 and our reader.
 
-import pytest
+Splits, the rosbag2 records, and the write errors.
+"""
+import errno
+from pathlib import Path
+from test.snake_bag.support import (
+    add_topic,
+    joint_state_cdr,
+    messages_of_complete_chunks,
+    STORE,
+    T0,
+    write_sample_bag,
+)
+
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+import pytest
 from rosbags.highlevel import AnyReader
-
-from test.snake_bag.support import (STORE, T0, add_topic, joint_state_cdr,
-                                    messages_of_complete_chunks, write_sample_bag)
 from snake_bag import rosbag2_format as fmt
 from snake_bag.bag_writer import BagWriter
 from snake_bag.errors import BagExistsError, BagWriteError
@@ -128,7 +137,6 @@ def test_every_completed_chunk_is_in_the_file_before_close(tmp_path):
 
 
 # Tests added for mutation testing (mutation/equivalent.md lists the survivors left).
-import errno  # noqa: E402  (kept with the tests that use it)
 
 
 class _FailingFile:

@@ -1,20 +1,22 @@
-"""The player: same messages and order, none ahead of its own /clock (at --rate 1 and 2), topic
-filters and remapping, /clock for use_sim_time nodes; clear errors of every tool on bad files; the
-timeline (fake clock) and the remap syntax.  How closely it keeps the recorded intervals in wall
-time is a benchmark (bench/bench_player.py), not a test."""
+"""
+The player: same messages and order, none ahead of its own /clock (at --rate 1 and 2).
+
+Topic filters and remapping, /clock for use_sim_time nodes; clear errors of every tool on bad
+files; the timeline (fake clock) and the remap syntax.  How closely it keeps the recorded intervals
+in wall time is a benchmark (bench/bench_player.py), not a test.
+"""
 import signal
 import subprocess
 import sys
+from test.snake_bag.support import write_sample_bag
+from test.support import RosTestNode
 
+from msg_schemas.contract import TOPICS
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-
-from msg_schemas.contract import TOPICS
 from snake_bag.errors import PlaybackError
-from snake_bag.player import Timeline, parse_remaps
-from test.snake_bag.support import write_sample_bag
-from test.support import RosTestNode
+from snake_bag.player import parse_remaps, Timeline
 
 
 @pytest.fixture(scope='module')
@@ -26,7 +28,7 @@ def sample_bag(tmp_path_factory):
 
 @pytest.fixture
 def subscriber():
-    """The test's node (use_sim_time); its subscriptions fill only while it is spun."""
+    """Return the test's node (use_sim_time); its subscriptions fill only while it is spun."""
     with RosTestNode('player_test_subscriber',
                      parameter_overrides=[Parameter('use_sim_time', value=True)]) as ros:
         yield ros
@@ -58,10 +60,14 @@ def clock_times(raw_clock):
 
 
 def early_messages(received, clock, tolerance_ns):
-    """Messages sent before their time: a ``/clock`` message sent after message ``i`` (by the
-    player's own wall clock, the DDS source timestamps) carrying a bag time before message
-    ``i``'s log time.  ``received``: ``(sent, log_time)`` pairs; ``clock``: ``(sent, bag_time)``.
-    Lateness (a stall) cannot produce one; only publishing ahead of the timeline can."""
+    """
+    Messages sent before their time.
+
+    A ``/clock`` message sent after message ``i`` (by the player's own wall clock, the DDS source
+    timestamps) carrying a bag time before message ``i``'s log time.  ``received``: ``(sent,
+    log_time)`` pairs; ``clock``: ``(sent, bag_time)``. Lateness (a stall) cannot produce one; only
+    publishing ahead of the timeline can.
+    """
     early = []
     for sent, log_time in received:
         later_clock = [bag for clock_sent, bag in clock if clock_sent > sent]
@@ -73,9 +79,13 @@ def early_messages(received, clock, tolerance_ns):
 @pytest.mark.parametrize('rate', [1.0, 2.0])
 def test_same_messages_same_order_never_ahead_of_the_bag_clock(sample_bag, ros_env, subscriber,
                                                                rate):
-    """Bytes and order, and no message published before its recorded time on the player's
-    timeline (the /clock it publishes): a check a slow machine cannot fail.  How closely the
-    recorded intervals are kept (wall time) is a benchmark: bench/bench_player.py."""
+    """
+    Check bytes and order, and that no message is published before its recorded time.
+
+    The recorded time on the player's timeline (the /clock it publishes): a check a slow machine
+    cannot fail.  How closely the
+    recorded intervals are kept (wall time) is a benchmark: bench/bench_player.py.
+    """
     from geometry_msgs.msg import PoseStamped
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
@@ -234,10 +244,13 @@ def test_remap_syntax_errors_name_the_entry():
 
 
 def test_the_schedule_of_the_sample_bag_on_a_fake_clock(sample_bag):
-    """The times the player publishes at (``Timeline.wall_time_of``) and the /clock it publishes
-    (``bag_time_now``), on a fake clock: the recorded intervals over the rate, in log-time order,
-    the bag clock reading each message's log time at its wall time, and a pause shifting what
-    follows by its length."""
+    """
+    Check the times the player publishes at, and the /clock it publishes, on a fake clock.
+
+    They are ``Timeline.wall_time_of`` and ``bag_time_now``: the recorded intervals over the rate,
+    in log-time order, the bag clock reading each message's log time at its wall time, and a pause
+    shifting what follows by its length.
+    """
     from test.support import FakeClock
     _, written = sample_bag
     log_times = [log_time for _, log_time, _ in written]

@@ -1,18 +1,20 @@
-"""snake bag rerun: the recorded gains reproduce the recorded commands; the params file is read as
-the controller node reads it."""
+"""
+snake bag rerun: the recorded gains reproduce the recorded commands.
+
+The params file is read as the controller node reads it.
+"""
 import subprocess
 import sys
-
-import numpy as np
-import pytest
-import yaml
-
-from msg_schemas.contract import TOPICS
-from snake_bag.reader import BagReader
-from snake_bag.errors import RerunError
-from snake_bag.rerun import build_controller, rerun
 from test.snake_bag.support import STORE, write_system_bag
 from test.snake_control.support import controller_node_in_process
+
+from msg_schemas.contract import TOPICS
+import numpy as np
+import pytest
+from snake_bag.errors import RerunError
+from snake_bag.reader import BagReader
+from snake_bag.rerun import build_controller, rerun
+import yaml
 
 
 def snake_bag(ros_env, repo_root, *args):
@@ -26,7 +28,7 @@ def write_params(path, values):
 
 
 def test_rerun_with_the_recorded_gains_reproduces_the_recorded_commands(tmp_path, ros_env,
-                                                                         repo_root):
+                                                                        repo_root):
     folder = tmp_path / 'case2_run'
     result = write_system_bag(str(folder), seconds=3.0)
     with open(f'{repo_root}/config/scenarios/case2.yaml') as handle:
@@ -95,7 +97,7 @@ def test_the_old_name_robot_description_warns_and_gives_the_same_controller(tmp_
     assert (params, core.gains, core.joint_names) == (new_params, new_core.gains,
                                                       new_core.joint_names)
     assert params.robot_model.name == 'eight_link'
-    assert (f"snake bag rerun: warning: params {old}: robot_description is deprecated, use robot "
+    assert (f'snake bag rerun: warning: params {old}: robot_description is deprecated, use robot '
             "(the old name goes in the next release): using robot = 'eight_link'") in \
         capsys.readouterr().err
 

@@ -1,20 +1,23 @@
-"""controller_node as a separate process, through real DDS: activation, law output, input
-time-outs, live parameters; and built in-process: its declared parameters are ControllerParams'."""
+"""
+controller_node as a separate process, through real DDS.
+
+Activation, law output, input time-outs, live parameters; and built in-process: its declared
+parameters are ControllerParams'.
+"""
 import array
 import subprocess
 import sys
-
-import numpy as np
-import pytest
+from test.snake_control.support import controller_node_in_process
+from test.support import RosTestNode, start_process, stop_process
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import quaternion_yaw, stamp_seconds
-from snake_control.law import ControlGains, control_input
-from snake_control.robot import load_robot
+import numpy as np
+import pytest
 from snake_common.config import config_path, shipped_names
-from snake_control.controller_params import PARAMETERS, ControllerParams
-from test.snake_control.support import controller_node_in_process
-from test.support import RosTestNode, start_process, stop_process
+from snake_control.controller_params import ControllerParams, PARAMETERS
+from snake_control.law import control_input, ControlGains
+from snake_control.robot import load_robot
 
 Q = np.r_[0.02, -0.01, np.pi - 0.05, np.pi / np.array([90, 120, 110, 100, 80, 70])]
 TRAJECTORY = '[{type: constant, value: 0.0}, {type: constant, value: 0.0}, {type: constant, value: pi}]'
@@ -135,7 +138,7 @@ def test_the_declared_defaults_are_controller_params_defaults(robot_name):
         for spec in PARAMETERS:
             descriptor = node.describe_parameter(spec.name)
             assert (descriptor.description, descriptor.read_only) == (spec.description,
-                                                                       spec.read_only)
+                                                                      spec.read_only)
             if spec.kind == 'double' and spec.low is not None:
                 bounds = descriptor.floating_point_range[0]
                 assert (bounds.from_value, bounds.to_value) == (spec.low, spec.high), spec.name
@@ -169,7 +172,7 @@ def test_a_startup_value_out_of_range_stops_the_node_with_the_reason(ros_env):
     assert 'Traceback' not in output.stderr
 
 
-OLD_NAME_WARNING = ("robot_description is deprecated, use robot (the old name goes in the next "
+OLD_NAME_WARNING = ('robot_description is deprecated, use robot (the old name goes in the next '
                     "release): using robot = 'eight_link'")
 
 

@@ -1,15 +1,27 @@
-"""ControllerParams: the defaults per robot, config/controller.yaml, each bad value rejected with
-its field named, params files in the ROS format, docs/control.md's table."""
+"""
+ControllerParams.
+
+The defaults per robot, config/controller.yaml, each bad value rejected with its field named,
+params files in the ROS format, docs/control.md's table.
+"""
 import os
 
 import numpy as np
 import pytest
-
 from snake_common.config import config_path, shipped_names
-from snake_control.controller_params import (PARAMETERS, ControllerParams, load_params_file,
-                                             ros_parameters_of)
-from snake_control.errors import (ControllerParameterError, ControlError, GainError,
-                                  RobotDescriptionError, TrajectoryError)
+from snake_control.controller_params import (
+    ControllerParams,
+    load_params_file,
+    PARAMETERS,
+    ros_parameters_of,
+)
+from snake_control.errors import (
+    ControlError,
+    ControllerParameterError,
+    GainError,
+    RobotDescriptionError,
+    TrajectoryError,
+)
 from snake_control.robot import load_robot
 
 
@@ -111,7 +123,7 @@ def test_experiment_blocks_may_write_numbers_as_expressions_and_the_trajectory_a
     with pytest.raises(GainError, match=r"controller.K\[0\]: 'pie' is not a number"):
         ControllerParams.from_mapping({'K': ['pie', 2, 2]}, where='controller.',
                                       expressions=True)
-    with pytest.raises(GainError, match="K: must be a list"):
+    with pytest.raises(GainError, match='K: must be a list'):
         ControllerParams.from_mapping({'K': 'pi'})   # not without expressions
 
 
@@ -120,8 +132,8 @@ def test_a_trajectory_file_is_resolved_against_the_params_file(tmp_path):
         'scenario:\n  trajectory:\n    - {type: constant, value: 0.1}\n'
         '    - {type: constant, value: 0.2}\n    - {type: constant, value: 0.3}\n')
     params_file = tmp_path / 'params.yaml'
-    params_file.write_text("/**:\n  ros__parameters:\n    trajectory: ./my_path.yaml\n"
-                           "controller_node:\n  ros__parameters:\n    alpha: 0.002\n")
+    params_file.write_text('/**:\n  ros__parameters:\n    trajectory: ./my_path.yaml\n'
+                           'controller_node:\n  ros__parameters:\n    alpha: 0.002\n')
     params = load_params_file(str(params_file))
     assert params.desired_trajectory.value(0.0).tolist() == [0.1, 0.2, 0.3]
     assert params.alpha == 0.002
@@ -193,7 +205,7 @@ def test_a_trajectory_file_whose_scenario_is_not_a_mapping_is_a_trajectory_error
         ControllerParams.from_mapping({}).with_changes({'trajectory': str(path)})
 
 
-OLD_NAME_WARNING = ("robot_description is deprecated, use robot (the old name goes in the next "
+OLD_NAME_WARNING = ('robot_description is deprecated, use robot (the old name goes in the next '
                     "release): using robot = 'eight_link'")
 
 

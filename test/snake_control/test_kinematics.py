@@ -1,12 +1,18 @@
 """Kinematics: no side slip along null(J), analytic dJ/dq, the singular sets, B's row rank."""
+from test.snake_control.support import all_test_robots, paper_robots
+
 import numpy as np
 import pytest
 from scipy.linalg import null_space
-
-from snake_control.kinematics import (compose_state, constraint_jacobian,
-                                      constraint_jacobian_derivatives, constraint_matrices,
-                                      forward_kinematics, plant_rate, split_state)
-from test.snake_control.support import all_test_robots, paper_robots
+from snake_control.kinematics import (
+    compose_state,
+    constraint_jacobian,
+    constraint_jacobian_derivatives,
+    constraint_matrices,
+    forward_kinematics,
+    plant_rate,
+    split_state,
+)
 
 ROBOTS = all_test_robots()
 
@@ -26,7 +32,7 @@ def test_wheels_do_not_slip_sideways_for_motions_in_the_null_space_of_J(robot):
     rng = np.random.default_rng(robot.links)
     for _ in range(10):
         q = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-np.pi, np.pi), rng.uniform(-1.2, 1.2,
-                                                                                  robot.links - 1)]
+                                                                                 robot.links - 1)]
         basis = null_space(constraint_jacobian(robot, q))
         q_rate = basis @ rng.normal(size=basis.shape[1])
         lateral, velocity = wheel_lateral_velocity(robot, q, q_rate)

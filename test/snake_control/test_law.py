@@ -1,13 +1,13 @@
 """Control law (8): null-space projection, main objective, wrapped errors, gains."""
+from test.snake_control.support import all_test_robots, paper_robots
+
 import numpy as np
 import pytest
-
-from snake_control.kinematics import constraint_matrices, plant_rate, split_state
 from snake_control.errors import GainError
-from snake_control.law import ControlGains, control_input, wrap_angle
+from snake_control.kinematics import constraint_matrices, plant_rate, split_state
+from snake_control.law import control_input, ControlGains, wrap_angle
 from snake_control.simulation import simulate
 from snake_control.trajectory import trajectory_from_config
-from test.snake_control.support import all_test_robots, paper_robots
 
 
 @pytest.mark.parametrize('robot', all_test_robots(), ids=lambda robot: robot.name)
@@ -59,9 +59,9 @@ def test_angle_errors_are_wrapped():
 
 
 @pytest.mark.parametrize('gains, field', [
-    (dict(K=[3, -1, 3]), 'K[1]'), (dict(K=[3, float('nan'), 3]), 'K[1]'),
-    (dict(K=[3, 3, 3], alpha=-0.1), 'alpha'), (dict(K=[3], a=0), 'a'),
-    (dict(K=[3], b=float('inf')), 'b'),
+    ({'K': [3, -1, 3]}, 'K[1]'), ({'K': [3, float('nan'), 3]}, 'K[1]'),
+    ({'K': [3, 3, 3], 'alpha': -0.1}, 'alpha'), ({'K': [3], 'a': 0}, 'a'),
+    ({'K': [3], 'b': float('inf')}, 'b'),
 ])
 def test_bad_gains_are_rejected_naming_the_gain(gains, field):
     with pytest.raises(GainError, match=field.replace('[', r'\[').replace(']', r'\]')):

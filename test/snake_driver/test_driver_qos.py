@@ -1,13 +1,16 @@
-"""The driver's command subscription reads its QoS from the contract (reliable: commands are not
-a sensor stream); a best-effort commanding publisher never matches it and is named, with both
-profiles, in the driver's diagnostics and log.  The driver is built in-process without its bus
-thread: only the ROS side is under test."""
+"""
+The driver's command subscription reads its QoS from the contract.
+
+It is reliable (commands are not a sensor stream); a best-effort commanding publisher never matches
+it and is named, with both profiles, in the driver's diagnostics and log.  The driver is built
+in-process without its bus thread: only the ROS side is under test.
+"""
+from test.support import RosTestNode, watch_diagnostics
+
 from diagnostic_msgs.msg import DiagnosticStatus
+from msg_schemas.contract import TOPICS
 from rclpy.parameter import Parameter
 from rclpy.qos import ReliabilityPolicy
-
-from msg_schemas.contract import TOPICS
-from test.support import RosTestNode, watch_diagnostics
 
 
 def test_a_best_effort_command_publisher_is_reported_with_both_profiles():

@@ -1,20 +1,36 @@
-"""Properties of the Protocol 2.0 packets (snake_driver.protocol): encode/parse round trips in
-any chunking, byte stuffing, and the CRC against the e-Manual's bitwise definition written here.
 """
-from hypothesis import assume, given, strategies as st
-import pytest
+Properties of the Protocol 2.0 packets (snake_driver.protocol).
 
+Encode/parse round trips in any chunking, byte stuffing, and the CRC against the e-Manual's bitwise
+definition written here.
+"""
+from hypothesis import assume, given
+from hypothesis import strategies as st
+import pytest
 from snake_driver.errors import ProtocolError
-from snake_driver.protocol import (HEADER, INST_STATUS, INST_SYNC_WRITE, PacketParser, crc16,
-                                   decode_sync_write, encode_packet, encode_status, stuff,
-                                   unstuff)
+from snake_driver.protocol import (
+    crc16,
+    decode_sync_write,
+    encode_packet,
+    encode_status,
+    HEADER,
+    INST_STATUS,
+    INST_SYNC_WRITE,
+    PacketParser,
+    stuff,
+    unstuff,
+)
 
 HEADER_PREFIX = b'\xff\xff\xfd'
 
 
 def bitwise_crc16(data):
-    """CRC-16 of the e-Manual: polynomial 0x8005 (x^16 + x^15 + x^2 + 1), initial 0, each byte
-    MSB first, no reflection, no final XOR; one bit at a time, no table."""
+    """
+    CRC-16 of the e-Manual.
+
+    Polynomial 0x8005 (x^16 + x^15 + x^2 + 1), initial 0, each byte MSB first, no reflection, no
+    final XOR; one bit at a time, no table.
+    """
     crc = 0
     for byte in data:
         for bit in range(7, -1, -1):
@@ -104,7 +120,7 @@ def test_a_corrupted_packet_is_dropped_and_the_next_one_is_found(device_id, inst
 @given(st.integers(0, 0xFFFF), st.integers(1, 8), st.data())
 def test_sync_write_params_round_trip(address, length, data):
     records = data.draw(st.lists(st.tuples(st.integers(0, 252), st.binary(min_size=length,
-                                                                            max_size=length)),
+                                                                          max_size=length)),
                                  min_size=1, max_size=10), 'records')
     params = address.to_bytes(2, 'little') + length.to_bytes(2, 'little') + b''.join(
         bytes([device]) + block for device, block in records)

@@ -1,4 +1,5 @@
-"""Two simulated robots side by side in one domain, each in its own namespace, one bag.
+"""
+Two simulated robots side by side in one domain, each in its own namespace, one bag.
 
 The first tests need no ROS: names, parameters and refusals.  The graph test runs experiment
 case 2 (7-link) in ``/snake_a`` and case 4 (8-link, other joints, other trajectory) in
@@ -12,14 +13,13 @@ import os
 from pathlib import Path
 import time
 
+from msg_schemas.contract import contract_topic, TOPICS
 import pytest
-import yaml
-
-from msg_schemas.contract import TOPICS, contract_topic
 from snake_graph.errors import GraphError
-from snake_graph.graph import ExperimentGraph, check_namespace, process_key
+from snake_graph.graph import check_namespace, ExperimentGraph, process_key
 from snake_graph.report import build_series, summarize
 from snake_sim.experiment import load_experiment
+import yaml
 
 RUN_SECONDS = 12.0
 #: Two robots at the demo's rates (1 kHz physics, 60 Hz cameras, 200 Hz bus cycle each) need
@@ -79,7 +79,7 @@ def test_node_overrides_reach_every_robot_and_an_unknown_process_is_refused(tmp_
 
 @pytest.mark.parametrize('namespace', ['snake_a', '/snake a', '/2nd', '/a//b/', '/snake-b'])
 def test_a_namespace_ros_would_refuse_is_refused_naming_it(namespace):
-    with pytest.raises(GraphError, match=f"namespace {namespace!r} is not a ROS 2 namespace"):
+    with pytest.raises(GraphError, match=f'namespace {namespace!r} is not a ROS 2 namespace'):
         check_namespace(namespace)
 
 
