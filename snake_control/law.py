@@ -51,8 +51,9 @@ def wrap_angle(angle):
     """
     angle = np.asarray(angle, dtype=float)
     wrapped = angle - 2.0 * np.pi * np.ceil((angle - np.pi) / (2.0 * np.pi))
-    wrapped = np.where(wrapped > np.pi, wrapped - 2.0 * np.pi, wrapped)
-    return np.where(wrapped <= -np.pi, wrapped + 2.0 * np.pi, wrapped)
+    # Arithmetic, not np.where: a scalar stays a numpy scalar, as before the correction.
+    wrapped = wrapped - 2.0 * np.pi * (wrapped > np.pi)
+    return wrapped + 2.0 * np.pi * (wrapped <= -np.pi)
 
 
 @dataclass(frozen=True)
