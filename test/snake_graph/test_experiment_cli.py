@@ -78,6 +78,7 @@ def test_sigint_mid_run_stops_every_node_keeps_the_run_folder_and_exits_130(tmp_
     run_dir = tmp_path / 'run'
     process = snake_experiment(run_dir, '--duration', '120')
     reader = OutputReader(process.stdout)
+    nodes = []
     try:
         wait_for(lambda: any(line.lstrip().startswith('t = ') for line in reader.lines), 180.0,
                  what='the run to start')
@@ -89,6 +90,11 @@ def test_sigint_mid_run_stops_every_node_keeps_the_run_folder_and_exits_130(tmp_
         if process.poll() is None:
             process.kill()
             process.wait()
+            # Killed, the command cannot stop its nodes: end them here, or they run on (and
+            # load the machine) after the test.
+            for pid in nodes:
+                if alive(pid):
+                    os.kill(pid, signal.SIGKILL)
     errors = process.stderr.read()
     reader.join()
     assert 'interrupted' in errors and str(run_dir) in errors
