@@ -48,7 +48,7 @@ class AccuracyReport:
         return float(np.max(self.attitude_errors))
 
     def lines(self, prefix='vision_accuracy'):
-        """``name: value unit`` lines (the benchmark's error report)."""
+        """Return the benchmark's error report, as ``name: value unit`` lines."""
         return [f'{prefix}_poses: {self.poses} count',
                 f'{prefix}_failures: {len(self.failures)} count',
                 f'{prefix}_position_rms: {self.rms_position() * 1e3:.4f} mm',
@@ -89,8 +89,11 @@ def common_view(renderer, height, margin):
 
 
 def pose_grid(region, nx, ny, ntheta):
-    """``(x_h, y_h, theta_h)`` on an ``nx x ny`` grid over ``region`` (as :func:`common_view`
-    gives it), ``ntheta`` headings each."""
+    """
+    Return poses ``(x_h, y_h, theta_h)`` on an ``nx x ny`` grid over ``region``.
+
+    ``region`` as :func:`common_view` gives it; ``ntheta`` headings each.
+    """
     x_min, x_max, y_min, y_max = region
     return [(x, y, theta) for x in np.linspace(x_min, x_max, nx)
             for y in np.linspace(y_min, y_max, ny)
@@ -99,9 +102,9 @@ def pose_grid(region, nx, ny, ntheta):
 
 def through_encoding(bgr, encoding='bgr8', jpeg_quality=95):
     """
-    The :class:`FrameImage` the vision node makes of the bgr8 array ``bgr`` sent in ``encoding``.
+    Return the :class:`FrameImage` the vision node makes of bgr8 ``bgr`` sent in ``encoding``.
 
-    Module docstring.
+    See the module docstring.
     """
     if encoding in ('jpeg', 'png'):
         image_format, data = compress_bgr(bgr, encoding, jpeg_quality)

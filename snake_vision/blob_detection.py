@@ -3,7 +3,8 @@ Marker blobs in one image.
 
 Threshold (HSV bounds or brightness), filter by area and roundness, sub-pixel centroid.
 
-Pixel convention: the centre of pixel ``(0, 0)`` is ``(u, v) = (0.0, 0.0)`` (``u`` column, ``v`` row).
+Pixel convention: the centre of pixel ``(0, 0)`` is ``(u, v) = (0.0, 0.0)`` (``u`` column, ``v``
+row).
 
 Centroids are image moments of a grey-level weight, not of the binary mask, so that the
 anti-aliased rim of a disc counts in proportion to its coverage:
@@ -141,9 +142,12 @@ def brightness_mask(frame, threshold, window=None):
 
 
 def find_blobs(frame, mask, colour, limits, offset=(0, 0)):
-    """Blobs of ``mask`` (uint8, 255 = candidate pixel) that pass ``limits`` (a
-    :class:`~snake_vision.marker_config.BlobLimits`); ``offset`` = the mask's top-left pixel in
-    ``frame``.  Returns a list of :class:`Blob` in full-image coordinates."""
+    """
+    Return the blobs of ``mask`` (uint8, 255 = candidate pixel) that pass ``limits``.
+
+    ``limits``: a :class:`~snake_vision.marker_config.BlobLimits`; ``offset`` = the mask's
+    top-left pixel in ``frame``.  Returns a list of :class:`Blob` in full-image coordinates.
+    """
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     blobs = []
     ox, oy = offset

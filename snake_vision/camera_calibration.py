@@ -61,9 +61,9 @@ class FloorTargets:
 
     def find(self, image, predicted, max_association_px, name):
         """
-        ``(indices into points, pixels (M, 2))`` of the discs seen in ``image``; ``predicted``.
+        Return ``(indices into points, pixels (M, 2))`` of the discs seen in ``image``.
 
-        The points' prior projections (N, 2).
+        ``predicted``: the points' prior projections (N, 2).
         """
         detected = detect_targets(image, self)
         match = associate(predicted, detected, max_association_px)
@@ -138,7 +138,7 @@ class FloorCheckerboard:
 
     def find(self, image, predicted, max_association_px, name):
         """
-        ``(indices into points, pixels (N, 2))`` of the inner corners in ``image``.
+        Return ``(indices into points, pixels (N, 2))`` of the inner corners in ``image``.
 
         The order (OpenCV's or reversed) is the one closer to ``predicted``, the prior projections.
         """
@@ -390,7 +390,8 @@ def run(args):
         print(f'calibrate-cameras: {error}', file=sys.stderr)
         return 2
     comment = (f'Calibrated by `snake calibrate-cameras` from {args.left}, {args.right} with '
-               f'{args.targets}\nRMS reprojection error {report["rms_reprojection_error_px"]:.3f} px '
+               f'{args.targets}\nRMS reprojection error '
+               f'{report["rms_reprojection_error_px"]:.3f} px '
                f'({report["left_targets"]} left, {report["right_targets"]} right targets)')
     write_extrinsics(args.out, extrinsics, comment)
     info_dir = args.camera_info_dir or os.path.dirname(os.path.abspath(args.out))

@@ -1,5 +1,7 @@
-"""The standard camera_info YAML (ROS ``camera_calibration`` / ``camera_calibration_parsers``)
-and the fields of a ``sensor_msgs/CameraInfo`` it holds.
+"""
+The standard camera_info YAML and the fields of a ``sensor_msgs/CameraInfo`` it holds.
+
+The YAML of ROS ``camera_calibration`` / ``camera_calibration_parsers``.
 
 One file per camera (a stereo pair is two files, ``left.yaml`` and ``right.yaml``), laid out as
 ``camera_calibration`` writes it::
@@ -33,7 +35,7 @@ defaults of ``camera_calibration_parsers`` (plumb_bob, zeros, identity).
     Traceback (most recent call last):
     ...
     snake_vision.errors.CameraConfigError: projection_matrix must have rows: 3, cols: 4, got rows: 4, cols: 3
-"""
+"""  # noqa: E501 (an example's output)
 from dataclasses import dataclass
 import math
 import os
@@ -251,15 +253,17 @@ def write_camera_info_yaml(path, fields):
 
 
 def rectified_pair_fields(intrinsics, left_name='left', right_name='right'):
-    """``(left, right)`` :class:`CameraInfoFields` of a rectified pair given by
-    :class:`~snake_vision.camera_model.StereoIntrinsics`: ``D = 0``, ``R = I``, ``K`` the
-    rectified intrinsics, ``P`` as its ``projection_matrices``.
+    """
+    Return ``(left, right)`` :class:`CameraInfoFields` of a rectified pair.
+
+    The pair given by :class:`~snake_vision.camera_model.StereoIntrinsics`: ``D = 0``, ``R = I``,
+    ``K`` the rectified intrinsics, ``P`` as its ``projection_matrices``.
 
     >>> from snake_vision.camera_model import StereoIntrinsics
     >>> left, right = rectified_pair_fields(StereoIntrinsics(640, 480, 500.0, 500.0, 319.5, 239.5, 0.3))
     >>> right.p[3], left.rectified
     (-150.0, True)
-    """
+    """  # noqa: E501 (an example's line)
     k = tuple(float(v) for v in intrinsics.camera_matrix.reshape(-1))
     p_left, p_right = intrinsics.projection_matrices()
     return tuple(CameraInfoFields(intrinsics.width, intrinsics.height, k, (0.0,) * 5, 'plumb_bob',

@@ -9,7 +9,8 @@ Conventions:
 - Rectified stereo pair (the ``P`` matrices of ``sensor_msgs/CameraInfo``): both cameras share the
   intrinsics ``fx, fy, cx, cy`` and the rotation; the right camera sits ``baseline`` metres along
   the left camera's +x axis, so ``P_left = K [I | 0]`` and ``P_right = K [I | (-baseline, 0, 0)]``,
-  i.e. ``P_right[0, 3] = -fx * baseline``.  Both ``P`` map points of the LEFT camera frame to pixels.
+  i.e. ``P_right[0, 3] = -fx * baseline``.  Both ``P`` map points of the LEFT camera frame to
+  pixels.
 - A camera pose in ``world`` is ``(R_wc, t_wc)``: the columns of ``R_wc`` are the camera's x, y, z
   axes expressed in ``world``, ``t_wc`` is its optical centre in ``world`` [m].  A world point maps
   to the camera frame as ``X_c = R_wc^T (X_w - t_wc)``.
@@ -90,13 +91,16 @@ class CameraPose:
         rotation = np.asarray(self.rotation, dtype=float)
         translation = np.asarray(self.translation, dtype=float).reshape(-1)
         if rotation.shape != (3, 3) or not np.all(np.isfinite(rotation)):
-            raise CameraConfigError(f'rotation_matrix must be a finite 3x3 matrix, got {self.rotation!r}')
+            raise CameraConfigError(
+                f'rotation_matrix must be a finite 3x3 matrix, got {self.rotation!r}')
         if (not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6)
                 or np.linalg.det(rotation) < 0):
             raise CameraConfigError(
-                f'rotation_matrix must be a rotation (orthonormal, det +1), got {rotation.tolist()}')
+                f'rotation_matrix must be a rotation (orthonormal, det +1), '
+                f'got {rotation.tolist()}')
         if translation.shape != (3,) or not np.all(np.isfinite(translation)):
-            raise CameraConfigError(f'translation must be 3 finite numbers [m], got {self.translation!r}')
+            raise CameraConfigError(
+                f'translation must be 3 finite numbers [m], got {self.translation!r}')
         object.__setattr__(self, 'rotation', rotation)
         object.__setattr__(self, 'translation', translation)
 
@@ -129,8 +133,12 @@ class StereoExtrinsics:
     frame_id: str = 'world'
 
     def consistency_error(self, baseline):
-        """``(position error [m], rotation error [rad])`` of ``right`` against ``left`` shifted by
-        ``baseline`` along its x axis: both ~0 for a rectified pair consistent with the P matrices."""
+        """
+        Return ``(position error [m], rotation error [rad])`` of ``right`` against ``left``.
+
+        ``left`` is shifted by ``baseline`` along its x axis: both ~0 for a rectified pair
+        consistent with the P matrices.
+        """
         expected = self.left.shifted_along_x(baseline)
         position_error = float(np.linalg.norm(expected.translation - self.right.translation))
         relative = self.left.rotation.T @ self.right.rotation
@@ -169,8 +177,8 @@ def intrinsics_from_dict(data, source='<inline>'):
     """
     Build :class:`StereoIntrinsics` from the ``stereo_camera:`` mapping.
 
-    Either ``fx`` (and optionally ``fy``, default ``fx``) or ``horizontal_fov_deg`` (square pixels);
-    ``cx``/``cy`` default to the image centre ``(width - 1) / 2``, ``(height - 1) / 2``.
+    Either ``fx`` (and optionally ``fy``, default ``fx``) or ``horizontal_fov_deg`` (square
+    pixels); ``cx``/``cy`` default to the image centre ``(width - 1) / 2``, ``(height - 1) / 2``.
     """
     try:
         width, height = data['width'], data['height']
@@ -273,7 +281,8 @@ def _pose_from_dict(data, which, source):
 def extrinsics_from_dict(data, source='<inline>'):
     frame_id = data.get('frame_id', 'world')
     if frame_id != 'world':
-        raise CameraConfigError(f'extrinsics.frame_id must be "world", got {frame_id!r} (in {source})')
+        raise CameraConfigError(
+            f'extrinsics.frame_id must be "world", got {frame_id!r} (in {source})')
     return StereoExtrinsics(_pose_from_dict(data.get('left'), 'left', source),
                             _pose_from_dict(data.get('right'), 'right', source), frame_id)
 
@@ -293,7 +302,8 @@ def load_stereo_rig(cameras_path, extrinsics_path, max_position_error=0.005,
         raise CameraConfigError(
             f'extrinsics {os.fspath(extrinsics_path)!r}: the right camera is not the left camera '
             f'shifted by the baseline {intrinsics.baseline} m along its x axis (position error '
-            f'{position_error * 1e3:.1f} mm, rotation error {math.degrees(rotation_error):.2f} deg)')
+            f'{position_error * 1e3:.1f} mm, rotation error '
+            f'{math.degrees(rotation_error):.2f} deg)')
     return StereoRig(intrinsics, extrinsics, lenses)
 
 
@@ -306,9 +316,10 @@ def extrinsics_to_dict(extrinsics):
 
 
 def write_extrinsics(path, extrinsics, comment=''):
-    """Write the YAML :func:`load_extrinsics` reads (``comment`` lines are prefixed with ``#``)."""
+    """Write the YAML :func:`load_extrinsics` reads (``comment`` lines get a ``#`` prefix)."""
     header = ''.join(f'# {line}\n' for line in comment.splitlines())
-    header += ('# Pose of each rectified camera in world (the floor, z up): translation = optical\n'
+    header += ('# Pose of each rectified camera in world (the floor, z up): '
+               'translation = optical\n'
                '# centre [m]; rotation_matrix columns = camera x (right), y (down), z (optical\n'
                '# axis) in world.  Read by vision_node and stereo_camera_sim_node.\n')
     with open(path, 'w', encoding='utf-8') as stream:
@@ -318,8 +329,10 @@ def write_extrinsics(path, extrinsics, comment=''):
 
 
 def projection_matrices_from_camera_info(left_p, right_p, left_size, right_size):
-    """Validate the rectified ``P`` matrices of a CameraInfo pair and return them as (3, 4) arrays
-    plus the baseline [m].
+    """
+    Validate the rectified ``P`` matrices of a CameraInfo pair; return them and the baseline.
+
+    Returned as (3, 4) arrays plus the baseline [m].
 
     ``left_p``/``right_p``: the 12 numbers of ``CameraInfo.p`` (row-major); ``*_size``:
     ``(width, height)``.  Raises :class:`CameraConfigError` naming the field for zero, NaN or
@@ -348,7 +361,8 @@ def projection_matrices_from_camera_info(left_p, right_p, left_size, right_size)
     left, right = matrices
     if not np.allclose(left[:, :3], right[:, :3], rtol=1e-6, atol=1e-9):
         raise CameraConfigError('left and right CameraInfo.p differ in fx, fy, cx, cy: not a '
-                                f'rectified pair ({left[:, :3].tolist()} vs {right[:, :3].tolist()})')
+                                f'rectified pair ({left[:, :3].tolist()} vs '
+                                f'{right[:, :3].tolist()})')
     if abs(left[0, 3]) > 1e-9 * left[0, 0] or left[1, 3] != 0 or right[1, 3] != 0:
         raise CameraConfigError(f'left P[0,3], P[1,3] and right P[1,3] must be 0, got '
                                 f'{left[0, 3]}, {left[1, 3]}, {right[1, 3]}')

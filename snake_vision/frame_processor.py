@@ -91,7 +91,8 @@ class StereoFrameProcessor:
         try:
             self._fields[side] = camera_info_from_message(info)
         except CameraConfigError as error:
-            self._fields[side] = CameraConfigError(f'{("left", "right")[side]} CameraInfo: {error}')
+            self._fields[side] = CameraConfigError(
+                f'{("left", "right")[side]} CameraInfo: {error}')
         if not self.has_camera_info:
             return
         try:
@@ -135,7 +136,8 @@ class StereoFrameProcessor:
         if not self.has_camera_info:
             raise FrameRejected('no_camera_info', 'no CameraInfo received yet on both cameras')
         if self._geometry is None:
-            raise FrameRejected('camera_info_invalid', f'CameraInfo unusable: {self._geometry_error}')
+            raise FrameRejected('camera_info_invalid',
+                                f'CameraInfo unusable: {self._geometry_error}')
         frames = []
         for side, (name, message) in enumerate((('left', left_message),
                                                 ('right', right_message))):
@@ -228,7 +230,8 @@ class VisionStatistics:
             ('full_frame_search_fraction',
              f'{np.mean(self._full_frame):.3f}' if self._full_frame else 'n/a'),
         ]
-        items.extend((f'rejected_{reason}', str(count)) for reason, count in sorted(self.rejected.items()))
+        items.extend((f'rejected_{reason}', str(count))
+                     for reason, count in sorted(self.rejected.items()))
         return items
 
 

@@ -1,4 +1,4 @@
-"""
+r"""
 ``sensor_msgs/Image`` and ``sensor_msgs/CompressedImage`` straight to and from their CDR bytes.
 
 Without rclpy's message conversion.
@@ -20,9 +20,9 @@ Layout of the body: ``header.stamp.sec`` int32, ``header.stamp.nanosec`` uint32,
     >>> view = decode_image(encode_image(pixels, 'bgr8', 5, 7, 'cam'))
     >>> (view.header.stamp.sec, view.header.frame_id, view.width, view.encoding, view.step)
     (5, 'cam', 3, 'bgr8', 9)
-    >>> view = decode_compressed_image(encode_compressed_image(b'\\xff\\xd8', 'jpeg', 1, 2, 'cam'))
+    >>> view = decode_compressed_image(encode_compressed_image(b'\xff\xd8', 'jpeg', 1, 2, 'cam'))
     >>> (view.header.frame_id, view.format, bytes(view.data))
-    ('cam', 'jpeg', b'\\xff\\xd8')
+    ('cam', 'jpeg', b'\xff\xd8')
 """
 from dataclasses import dataclass
 import struct
@@ -64,7 +64,7 @@ class CompressedImageView:
     """The fields of a CompressedImage; ``data`` is a read-only view on the received buffer."""
 
     header: Header
-    format: str
+    format: str  # noqa: A003 (the message's field name)
     data: memoryview
 
 
@@ -84,9 +84,12 @@ def _header(sec, nanosec, frame_id):
 
 
 def encode_image(array, encoding, sec, nanosec, frame_id=''):
-    """CDR bytes of a ``sensor_msgs/Image`` holding ``array`` (uint8, rows contiguous;
-    (H, W, channels) or (H, W * bytes per pixel) for the packed encodings of
-    :mod:`snake_vision.image_encodings`, little endian); ``step`` = the bytes of a row."""
+    """
+    Return the CDR bytes of a ``sensor_msgs/Image`` holding ``array``.
+
+    ``array``: uint8, rows contiguous; (H, W, channels) or (H, W * bytes per pixel) for the packed
+    encodings of :mod:`snake_vision.image_encodings`, little endian; ``step`` = the bytes of a row.
+    """
     layout = ENCODINGS.get(encoding)
     if layout is None:
         raise ImageCdrError(f'unsupported encoding {encoding!r}')

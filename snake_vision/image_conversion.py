@@ -19,9 +19,13 @@ ENCODINGS = {'bgr8': (3, 'bgr'), 'rgb8': (3, 'rgb'), 'mono8': (1, 'mono')}
 
 
 def image_to_array(message):
-    """``(array, channel_order)`` of an Image in any encoding of
-    :mod:`snake_vision.image_encodings` (:func:`~snake_vision.image_encodings.frame_array`):
-    (H, W, 3) uint8 in order 'bgr'|'rgb' or (H, W) uint8 'mono'."""
+    """
+    Return ``(array, channel_order)`` of an Image in any encoding of ``image_encodings``.
+
+    The encodings of :mod:`snake_vision.image_encodings`
+    (:func:`~snake_vision.image_encodings.frame_array`): (H, W, 3) uint8 in order 'bgr'|'rgb' or
+    (H, W) uint8 'mono'.
+    """
     return frame_array(message)
 
 

@@ -211,9 +211,11 @@ def decode_compressed(image_format, data):
 
 # -- the other direction, for the simulated cameras -------------------------------------------
 def bayer_mosaic(bgr, pattern):
-    """The Bayer raw image a sensor with colour filter ``pattern`` (``'rggb'``, ``'bggr'``,
-    ``'gbrg'``, ``'grbg'``: the 2x2 cell at pixel (0, 0), row by row) records of ``bgr``:
-    each pixel keeps the one channel its filter passes.
+    """
+    Return the Bayer raw image a sensor with colour filter ``pattern`` records of ``bgr``.
+
+    ``pattern``: ``'rggb'``, ``'bggr'``, ``'gbrg'``, ``'grbg'``: the 2x2 cell at pixel (0, 0), row
+    by row.  Each pixel keeps the one channel its filter passes.
 
     >>> bgr = np.zeros((2, 2, 3), np.uint8); bgr[..., 0], bgr[..., 1], bgr[..., 2] = 1, 2, 3
     >>> bayer_mosaic(bgr, 'rggb').tolist()
@@ -231,8 +233,11 @@ def bayer_mosaic(bgr, pattern):
 
 
 def encode_bgr(bgr, encoding):
-    """The pixel rows (uint8, (H, W * bytes per pixel), contiguous, little endian) of a bgr8
-    array ``bgr`` in ``encoding`` (:data:`ENCODINGS`), as a camera producing it would send.
+    """
+    Return the pixel rows of a bgr8 array ``bgr`` in ``encoding``, as a camera would send them.
+
+    The rows: uint8, (H, W * bytes per pixel), contiguous, little endian; ``encoding`` one of
+    :data:`ENCODINGS`.
 
     ``mono8`` and ``mono16`` are OpenCV's grey (BT.601 luma); ``mono16`` is ``grey * 257``
     (full range); yuv422 is OpenCV's BT.601 limited range; alpha is 255.

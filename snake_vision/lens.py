@@ -103,9 +103,13 @@ def _rotation_error(r):
 
 
 def raw_camera(fields, side):
-    """A :class:`Lens` of :class:`~snake_vision.camera_info_yaml.CameraInfoFields` ``fields`` of
-    ``side`` ('left'/'right'); :class:`CameraConfigError` names the field for a ``K`` that is not
-    a camera matrix or an ``R`` that is not a rotation."""
+    """
+    Return the :class:`Lens` of the CameraInfo ``fields`` of ``side`` ('left'/'right').
+
+    ``fields``: :class:`~snake_vision.camera_info_yaml.CameraInfoFields`.
+    :class:`CameraConfigError` names the field for a ``K`` that is not a camera matrix or an ``R``
+    that is not a rotation.
+    """
     k = np.asarray(fields.k).reshape(3, 3)
     if k[0, 0] <= 0 or k[1, 1] <= 0 or not np.allclose(k[2], [0, 0, 1]) or k[1, 0] != 0:
         raise CameraConfigError(f'{side} CameraInfo.k is not a camera matrix [[fx s cx] [0 fy cy] '

@@ -1,10 +1,10 @@
 """
 The head-link markers and the detector's parameters (``config/vision/markers.yaml``).
 
-Conventions (docs/conventions.md, section 1): the head link runs from the head point ``P_0 = (x_h, y_h)``
-to ``P_1 = P_0 + 2 l (cos theta_h, sin theta_h)``.  Marker ``k`` is a flat disc centred on the
-link's axis at ``distance_along_link`` = ``s_k`` metres from ``P_0`` toward ``P_1``, at ``height``
-metres above the floor (the link's top surface):
+Conventions (docs/conventions.md, section 1): the head link runs from the head point
+``P_0 = (x_h, y_h)`` to ``P_1 = P_0 + 2 l (cos theta_h, sin theta_h)``.  Marker ``k`` is a flat
+disc centred on the link's axis at ``distance_along_link`` = ``s_k`` metres from ``P_0`` toward
+``P_1``, at ``height`` metres above the floor (the link's top surface):
 ``M_k = (x_h + s_k cos theta_h, y_h + s_k sin theta_h, height)``.
 
 Detection is by colour (each marker has its own HSV bounds, OpenCV scale: H 0..179, S and V
@@ -36,8 +36,12 @@ class Marker:
 
 @dataclass(frozen=True)
 class BlobLimits:
-    """Blob filter: area in pixels (of the thresholded core) and roundness in (0, 1]
-    (``sqrt(minor/major)`` second-moment axis ratio times the fill ratio; 1 = filled disc)."""
+    """
+    Blob filter: area in pixels (of the thresholded core) and roundness in (0, 1].
+
+    Roundness: the ``sqrt(minor/major)`` second-moment axis ratio times the fill ratio; 1 = filled
+    disc.
+    """
 
     min_area_px: float = 6.0
     max_area_px: float = 5000.0
@@ -80,13 +84,16 @@ class MarkerLayout:
             raise MarkerConfigError(f'detection must be "{COLOUR}" or "{BRIGHTNESS}", got '
                                     f'{self.detection!r}{where}')
         if len(self.markers) < 2:
-            raise MarkerConfigError(f'at least two markers are needed, got {len(self.markers)}{where}')
+            raise MarkerConfigError(
+                f'at least two markers are needed, got {len(self.markers)}{where}')
         names = self.names
         if len(set(names)) != len(names) or not all(isinstance(n, str) and n for n in names):
-            raise MarkerConfigError(f'marker names must be distinct non-empty strings: {names}{where}')
+            raise MarkerConfigError(
+                f'marker names must be distinct non-empty strings: {names}{where}')
         for name, value in (('height', self.height), ('diameter', self.diameter)):
             if not _finite(value) or value <= 0:
-                raise MarkerConfigError(f'{name} must be a finite length > 0 [m], got {value!r}{where}')
+                raise MarkerConfigError(
+                    f'{name} must be a finite length > 0 [m], got {value!r}{where}')
         distances = self.distances
         if not np.all(np.isfinite(distances)):
             raise MarkerConfigError(f'distance_along_link must be finite, got {distances}{where}')
@@ -100,7 +107,8 @@ class MarkerLayout:
                 for name in ('hsv_low', 'hsv_high'):
                     value = getattr(marker, name)
                     if (len(value) != 3 or not all(isinstance(v, int) for v in value)
-                            or not 0 <= value[0] <= 179 or not all(0 <= v <= 255 for v in value[1:])):
+                            or not 0 <= value[0] <= 179
+                            or not all(0 <= v <= 255 for v in value[1:])):
                         raise MarkerConfigError(
                             f'marker {marker.name!r} {name} must be 3 integers (H 0..179, S, V '
                             f'0..255), got {value!r}{where}')
@@ -108,7 +116,8 @@ class MarkerLayout:
             if len(self.markers) < 3 or _layout_is_symmetric(distances):
                 raise MarkerConfigError(
                     f'brightness detection identifies markers by their spacing only: it needs at '
-                    f'least three markers in a non-symmetric layout, got {distances.tolist()}{where}')
+                    f'least three markers in a non-symmetric layout, '
+                    f'got {distances.tolist()}{where}')
             if not 1 <= self.brightness_threshold <= 255:
                 raise MarkerConfigError(f'brightness_threshold must be 1..255, got '
                                         f'{self.brightness_threshold!r}{where}')

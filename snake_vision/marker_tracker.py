@@ -58,7 +58,7 @@ class HeadMeasurement:
     reprojection_error_px: float         # RMS over markers and both images
     max_height_error: float              # [m] triangulated height vs the known height
     layout_residual: float               # [m] max distance of a marker from the fitted layout
-    full_frame_searches: int             # marker x camera searches that fell back to the full frame
+    full_frame_searches: int             # marker x camera searches that fell back to full frame
 
 
 @dataclass
@@ -81,7 +81,11 @@ class MarkerTracker:
 
     # -- the frame -----------------------------------------------------------------------------
     def measure(self, geometry, left, right):
-        """:class:`HeadMeasurement` for one pair of :class:`~snake_vision.blob_detection.FrameImage`."""
+        """
+        Return the :class:`HeadMeasurement` for one pair of frames.
+
+        ``left``, ``right``: :class:`~snake_vision.blob_detection.FrameImage`.
+        """
         try:
             if self.layout.detection == COLOUR:
                 matched = self._match_colour(geometry, left, right)
@@ -174,7 +178,8 @@ class MarkerTracker:
                         f'marker {marker.name!r}: none of {len(candidates_left)} left x '
                         f'{len(candidates_right)} right blobs is epipolar-consistent '
                         f'(|dv| <= {self.layout.gates.max_epipolar_error_px} px) at the marker '
-                        f'height {self.layout.height} m (+-{self.layout.gates.max_height_error} m)')
+                        f'height {self.layout.height} m '
+                        f'(+-{self.layout.gates.max_height_error} m)')
             left_pixels.append(best[0])
             right_pixels.append(best[1])
             raw_left.append(best[2])
@@ -187,9 +192,12 @@ class MarkerTracker:
 
     @staticmethod
     def _rectified_windows(geometry, windowed):
-        """Per marker, :meth:`_rectified` of its window candidates (``None`` where it has no
-        window, or for rectified images: then :meth:`_best_pair` computes them itself), the
-        raw centroids of all markers rectified in one call per image."""
+        """
+        Return, per marker, :meth:`_rectified` of its window candidates.
+
+        ``None`` where it has no window, or for rectified images: then :meth:`_best_pair` computes
+        them itself.  The raw centroids of all markers are rectified in one call per image.
+        """
         if geometry.lenses is None or not any(windowed):
             return [None] * len(windowed)
         raw = [[np.array([(b.u, b.v) for b in (w[side] if w else ())]).reshape(-1, 2)
@@ -204,8 +212,12 @@ class MarkerTracker:
 
     @staticmethod
     def _rectified(geometry, candidates_left, candidates_right):
-        """``(raw left (n_l, 2), raw right (n_r, 2), rectified left, rectified right)``
-        centroids of the candidate blobs (the same arrays for rectified images)."""
+        """
+        Return the raw and rectified centroids of the candidate blobs of both images.
+
+        As ``(raw left (n_l, 2), raw right (n_r, 2), rectified left, rectified right)`` (the same
+        arrays for rectified images).
+        """
         raw_left = np.array([(b.u, b.v) for b in candidates_left])
         raw_right = np.array([(b.u, b.v) for b in candidates_right])
         if geometry.lenses is None:
@@ -227,7 +239,8 @@ class MarkerTracker:
         epipolar = np.abs(vl - vr)
         height_error = np.abs(geometry.closed_form_height(ul, vl, ur, vr) - self.layout.height)
         with np.errstate(invalid='ignore'):
-            valid = (epipolar <= gates.max_epipolar_error_px) & (height_error <= gates.max_height_error)
+            valid = ((epipolar <= gates.max_epipolar_error_px)
+                     & (height_error <= gates.max_height_error))
         cost = epipolar / gates.max_epipolar_error_px + height_error / gates.max_height_error
         if track is not None:
             window = float(self.layout.search_window_px)
@@ -287,8 +300,9 @@ class MarkerTracker:
                                      near_tracks=any(t is not None for t in self._tracks))
         if result is None:
             raise MeasurementError(
-                'no_stereo_match', f'{len(candidates_left)} left x {len(candidates_right)} right '
-                                   f'bright blobs: no epipolar-consistent set fits the marker layout')
+                'no_stereo_match',
+                f'{len(candidates_left)} left x {len(candidates_right)} right '
+                f'bright blobs: no epipolar-consistent set fits the marker layout')
         return result[0], result[1], 4, result[2], result[3]
 
     def _assign_bright(self, geometry, candidates_left, candidates_right, near_tracks):
@@ -350,8 +364,9 @@ class MarkerTracker:
         x_h, y_h, theta_h, residual = head_pose_from_markers(plane, self.layout.distances)
         if residual > gates.max_spacing_error:
             raise MeasurementError(
-                'bad_geometry', f'markers do not fit their layout on the head link (residual '
-                                f'{residual * 1e3:.1f} mm > {gates.max_spacing_error * 1e3:.1f} mm)')
+                'bad_geometry',
+                f'markers do not fit their layout on the head link (residual '
+                f'{residual * 1e3:.1f} mm > {gates.max_spacing_error * 1e3:.1f} mm)')
         return HeadMeasurement(
             x_h, y_h, theta_h, world, plane, np.asarray(left_pixels), np.asarray(right_pixels),
             float(np.sqrt(np.mean(errors ** 2))), float(np.max(height_error)), residual,

@@ -2,8 +2,9 @@
 Triangulation of marker centroids and the head pose fit (pure numpy / OpenCV).
 
 Frames and pixel conventions: :mod:`snake_vision.camera_model`.  The head pose follows
-docs/conventions.md, section 1: ``P_0 = (x_h, y_h)``, ``theta_h`` = direction from ``P_0`` toward ``P_1``;
-marker ``k`` sits at ``P_0 + s_k (cos theta_h, sin theta_h)`` (:mod:`snake_vision.marker_config`).
+docs/conventions.md, section 1: ``P_0 = (x_h, y_h)``, ``theta_h`` = direction from ``P_0``
+toward ``P_1``; marker ``k`` sits at ``P_0 + s_k (cos theta_h, sin theta_h)``
+(:mod:`snake_vision.marker_config`).
 
 Two estimates of each marker are made:
 
@@ -45,8 +46,12 @@ class StereoGeometry:
         self._translation = left_pose.translation
 
     def rectify(self, side, pixels):
-        """Rectified pixels (N, 2) of raw centroids ``pixels`` (N, 2) seen by ``side`` (0 left,
-        1 right); the pixels themselves (as an array) when the images are rectified."""
+        """
+        Return the rectified pixels (N, 2) of raw centroids ``pixels`` (N, 2) seen by ``side``.
+
+        ``side``: 0 left, 1 right.  The pixels themselves (as an array) when the images are
+        rectified.
+        """
         if self.lenses is None:
             return np.asarray(pixels, dtype=float).reshape(-1, 2)
         return self.lenses[side].rectify(pixels)
@@ -108,12 +113,16 @@ class StereoGeometry:
 
 
 def head_pose_from_markers(points_xy, distances):
-    """Fit ``(x_h, y_h, theta_h)`` to marker positions ``points_xy`` (k, 2) at ``distances``
-    ``s_k`` along the head link; returns ``(x_h, y_h, theta_h, max residual [m])``.
+    """
+    Fit ``(x_h, y_h, theta_h)`` to marker positions; return it with the max residual [m].
+
+    ``points_xy`` (k, 2) are the markers at ``distances`` ``s_k`` along the head link; returns
+    ``(x_h, y_h, theta_h, max residual [m])``.
 
     Least squares of ``M_k = P_0 + s_k d`` for ``P_0`` and ``d``; ``theta_h = atan2(d)``; then
     ``P_0`` is refitted with the unit direction, and the residual measures how far the markers are
-    from their layout (a wrong blob, or a marker off the link, shows here)."""
+    from their layout (a wrong blob, or a marker off the link, shows here).
+    """
     points = np.asarray(points_xy, dtype=float)
     s = np.asarray(distances, dtype=float)
     # The least-squares line fit in closed form (the layout guarantees distinct s_k).

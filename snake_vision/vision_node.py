@@ -154,7 +154,8 @@ class VisionNode(Node):
                           self._publish_diagnostics)
         self.get_logger().info(
             f'{len(layout.markers)} {layout.detection} markers from {markers_path}, extrinsics '
-            f'from {extrinsics_path}; publishing {self.resolve_topic_name(TOPICS["head_pose"].relative_name)}')
+            f'from {extrinsics_path}; publishing '
+            f'{self.resolve_topic_name(TOPICS["head_pose"].relative_name)}')
 
     # -- parameters ----------------------------------------------------------------------------
     def _on_set_parameters(self, parameters):

@@ -10,8 +10,7 @@ import os
 from test.test_package_graph import ALLOWED, REPO_ROOT
 
 #: excluded from both linters for now (their docstrings wait for a reformat by hand)
-NOT_YET = ('snake_vision', os.path.join('snake_sim', 'cameras'),
-           os.path.join('test', 'snake_vision'), os.path.join('test', 'snake_sim', 'cameras'))
+NOT_YET = (os.path.join('test', 'snake_vision'), os.path.join('test', 'snake_sim', 'cameras'))
 
 
 #: excluded from ament_flake8 only, for now: lines of 100 characters (E501) still to wrap by hand

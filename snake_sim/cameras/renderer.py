@@ -77,10 +77,12 @@ class SceneAppearance:
                                        f'(in {source})')
         for name in ('body_width', 'lighting_gain'):
             if not getattr(self, name) > 0:
-                raise SceneConfigError(f'{name} must be > 0, got {getattr(self, name)!r} (in {source})')
+                raise SceneConfigError(f'{name} must be > 0, got {getattr(self, name)!r} '
+                                       f'(in {source})')
         for name in ('noise_sigma', 'blur_sigma'):
             if not getattr(self, name) >= 0:
-                raise SceneConfigError(f'{name} must be >= 0, got {getattr(self, name)!r} (in {source})')
+                raise SceneConfigError(f'{name} must be >= 0, got {getattr(self, name)!r} '
+                                       f'(in {source})')
         if not isinstance(self.supersampling, int) or not 1 <= self.supersampling <= 32:
             raise SceneConfigError(f'supersampling must be an integer 1..32, got '
                                    f'{self.supersampling!r} (in {source})')
@@ -101,8 +103,12 @@ def load_scene(path):
 
 
 class StereoRenderer:
-    """Renders both cameras of ``rig`` (:class:`~snake_vision.camera_model.StereoRig`) looking at
-    ``robot`` with the markers of ``layout``; ``scene`` sets the appearance."""
+    """
+    Renderer of both cameras of a stereo rig looking at the robot and its markers.
+
+    The cameras are those of ``rig`` (:class:`~snake_vision.camera_model.StereoRig`), looking at
+    ``robot`` with the markers of ``layout``; ``scene`` sets the appearance.
+    """
 
     def __init__(self, rig, layout, robot, scene=None):
         self.rig = rig
@@ -199,7 +205,8 @@ class StereoRenderer:
         for side, p in enumerate(self.world_projections):
             projected = homogeneous @ p.T
             pixels = projected[:, :2] / projected[:, 2:3]
-            out.append(pixels if self.rig.lenses is None else self.rig.lenses[side].distort(pixels))
+            out.append(pixels if self.rig.lenses is None
+                       else self.rig.lenses[side].distort(pixels))
         return tuple(out)
 
     def camera_info_messages(self, stamp=None):
@@ -283,13 +290,13 @@ class StereoRenderer:
         return self._gain
 
     def _draw_noise(self, rng, shape):
-        """Rounded Gaussian noise [grey levels] as ``(positive part, negative part)``, uint8."""
+        """Draw rounded Gaussian noise [grey levels]: ``(positive part, negative part)``, uint8."""
         noise = np.rint(rng.standard_normal(shape, dtype=np.float32) * self.scene.noise_sigma)
         return (np.clip(noise, 0, 255).astype(np.uint8),
                 np.clip(-noise, 0, 255).astype(np.uint8))
 
     def _noise_for(self, rng):
-        """This image's noise as :meth:`_draw_noise` gives it."""
+        """Return this image's noise as :meth:`_draw_noise` gives it."""
         if not self.scene.noise_pool:
             return self._draw_noise(rng, (self.height, self.width, 3))
         if self._noise is None:
@@ -301,9 +308,12 @@ class StereoRenderer:
         return tuple(part[dy:dy + self.height, dx:dx + self.width] for part in self._noise)
 
     def _fill_floor_region(self, image, side, region):
-        """Blend a :class:`~snake_vision.floor_shapes.FloorRegion` into ``image`` with exact
-        coverage (as the discs), in tiles of at most ``_TILE`` pixels a side so that a large
-        region stays cheap in memory."""
+        """
+        Blend a :class:`~snake_vision.floor_shapes.FloorRegion` into ``image``.
+
+        With exact coverage (as the discs), in tiles of at most ``_TILE`` pixels a side so that a
+        large region stays cheap in memory.
+        """
         corners = np.asarray(region.outline, dtype=float)
         pixels, depth = self._project(side, np.column_stack([corners, np.zeros(len(corners))]))
         if np.any(depth <= 0):
@@ -382,8 +392,12 @@ class StereoRenderer:
             self._paint_disc(image, side, centre, self.layout.height, radius, marker.render_bgr)
 
     def _paint_disc(self, image, side, centre, z, radius, bgr):
-        """Blend a disc (centre (x, y), height z, radius [m]) into ``image`` with exact coverage
-        sampled on a supersampling grid of rays intersected with the plane of the disc."""
+        """
+        Blend a disc (centre (x, y), height z, radius [m]) into ``image``.
+
+        With exact coverage, sampled on a supersampling grid of rays intersected with the plane of
+        the disc.
+        """
         rim = np.array([[centre[0] + dx, centre[1] + dy, z]
                         for dx, dy in ((radius, 0), (-radius, 0), (0, radius), (0, -radius),
                                        (0.7072 * radius, 0.7072 * radius),
@@ -411,9 +425,12 @@ class StereoRenderer:
         return x0, y0, x1, y1
 
     def _blend(self, image, side, z, box, inside, bgr):
-        """Blend ``bgr`` into the pixels of ``box`` in proportion to the fraction of each pixel's
-        ``supersampling x supersampling`` rays that meet the plane ``z`` where ``inside(x, y)``
-        (world coordinates on that plane) holds."""
+        """
+        Blend ``bgr`` into the pixels of ``box`` by the covered fraction of each pixel.
+
+        In proportion to the fraction of each pixel's ``supersampling x supersampling`` rays that
+        meet the plane ``z`` where ``inside(x, y)`` (world coordinates on that plane) holds.
+        """
         x0, y0, x1, y1 = box
         if x1 <= x0 or y1 <= y0:
             return

@@ -6,11 +6,12 @@ Publishes ``left_image``/``right_image`` (``encoding``, default bgr8: any encodi
 ``jpeg`` or ``png`` instead ``left_image_compressed``/``right_image_compressed``, the
 image_transport "compressed" topics, JPEG at ``jpeg_quality``) and
 ``left_camera_info``/``right_camera_info`` (``msg_schemas.contract``) at ``rate`` Hz, all four
-with the same header stamp (this node's clock at render time), of a configuration that is fixed (``motion: fixed``, ``configuration`` =
-``q = [x_h, y_h, theta_h, phi_1 .. phi_{n-1}]``) or scripted (``motion: circle``: the head point
-runs head-first round a circle of ``circle_radius`` about the configured ``(x_h, y_h)`` in
-``circle_period`` seconds, the joint angles stay as configured).  With ``publish_true_pose`` it
-also publishes the true head pose on ``sim_true_head_pose`` with the same stamp (evaluation).
+with the same header stamp (this node's clock at render time), of a configuration that is fixed
+(``motion: fixed``, ``configuration`` = ``q = [x_h, y_h, theta_h, phi_1 .. phi_{n-1}]``) or
+scripted (``motion: circle``: the head point runs head-first round a circle of ``circle_radius``
+about the configured ``(x_h, y_h)`` in ``circle_period`` seconds, the joint angles stay as
+configured).  With ``publish_true_pose`` it also publishes the true head pose on
+``sim_true_head_pose`` with the same stamp (evaluation).
 
 ``frame_count`` > 0 stops after that many pairs; ``wait_for_subscribers`` > 0 holds publishing
 until each of the four camera topics has that many subscribers (and the true pose, if
@@ -81,6 +82,7 @@ class StereoCameraSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+
         def config_parameter(name, default, folder, what):
             self.declare_parameter(name, default, parameter_descriptor(
                 f'{what}: a name in config/{folder} or a path '

@@ -8,9 +8,10 @@ both publish the same messages in the same order:
    bgr8 by :func:`snake_vision.image_encodings.encode_bgr`), CDR built by
    :mod:`snake_vision.image_cdr` (measured: docs/vision.md, section 3), the left one published
    before the right one is encoded so that the receiver can take it meanwhile; with
-   ``compressed`` (``'jpeg'`` or ``'png'``) the pair goes instead as ``sensor_msgs/CompressedImage``
-   on ``left_image_compressed``, ``right_image_compressed`` (``.../image_raw/compressed``,
-   format ``'bgr8; jpeg compressed bgr8'`` as image_transport writes it);
+   ``compressed`` (``'jpeg'`` or ``'png'``) the pair goes instead as
+   ``sensor_msgs/CompressedImage`` on ``left_image_compressed``, ``right_image_compressed``
+   (``.../image_raw/compressed``, format ``'bgr8; jpeg compressed bgr8'`` as image_transport
+   writes it);
 2. ``left_camera_info``, ``right_camera_info``: built once, re-stamped per pair.
 
 All four carry the same header stamp.  Images go first because they are what a pose waits for:
@@ -67,7 +68,7 @@ class StereoPairPublisher:
         self._infos = renderer.camera_info_messages()
 
     def subscription_counts(self):
-        """Matched subscriptions per camera topic."""
+        """Return the number of matched subscriptions per camera topic."""
         return {key: publisher.get_subscription_count()
                 for key, publisher in self.publishers.items()}
 
