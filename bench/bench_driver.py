@@ -1,9 +1,9 @@
 """
 Benchmark of the motor bus: driver <-> emulator over a pty.
 
-1. Protocol throughput: bus cycles per second (one Sync Read of Present Velocity + Position and one
-   Sync Write of Goal Velocity, 8 motors), this process (dynamixel_sdk via snake_driver.bus) against
-   the emulator in a child process, back to back.
+1. Protocol throughput: bus cycles per second (one Sync Read of Present Velocity + Position and
+   one Sync Write of Goal Velocity, 8 motors), this process (dynamixel_sdk via snake_driver.bus)
+   against the emulator in a child process, back to back.
 2. Command-to-goal latency: a joint-velocity command published on the ROS topic (this process) ->
    driver node (child process, 200 Hz) -> Sync Write -> the emulator (this process) sees the new
    Goal Velocity.  Median and 99th percentile.

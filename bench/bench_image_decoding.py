@@ -23,7 +23,8 @@ from snake_common.config import config_path  # noqa: E402
 from snake_sim.cameras.renderer import StereoRenderer  # noqa: E402
 from snake_vision.accuracy import common_view, evaluate, geometry_of, pose_grid  # noqa: E402
 from snake_vision.blob_detection import FrameImage  # noqa: E402
-from snake_vision.image_encodings import compress_bgr, encode_bgr, ENCODINGS, frame_array  # noqa: E402
+from snake_vision.image_encodings import (  # noqa: E402
+    compress_bgr, encode_bgr, ENCODINGS, frame_array)
 from snake_vision.marker_config import layout_from_dict  # noqa: E402
 from snake_vision.marker_tracker import MarkerTracker  # noqa: E402
 import yaml  # noqa: E402

@@ -64,7 +64,8 @@ def sequence(renderer, frames, rng):
     joints = [0.3, -0.2, 0.4, 0.1, -0.3, 0.2]
     for k in range(frames):
         angle = 2 * math.pi * k / 600.0
-        q = [0.5 + 0.2 * math.cos(angle), 0.8 + 0.2 * math.sin(angle), angle - math.pi / 2, *joints]
+        q = [0.5 + 0.2 * math.cos(angle), 0.8 + 0.2 * math.sin(angle), angle - math.pi / 2,
+             *joints]
         left, right = renderer.render(np.array(q), rng)
         pairs.append((array_to_image(left, 'bgr8'), array_to_image(right, 'bgr8')))
     return pairs + pairs[::-1]

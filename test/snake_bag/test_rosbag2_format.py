@@ -47,7 +47,7 @@ JAZZY_METADATA = """rosbag2_bagfile_information:
         nanoseconds: 28000217976
       message_count: 29
   custom_data: ~
-  ros_distro: jazzy"""
+  ros_distro: jazzy"""  # noqa: E501 (rosbag2's own type_description_hash line)
 
 
 def test_metadata_yaml_matches_what_rosbag2_jazzy_writes():

@@ -20,7 +20,8 @@ from snake_control.law import control_input, ControlGains
 from snake_control.robot import load_robot
 
 Q = np.r_[0.02, -0.01, np.pi - 0.05, np.pi / np.array([90, 120, 110, 100, 80, 70])]
-TRAJECTORY = '[{type: constant, value: 0.0}, {type: constant, value: 0.0}, {type: constant, value: pi}]'
+TRAJECTORY = ('[{type: constant, value: 0.0}, {type: constant, value: 0.0}, '
+              '{type: constant, value: pi}]')
 
 
 @pytest.fixture
@@ -65,7 +66,8 @@ def test_controller_node_end_to_end(controller):
                 pose = PoseStamped()
                 pose.header.stamp, pose.header.frame_id = stamp, 'world'
                 pose.pose.position.x, pose.pose.position.y = Q[0], Q[1]
-                pose.pose.orientation.z, pose.pose.orientation.w = np.sin(Q[2] / 2), np.cos(Q[2] / 2)
+                pose.pose.orientation.z = np.sin(Q[2] / 2)
+                pose.pose.orientation.w = np.cos(Q[2] / 2)
                 pose_pub.publish(pose)
             joints = JointState()
             joints.header.stamp = stamp
@@ -150,8 +152,8 @@ def test_a_bad_change_is_rejected_with_the_field_named_and_changes_nothing():
         gains = node.core.gains
         result, = node.set_parameters([Parameter('K', value=[2.0, -1.0, 2.0])])
         assert not result.successful and 'K[1]: must be a finite gain > 0' in result.reason
-        result = node.set_parameters_atomically([Parameter('alpha', value=0.01),
-                                                 Parameter('trajectory', value='[{type: linear}]')])
+        result = node.set_parameters_atomically(
+            [Parameter('alpha', value=0.01), Parameter('trajectory', value='[{type: linear}]')])
         assert not result.successful and 'trajectory' in result.reason
         assert node.core.gains == gains        # the whole change was refused, alpha too
         result, = node.set_parameters([Parameter('control_rate', value=10.0)])

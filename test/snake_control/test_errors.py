@@ -5,8 +5,9 @@ import pytest
 from snake_control import errors
 
 
-@pytest.mark.parametrize('error', [value for _, value in inspect.getmembers(errors, inspect.isclass)
-                                   if value is not errors.ControlError])
+@pytest.mark.parametrize('error', [
+    value for _, value in inspect.getmembers(errors, inspect.isclass)
+    if value is not errors.ControlError])
 def test_every_error_derives_from_control_error_and_value_error(error):
     assert issubclass(error, errors.ControlError) and issubclass(error, ValueError)
 

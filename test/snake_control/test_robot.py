@@ -19,7 +19,8 @@ def test_paper_robots_load_with_the_papers_dimensions():
 @pytest.mark.parametrize('fields, condition, names', [
     ({'links': 7, 'wheeled_links': (1, 2, 4, 5, 6, 7)}, 'condition 1', 'link 1'),
     ({'links': 7, 'wheeled_links': (2, 3, 4, 5, 6)}, 'condition 2', 'link 7'),
-    ({'links': 8, 'wheeled_links': (2, 3, 4, 6, 8), 'passive_joints': (2,)}, 'condition 3', 'link 3'),
+    ({'links': 8, 'wheeled_links': (2, 3, 4, 6, 8), 'passive_joints': (2,)},
+     'condition 3', 'link 3'),
     ({'links': 8, 'wheeled_links': (2, 4, 6, 7, 8), 'passive_joints': (2,),
       'shape_controllable_points': (2, 4)}, 'condition 4', 'joint 4'),
     ({'links': 7, 'wheeled_links': (4, 7)}, 'inequality (7)', 'm = 2'),
@@ -35,7 +36,8 @@ def test_each_violated_condition_is_named_with_the_offending_part(fields, condit
 
 @pytest.mark.parametrize('data, field', [
     ({'links': 1, 'half_link_length': 0.03, 'wheeled_links': [1]}, 'links'),
-    ({'links': 7, 'half_link_length': -0.03, 'wheeled_links': [2, 4, 5, 6, 7]}, 'half_link_length'),
+    ({'links': 7, 'half_link_length': -0.03, 'wheeled_links': [2, 4, 5, 6, 7]},
+     'half_link_length'),
     ({'links': 7, 'half_link_length': float('nan'), 'wheeled_links': [2, 4, 5, 6, 7]},
      'half_link_length'),
     ({'links': 7, 'half_link_length': 0.03, 'wheeled_links': [2, 4, 5, 6, 9]}, 'wheeled_links'),

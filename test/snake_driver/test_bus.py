@@ -33,7 +33,8 @@ def test_set_torque_for_chosen_motors_leaves_the_others_alone(bus, table):
     bus, emulator = bus
     active_ids = [joint.motor_id for joint in table.active]
     bus.set_torque(False, motor_ids=[active_ids[0]])
-    states = {joint.motor_id: emulator.servo(joint.number).torque_enabled for joint in table.active}
+    states = {joint.motor_id: emulator.servo(joint.number).torque_enabled
+              for joint in table.active}
     assert states == {motor_id: motor_id != active_ids[0] for motor_id in active_ids}
 
 

@@ -44,7 +44,8 @@ def make_core(table, emulator, clock, **overrides):
     settings.update(overrides)
     logs, states = [], []
     core = DriverCore(table, DriverSettings(**settings), clock=clock,
-                      publish_state=states.append, log=lambda level, msg: logs.append((level, msg)))
+                      publish_state=states.append,
+                      log=lambda level, msg: logs.append((level, msg)))
     return core, logs, states
 
 

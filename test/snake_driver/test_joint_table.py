@@ -45,7 +45,8 @@ def _mutated(change):
      "joints[1].mode is 'active' but robot 'eight_link'"),
     (lambda d: d['joints'][0].update(mode='passive'), "joints[0].mode is 'passive'"),
     (lambda d: d['joints'][2].update(id=1), "joints[2].id 1 is already used by joint 'joint_1'"),
-    (lambda d: d['joints'][2].update(id=253), 'joints[2].id must be a Dynamixel ID 0..252, got 253'),
+    (lambda d: d['joints'][2].update(id=253),
+     'joints[2].id must be a Dynamixel ID 0..252, got 253'),
     (lambda d: d['joints'][0].update(direction=2), 'joints[0].direction must be 1 or -1, got 2'),
     (lambda d: d['joints'][0].update(name='joint_9'), "joints[0].name 'joint_9' is not a joint"),
     (lambda d: d['joints'][0].update(position_limits=[1.0, -1.0]), 'lower < upper'),
@@ -72,7 +73,8 @@ def test_rows_are_sorted_into_joint_order(eight_link_robot):
 def test_table_for_the_wrong_robot_is_rejected():
     seven = load_robot(config_path('robots', 'seven_link.yaml'))
     data = _eight_link_data()
-    with pytest.raises(JointTableError, match="joints\\[1\\].mode is 'passive' but robot 'seven_link'"):
+    with pytest.raises(JointTableError,
+                       match="joints\\[1\\].mode is 'passive' but robot 'seven_link'"):
         joint_table_from_dict(data, seven)
     data['joints'][1].update(mode='active', velocity_limit=1.0)
     with pytest.raises(JointTableError, match="'joint_7' is not a joint of robot 'seven_link'"):

@@ -16,8 +16,8 @@ from snake_sim.boards.faults import FaultConfig, FaultInjector
 
 
 def new_stats():
-    return {'dropped_in': 0, 'corrupted_in': 0, 'crc_errors': 0, 'dropped_out': 0, 'corrupted_out': 0,
-            'statuses_sent': 0}
+    return {'dropped_in': 0, 'corrupted_in': 0, 'crc_errors': 0, 'dropped_out': 0,
+            'corrupted_out': 0, 'statuses_sent': 0}
 
 
 def test_corrupted_instruction_packets_are_never_executed(port, emulator, table):
