@@ -17,7 +17,7 @@ TARGETS = os.path.join(CONFIG, 'vision', 'floor_targets.yaml')
 
 
 def angle_error(a, b):
-    """``|a - b|`` wrapped to ``[0, pi]`` [rad]."""
+    """Return ``|a - b|`` wrapped to ``[0, pi]`` [rad]."""
     return abs(math.remainder(a - b, 2.0 * math.pi))
 
 

@@ -61,8 +61,11 @@ COLOUR_ENCODINGS = ['rgb8', 'bgra8', 'rgba8', 'bayer_rggb8', 'bayer_bggr8', 'bay
 
 @pytest.mark.parametrize('encoding', COLOUR_ENCODINGS)
 def test_colour_markers_keep_the_accuracy_through_each_encoding(encoding):
-    """The rendered pair sent as a camera in ``encoding`` would send it (demosaicing, chroma
-    shared by two pixels, lossy JPEG), decoded as the vision node decodes it."""
+    """
+    Check the accuracy on the rendered pair sent as a camera in ``encoding`` would send it.
+
+    Demosaicing, chroma shared by two pixels, lossy JPEG; decoded as the vision node decodes it.
+    """
     renderer = default_renderer()
     poses = pose_grid(common_view(renderer, renderer.layout.height, 0.08), 4, 3, 4)
     _check(evaluate(renderer, poses, np.random.default_rng(13), encoding=encoding), len(poses))
@@ -95,8 +98,12 @@ def test_colour_markers_on_a_mono_camera_say_the_layout_needs_colour(encoding):
 
 
 def test_raw_cameras_with_a_distorting_lens_keep_the_accuracy():
-    """The same grid and targets through a real lens (plumb bob k1 = -0.28, k2 = 0.07, p1 = 1e-3,
-    p2 = -5e-4) and a toe-in (R = +-0.57 deg): the centroids are undistorted and rectified."""
+    """
+    Check the same grid and targets through a real lens and a toe-in.
+
+    The lens: plumb bob k1 = -0.28, k2 = 0.07, p1 = 1e-3, p2 = -5e-4; the toe-in: R = +-0.57 deg.
+    The centroids are undistorted and rectified.
+    """
     renderer = raw_renderer()
     assert renderer.rig.lenses is not None
     region = common_view(renderer, renderer.layout.height, margin=0.08)

@@ -110,6 +110,7 @@ def test_calibration_recovers_the_mounted_rig(tmp_path, true_rig, capsys, target
     # The vision pipeline with the calibrated YAML measures the true poses; with the nominal
     # (uncalibrated) YAML it does not.
     poses = [(x, y, t) for x in (0.2, 0.5, 0.8) for y in (0.5, 1.0) for t in (0.5, -2.0)]
+
     def report_with(extrinsics):
         # Images from the true rig, geometry from the given extrinsics.
         assumed = StereoRenderer(StereoRig(true_rig.intrinsics, extrinsics), renderer.layout,
@@ -124,8 +125,9 @@ def test_calibration_recovers_the_mounted_rig(tmp_path, true_rig, capsys, target
 def test_bad_prior_or_missing_image_fails_with_a_reason(tmp_path, true_rig, capsys):
     _, (left, right) = _target_images(tmp_path, true_rig)
     far = load_extrinsics(EXTRINSICS)
-    shifted = StereoExtrinsics(CameraPose(far.left.rotation, far.left.translation + [0.3, 0.2, 0]),
-                               CameraPose(far.right.rotation, far.right.translation + [0.3, 0.2, 0]))
+    offset = [0.3, 0.2, 0]
+    shifted = StereoExtrinsics(CameraPose(far.left.rotation, far.left.translation + offset),
+                               CameraPose(far.right.rotation, far.right.translation + offset))
     from snake_vision.camera_model import write_extrinsics
     prior = tmp_path / 'prior.yaml'
     write_extrinsics(prior, shifted)

@@ -99,7 +99,8 @@ def _document(**changes):
     ({'distortion_model': 'fisheye62'}, "distortion_model must be one of .*got 'fisheye62'"),
     ({'rectification_matrix': {'rows': 3, 'cols': 3, 'data': [1.0, 0, 0, 0, '.nan', 0, 0, 0, 1]}},
      r'rectification_matrix.data\[4\] must be a number'),
-    ({'rectification_matrix': {'rows': 3, 'cols': 3, 'data': [1.0, 0, 0, 0, math.inf, 0, 0, 0, 1]}},
+    ({'rectification_matrix': {'rows': 3, 'cols': 3,
+                               'data': [1.0, 0, 0, 0, math.inf, 0, 0, 0, 1]}},
      r'rectification_matrix.data\[4\] must be finite, got inf'),
     ({'image_width': 0}, 'image_width must be a positive integer'),
     ({'camera_matrix': None}, "missing field 'camera_matrix'"),
@@ -131,5 +132,6 @@ def test_message_without_distortion_is_rectified_whatever_its_model_name():
     with pytest.raises(CameraConfigError, match='distortion_model must be one of'):
         camera_info_from_message(info)
     info.distortion_model = 'plumb_bob'
-    with pytest.raises(CameraConfigError, match=r'distortion_coefficients \(D\) must have 5 entries'):
+    with pytest.raises(CameraConfigError,
+                       match=r'distortion_coefficients \(D\) must have 5 entries'):
         camera_info_from_message(info)

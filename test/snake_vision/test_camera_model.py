@@ -1,5 +1,8 @@
-"""Camera YAML (intrinsics, extrinsics, the rig; or the camera_info files a cameras YAML names)
-and the CameraInfo P checks."""
+"""
+Camera YAML and the CameraInfo P checks.
+
+The YAML: intrinsics, extrinsics, the rig; or the camera_info files a cameras YAML names.
+"""
 import math
 from test.snake_vision.support import CAMERAS, CONFIG, EXTRINSICS, look_down_rotation
 
@@ -62,7 +65,8 @@ def test_missing_field_is_named(tmp_path):
 
 def test_extrinsics_round_trip(tmp_path):
     angle = 0.3
-    rotation = np.array([[math.cos(angle), -math.sin(angle), 0], [math.sin(angle), math.cos(angle), 0],
+    rotation = np.array([[math.cos(angle), -math.sin(angle), 0],
+                         [math.sin(angle), math.cos(angle), 0],
                          [0, 0, 1]]) @ look_down_rotation()
     left = CameraPose(rotation, [0.1, 0.2, 1.4])
     extrinsics = StereoExtrinsics(left, left.shifted_along_x(0.3))

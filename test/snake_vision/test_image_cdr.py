@@ -64,8 +64,9 @@ def test_packed_encodings_have_the_step_of_their_rows(encoding, shape):
     assert bytes(message.data) == pixels.tobytes()
 
 
-@pytest.mark.parametrize('frame_id, image_format, size', [('', 'jpeg', 0), ('left', 'png', 5),
-                                                          ('abc', 'bgr8; jpeg compressed bgr8', 7)])
+@pytest.mark.parametrize('frame_id, image_format, size',
+                         [('', 'jpeg', 0), ('left', 'png', 5),
+                          ('abc', 'bgr8; jpeg compressed bgr8', 7)])
 def test_compressed_image_bytes_agree_with_rclpy(frame_id, image_format, size):
     from sensor_msgs.msg import CompressedImage
     payload = bytes(np.random.default_rng(size).integers(0, 256, size, dtype=np.uint8))

@@ -9,7 +9,7 @@ from snake_vision.image_conversion import array_to_image, image_to_array
 
 @pytest.mark.parametrize('encoding, shape, order', [('bgr8', (5, 7, 3), 'bgr'),
                                                     ('rgb8', (5, 7, 3), 'rgb'),
-                                                     ('mono8', (5, 7), 'mono')])
+                                                    ('mono8', (5, 7), 'mono')])
 def test_round_trip_through_cdr(encoding, shape, order):
     array = np.random.default_rng(1).integers(0, 256, shape, dtype=np.uint8)
     message = deserialize_message(serialize_message(array_to_image(array, encoding)), Image)

@@ -41,6 +41,7 @@ def test_brightness_mode_needs_an_asymmetric_layout():
     with pytest.raises(MarkerConfigError, match='non-symmetric'):
         layout_from_dict(_markers(detection='brightness', diameter=0.012,
                                   items=[item('a', 0.01), item('b', 0.03), item('c', 0.05)]))
-    layout = layout_from_dict(_markers(detection='brightness', diameter=0.012,
-                                       items=[item('a', 0.008), item('b', 0.026), item('c', 0.058)]))
+    layout = layout_from_dict(_markers(
+        detection='brightness', diameter=0.012,
+        items=[item('a', 0.008), item('b', 0.026), item('c', 0.058)]))
     assert layout.detection == 'brightness'

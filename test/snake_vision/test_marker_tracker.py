@@ -20,7 +20,8 @@ import yaml
 
 def _measure(renderer, left, right, tracker=None, order='bgr'):
     tracker = tracker or MarkerTracker(renderer.layout)
-    return tracker.measure(geometry_of(renderer), FrameImage(left, order), FrameImage(right, order))
+    return tracker.measure(geometry_of(renderer), FrameImage(left, order),
+                           FrameImage(right, order))
 
 
 def _paint_disc(renderer, images, world_point, bgr, radius=0.01):
@@ -96,7 +97,8 @@ def test_brightness_markers_identified_by_their_spacing(renderer):
         q = configuration(0.3 + 0.08 * index, 0.5 + 0.1 * index, theta)
         left, right = bright.render(q, rng)
         for order, images in (('bgr', (left, right)),
-                              ('mono', [cv2.cvtColor(i, cv2.COLOR_BGR2GRAY) for i in (left, right)])):
+                              ('mono', [cv2.cvtColor(i, cv2.COLOR_BGR2GRAY)
+                                        for i in (left, right)])):
             measurement = tracker.measure(geometry_of(bright), FrameImage(images[0], order),
                                           FrameImage(images[1], order))
             assert math.hypot(measurement.x_h - q[0], measurement.y_h - q[1]) < 0.001

@@ -57,10 +57,14 @@ def _spinning(context, *nodes):
 
 @pytest.mark.parametrize('cameras', ['cameras', 'cameras_raw'])
 def test_a_pose_for_every_rendered_pair_with_its_stamp(ros_context, ros_env, cameras):
-    """Once the graph is connected (the first pose arrived: every link from the cameras to the
+    """
+    Check that every rendered pair after the first pose gets its pose, with the image stamp.
+
+    Once the graph is connected (the first pose arrived: every link from the cameras to the
     vision node and on to this test carried data), each of the next pairs gets its pose, stamped
-    with the image stamp.  Frames before that may be lost to discovery (docs/conventions.md, section 5).
-    ``cameras_raw``: raw cameras through a distorting lens, their K, D, R, P over DDS."""
+    with the image stamp.  Frames before that may be lost to discovery (docs/conventions.md,
+    section 5).  ``cameras_raw``: raw cameras through a distorting lens, their K, D, R, P over DDS.
+    """
     frames = 40
     node = Node('vision_pipeline_listener', context=ros_context)
     received = {key: [] for key in CAMERA_KEYS + ('head_pose', 'sim_true_head_pose')}
@@ -151,7 +155,8 @@ def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
 
         def send_pair(second, left_image, right_image, encoding='bgr8'):
             stamp = Time(sec=second, nanosec=0)
-            messages = [array_to_image(image, 'bgr8', stamp) for image in (left_image, right_image)]
+            messages = [array_to_image(image, 'bgr8', stamp)
+                        for image in (left_image, right_image)]
             messages[1].encoding = encoding
             publishers['left_image'].publish(messages[0])
             publishers['right_image'].publish(messages[1])
@@ -185,7 +190,7 @@ def test_bad_input_over_dds_gives_no_pose_and_a_warning(ros_context):
         wait_for(lambda: vision.processor.geometry is not None, timeout=10, what='calibration')
         send_pair(5, left, right)
         wait_for(lambda: poses, timeout=10, what='a pose for the good pair')
-        wait_for(lambda: any(dict((kv.key, kv.value) for kv in d.status[0].values)
+        wait_for(lambda: any({kv.key: kv.value for kv in d.status[0].values}
                              .get('rejected_camera_info_invalid') == '1' for d in diagnostics),
                  timeout=10, what='diagnostics counting the rejections')
     assert [stamp_to_ns(p.header.stamp) for p in poses] == [5_000_000_000]
@@ -211,6 +216,7 @@ def test_missing_images_are_reported_by_topic_not_silent(ros_context):
                                              TOPICS['left_image'].qos_profile())
     diagnostics = []
     _subscribe(tester, 'diagnostics', diagnostics)
+
     def statuses(predicate):
         return [d.status[0] for d in list(diagnostics) if predicate(d.status[0].message)]
 

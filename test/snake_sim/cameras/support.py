@@ -12,7 +12,7 @@ from snake_common.config import config_path
 @functools.lru_cache(maxsize=None)
 def default_renderer():
     """
-    The rendered stereo rig of config/vision (640x480, 60 deg, sigma 2) with the seven-link robot.
+    Return the rendered stereo rig of config/vision (640x480, 60 deg, sigma 2), seven-link robot.
 
     Built once per test process.
     """
@@ -30,9 +30,12 @@ def configuration(x, y, theta, joints=(0.3, -0.2, 0.4, 0.1, -0.3, 0.2)):
 
 @functools.lru_cache(maxsize=None)
 def raw_renderer():
-    """The rig of :func:`default_renderer` seen through distorting lenses with a toe-in
-    (config/vision/cameras_raw.yaml: plumb bob k1 = -0.28, k2 = 0.07, p1 = 1e-3, p2 = -5e-4,
-    R = +-0.57 deg about y, the same rectified P); built once per test process."""
+    """
+    Return the rig of :func:`default_renderer` seen through distorting lenses with a toe-in.
+
+    config/vision/cameras_raw.yaml: plumb bob k1 = -0.28, k2 = 0.07, p1 = 1e-3, p2 = -5e-4,
+    R = +-0.57 deg about y, the same rectified P.  Built once per test process.
+    """
     from snake_sim.cameras.renderer import StereoRenderer
     return StereoRenderer.from_files(
         config_path('vision', 'cameras_raw.yaml'), config_path('vision', 'extrinsics.yaml'),

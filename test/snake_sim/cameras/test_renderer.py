@@ -91,9 +91,13 @@ def test_raw_camera_info_is_the_lens_and_the_rectified_p():
 
 
 def test_raw_markers_are_where_the_lens_formula_puts_them():
-    """Marker centres through the plumb-bob formula written out (the raw camera's ray =
-    R^T times the rectified camera's ray), against the centroid of the marker's colour in the
-    rendered raw image, near the corners where the lens moves them by tens of pixels."""
+    """
+    Check raw marker centres by the plumb-bob formula written out against the rendered image.
+
+    The formula: the raw camera's ray = R^T times the rectified camera's ray; against the centroid
+    of the marker's colour in the rendered raw image, near the corners where the lens moves them by
+    tens of pixels.
+    """
     from snake_vision.accuracy import common_view
     raw = raw_renderer()
     clean = raw.with_scene(noise_sigma=0.0)

@@ -54,12 +54,16 @@ def test_images_then_infos_all_with_the_pair_stamp():
     for info, frame_id in ((left_info, frame_ids[0]), (right_info, frame_ids[1])):
         assert (info.header.stamp.sec, info.header.stamp.nanosec) == (12, 345)
         assert info.header.frame_id == frame_id
-    assert publisher.subscription_counts() == {key: 0 for key in CAMERA_TOPICS}
+    assert publisher.subscription_counts() == dict.fromkeys(CAMERA_TOPICS, 0)
 
 
 def test_other_encodings_and_compressed_images():
-    """``encoding`` converts the rendered bgr8 (a Bayer mosaic keeps one channel per pixel:
-    sampled here by hand); ``compressed`` sends CompressedImage on the compressed topics."""
+    """
+    Check that ``encoding`` converts the rendered bgr8 and ``compressed`` sends CompressedImage.
+
+    A Bayer mosaic keeps one channel per pixel: sampled here by hand; ``compressed`` sends
+    CompressedImage on the compressed topics.
+    """
     renderer = default_renderer()
     left, right = renderer.render(configuration(0.5, 0.7, 0.4), np.random.default_rng(2))
     node = _RecordingNode()
