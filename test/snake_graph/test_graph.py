@@ -90,16 +90,17 @@ def test_experiment_case2_tracks_the_desired_head_motion(runs, alpha):
 
 def test_alpha_decides_the_manipulability(runs):
     """
-    What the paper shows.
+    Check what the paper shows (DESIGN.md section 3), as a comparison and a trend.
 
-    DESIGN.md section 3), as a comparison and a trend rather than levels read off earlier runs:
-    with alpha > 0 the manipulability of A does not decay, and it ends above the run without
-    redundancy use.  (Single samples near the singular set jump with measurement and servo errors:
-    medians over 4 s..
+    Not levels read off earlier runs: with alpha > 0 the manipulability of A does not decay, and it
+    ends above the run without redundancy use.  (Single samples near the singular set jump with
+    measurement and servo errors: medians over 4 s.)  "Does not decay" allows 5 % of noise between
+    two medians of a flat trend (one CI run had 9.914 against 9.923); the decay without redundancy
+    use is to less than half (test_simulation.py).
     """
     with_alpha, without = runs[0.005][2], runs[0.0][2]
     late = (RUN_SECONDS - 4.0, RUN_SECONDS)
-    assert median_between(with_alpha, *late) >= median_between(with_alpha, 5.0, 9.0)
+    assert median_between(with_alpha, *late) >= 0.95 * median_between(with_alpha, 5.0, 9.0)
     assert median_between(with_alpha, *late) > median_between(without, *late)
 
 
