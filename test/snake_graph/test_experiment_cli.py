@@ -14,7 +14,10 @@ def snake_experiment(run_dir, *options):
     return subprocess.Popen(
         [sys.executable, '-m', 'snake_cli.main', 'experiment', '--scenario', 'case2',
          '--no-record', '--out', str(run_dir), *options],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # A suite started in the background (``cmd &`` in a script) inherits SIGINT ignored,
+        # and Python then installs no KeyboardInterrupt: the command gets a terminal's default.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 class OutputReader:
