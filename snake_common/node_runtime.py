@@ -92,9 +92,9 @@ def stop_on_signals(stop):
 
 def spin_until_stopped(node, executor, stop, context_ok=lambda: True):
     """
-    Call ``node.on_start()``, then run spin steps until ``stop`` is set.
+    Call ``node.on_start()``, then run spin steps until the run ends.
 
-    ``node.finished()`` is true or ``context_ok()`` is false.
+    It ends when ``stop`` is set, ``node.finished()`` is true or ``context_ok()`` is false.
 
     A step is ``node.spin_step()`` if the node has one, else ``executor.spin_once`` waiting at
     most :data:`SPIN_TIMEOUT`.  A node's own step must return within a few tens of milliseconds

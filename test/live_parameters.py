@@ -15,7 +15,7 @@ runs its timers and callbacks only while the test waits on a condition.  The dom
 harness, so a module's node never hears another test's graph.
 """
 import random
-from test.support import wait_for
+from test.support import SpinsExecutor
 
 #: parameters every rclpy node declares itself
 RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
@@ -26,7 +26,7 @@ def private_domain_id():
     return random.SystemRandom().randint(102, 232)
 
 
-class LiveParameterHarness:
+class LiveParameterHarness(SpinsExecutor):
     """The node ``build(context)`` returns, a client node ``parameter_client`` and one executor."""
 
     def __init__(self, build, domain_id=None):
@@ -61,27 +61,6 @@ class LiveParameterHarness:
         for node in (self.client, self.node):
             node.destroy_node()
         self.context.try_shutdown()
-
-    def spin_until(self, predicate, timeout, what='condition', publish=None):
-        """
-        Spin both nodes until ``predicate()`` is truthy (its value).
-
-        ``publish()`` runs before each step.
-        """
-        def spun():
-            value = predicate()
-            if not value:
-                if publish is not None:
-                    publish()
-                self.executor.spin_once(timeout_sec=0.01)
-            return value
-        return wait_for(spun, timeout, interval=0.0, what=what)
-
-    def call(self, client, request, timeout=10.0):
-        self.spin_until(client.service_is_ready, timeout, f'service {client.srv_name}')
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f'response of {client.srv_name}')
-        return future.result()
 
     def parameter_kinds(self):
         """

@@ -19,7 +19,34 @@ def wait_for(predicate, timeout, interval=0.005, what='condition'):
         time.sleep(interval)
 
 
-class RosTestNode:
+class SpinsExecutor:
+    """``spin_until`` and ``call`` for a test helper whose ``executor`` spins its node(s)."""
+
+    def spin_until(self, predicate, timeout, what='condition', publish=None):
+        """
+        Spin until ``predicate()`` is truthy (returns its value).
+
+        ``publish()``, if given, runs before each spin step (about every 10 ms), e.g. to keep a
+        command coming.
+        """
+        def spun_predicate():
+            value = predicate()
+            if not value:
+                if publish is not None:
+                    publish()
+                self.executor.spin_once(timeout_sec=0.01)
+            return value
+        return wait_for(spun_predicate, timeout, interval=0.0, what=what)
+
+    def call(self, client, request, timeout=10.0):
+        """Call a service and spin until its response (waits for the service first)."""
+        self.spin_until(client.service_is_ready, timeout, f'service {client.srv_name}')
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout, f'response of {client.srv_name}')
+        return future.result()
+
+
+class RosTestNode(SpinsExecutor):
     """
     An rclpy node in its own context, spun by the test itself (no background threads).
 
@@ -46,29 +73,6 @@ class RosTestNode:
         self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
-
-    def spin_until(self, predicate, timeout, what='condition', publish=None):
-        """
-        Spin until ``predicate()`` is truthy (returns its value).
-
-        ``publish()``, if given, runs before each spin step (about every 10 ms), e.g. to keep a
-        command coming.
-        """
-        def spun_predicate():
-            value = predicate()
-            if not value:
-                if publish is not None:
-                    publish()
-                self.executor.spin_once(timeout_sec=0.01)
-            return value
-        return wait_for(spun_predicate, timeout, interval=0.0, what=what)
-
-    def call(self, client, request, timeout=10.0):
-        """Call a service and spin until its response (waits for the service first)."""
-        self.spin_until(client.service_is_ready, timeout, f'service {client.srv_name}')
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f'response of {client.srv_name}')
-        return future.result()
 
 
 def start_process(arguments, env, **kwargs):
