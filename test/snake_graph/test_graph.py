@@ -16,14 +16,18 @@ from snake_graph.graph import ExperimentGraph
 from snake_graph.report import build_series, summarize
 from snake_sim.experiment import load_experiment
 
+from .graph_rates import HEAD_POSE_RATE_HZ, JOINT_STATE_RATE_HZ, LIGHTER_RATES
+
 RUN_SECONDS = 16.0        # wall time after activation (the issue asks for at least 15 s)
 
 
 def run_graph(tmp_path, alpha, record=False):
+    # At rates the loop keeps up with on CI's 2 cores: the tracking asserted below is then the
+    # controller's and the plant's, not the machine's (graph_rates.py).
     experiment = load_experiment('case2')
     graph = ExperimentGraph(experiment, tmp_path / f'alpha_{alpha}', record=record,
                             domain_id=int(os.environ['ROS_DOMAIN_ID']),
-                            controller_overrides={'alpha': alpha})
+                            controller_overrides={'alpha': alpha}, node_overrides=LIGHTER_RATES)
     with graph:
         graph.start()
         assert graph.activate(True).success
@@ -60,7 +64,10 @@ def runs(tmp_path_factory):
 def median_between(series, start, end):
     """Median normalized manipulability of A over ``start <= t < end`` [s after activation]."""
     inside = (series.t >= start) & (series.t < end)
-    assert inside.sum() > 10, (start, end, series.t)
+    gaps = np.diff(series.t)
+    assert inside.sum() > 10, (f'{inside.sum()} true poses in [{start}, {end}) s; the longest gap '
+                               f'between two is {gaps.max():.3f} s, after t = '
+                               f'{series.t[np.argmax(gaps)]:.3f} s')
     return float(np.median(series.manipulability_a[inside]))
 
 
@@ -70,9 +77,8 @@ def test_experiment_case2_tracks_the_desired_head_motion(runs, alpha):
     summary = summarize(series, transient=5.0)
     assert series.t[-1] >= RUN_SECONDS - 2.0      # the true pose covers the run
     # The head, as the simulator truly moved it, tracks w_d.  10 mm is not from the paper but a
-    # margin over this graph's runs on a quiet machine (README: 0.26 mm with alpha = 0.005,
-    # 1.9-3.2 mm with alpha = 0); a machine loaded far beyond its 2 cores can exceed it (28 mm
-    # and 7 mm were seen at a load average of 20, with the vision error at 3-5 mm).
+    # margin over this graph's runs (docs/graph.md); at the demo's rates, which saturate 2
+    # cores, CI once gave 11 and 20 mm.
     assert summary['tracking_rms_position_mm'] < 10.0, summary
     # It moved: the head went down y with the trajectory.
     assert series.true_head[-1, 1] < series.true_head[0, 1] - 0.1
@@ -82,8 +88,9 @@ def test_experiment_case2_tracks_the_desired_head_motion(runs, alpha):
         from rosbags.highlevel import AnyReader
         with AnyReader([Path(graph.run_dir) / 'bag']) as reader:
             counts = {connection.topic: connection.msgcount for connection in reader.connections}
-        assert counts.get('/snake/joint_states', 0) > 100 * RUN_SECONDS
-        assert counts.get('/snake/head_pose', 0) > 20 * RUN_SECONDS
+        # at least half of each topic's rate over the run (the bag also holds the start-up)
+        assert counts.get('/snake/joint_states', 0) > 0.5 * JOINT_STATE_RATE_HZ * RUN_SECONDS
+        assert counts.get('/snake/head_pose', 0) > 0.5 * HEAD_POSE_RATE_HZ * RUN_SECONDS
         assert counts.get('/snake/joint_velocity_command', 0) > 50 * RUN_SECONDS
         assert '/stereo/left/image_raw' not in counts          # images excluded by default
 

@@ -21,16 +21,15 @@ from snake_graph.report import build_series, summarize
 from snake_sim.experiment import load_experiment
 import yaml
 
+from .graph_rates import LIGHTER_RATES
+
 RUN_SECONDS = 12.0
-#: Two robots at the demo's rates (1 kHz physics, 60 Hz cameras, 200 Hz bus cycle each) need
-#: more than this machine's 2 cores; at half those rates (30 Hz is a common camera rate) the two
-#: loops fit beside the test run.
-#: Not a paper figure: a margin over what two robots give on a quiet 2-core machine, where the
-#: two graphs saturate both cores (measured 16 mm RMS each at full rates, against 0.26 mm for one
-#: robot alone, docs/graph.md); a robot not tracking, standing still, ends 120 mm behind.
-TRACKING_BOUND_MM = 30.0
-LIGHTER_RATES = {'sim': {'camera_rate': 30.0, 'physics_rate': 500.0},
-                 'driver': {'cycle_rate': 100.0}}
+#: Not a paper figure, and not tracking quality (test_graph.py asserts that, for one robot): a
+#: robot fed the other robot's poses or joints, or standing still, ends 0.12 m behind.  Two
+#: robots saturate both cores even at LIGHTER_RATES (graph_rates.py): on a quiet 2-core machine
+#: they gave 6-38 mm RMS (8 robot runs), CI once 36 mm, against 1.4-3 mm for one robot alone;
+#: half of the 0.12 m is far from both.
+TRACKING_BOUND_MM = 60.0
 ROBOTS = (('/snake_a', 'case2'), ('/snake_b', 'case4'))
 #: contract topic key -> the node (in the robot's namespace) that publishes it
 PUBLISHERS = {'joint_states': 'driver_node', 'head_pose': 'vision_node',
