@@ -27,6 +27,7 @@ model errors), ``port_link``, ``physics_rate``, ``camera_rate``, ``truth_rate``,
 
     snake_sim_node --ros-args -p experiment:=case2 -p port_link:=/tmp/snake_motor_bus
 """
+import math
 import sys
 import threading
 import time
@@ -56,16 +57,22 @@ class PhysicsLoop:
     """
     Steps the emulated servos and the plant in real time from a thread.
 
-    Pacing sleeps until the next period; ``dt`` is the measured elapsed time (capped at
-    ``max_step`` so that a stall of the host never integrates one huge step).
+    Pacing sleeps until the next period; each pass integrates the wall time elapsed since the
+    last one (:meth:`advance`), in steps of at most ``max_step`` [s], so that a host too busy to
+    keep the rate delays the plant's updates but does not slow its motion.  Of a stall longer
+    than ``max_catch_up`` [s] only that much is integrated; the rest is counted in
+    ``lost_time`` [s].
     """
 
-    def __init__(self, emulator, plant, robot, rate_hz, max_step=0.005):
+    def __init__(self, emulator, plant, robot, rate_hz, max_step=0.005, max_catch_up=0.1):
         self.emulator = emulator
         self.plant = plant
         self.robot = robot
         self.period = 1.0 / rate_hz
         self.max_step = max_step
+        self.max_catch_up = max_catch_up
+        #: wall time of host stalls beyond ``max_catch_up``, not integrated [s]
+        self.lost_time = 0.0
         self.active_columns = np.array([j - 1 for j in robot.active_joints], dtype=int)
         self.passive = sorted(robot.passive_joints)
         self.steps = 0
@@ -92,6 +99,20 @@ class PhysicsLoop:
         self.steps += 1
         return q
 
+    def advance(self, elapsed):
+        """
+        Integrate ``elapsed`` [s] of wall time in equal steps of at most ``max_step``.
+
+        Beyond ``max_catch_up`` the rest is not integrated but added to ``lost_time``.  Returns
+        the new ``q``.
+        """
+        integrated = min(elapsed, self.max_catch_up)
+        self.lost_time += elapsed - integrated
+        count = max(1, math.ceil(integrated / self.max_step - 1e-9))
+        for _ in range(count):
+            q = self.step(integrated / count)
+        return q
+
     def start(self):
         self._thread = threading.Thread(target=self._run, name='sim-physics', daemon=True)
         self._thread.start()
@@ -113,7 +134,7 @@ class PhysicsLoop:
                 self.overruns += 1
                 deadline = time.monotonic()
             now = time.monotonic()
-            self.step(min(now - last, self.max_step))
+            self.advance(now - last)
             last = now
 
 
@@ -221,6 +242,7 @@ class SimNode(Node):
         physics = self.simulation.physics
         self.simulation.stop()
         self.get_logger().info(f'physics steps {physics.steps}, overruns {physics.overruns}, '
+                               f'lost time {physics.lost_time:.3f} s, '
                                f'stereo frames {self.frames}')
 
     def _publish_truth(self):

@@ -95,3 +95,22 @@ def test_physics_step_moves_the_plant_and_feeds_the_passive_joint_back():
     angle, velocity = boards.passive[joint]
     assert angle == q[2 + joint] and angle != q0[2 + joint]      # the constraints moved it
     assert velocity == pytest.approx((q[2 + joint] - q0[2 + joint]) / dt)
+
+
+def test_physics_advance_integrates_the_elapsed_time_in_bounded_steps_and_counts_a_long_stall():
+    experiment = load_experiment('case4')
+    robot, q0 = experiment.robot, experiment.initial_q
+    velocities = np.zeros(robot.links - 1)
+    active = [j - 1 for j in robot.active_joints]
+    velocities[active] = np.linspace(0.2, -0.3, len(active))
+    loop = PhysicsLoop(_FakeBoards(q0, velocities), KinematicPlant(robot, q0), robot,
+                       rate_hz=1000.0, max_step=0.005, max_catch_up=0.1)
+    # a busy host: 12 ms since the last pass, integrated whole in three 4 ms steps
+    q = loop.advance(0.012)
+    assert loop.steps == 3 and loop.lost_time == 0.0
+    np.testing.assert_allclose(q[3:][active], q0[3:][active] + 0.012 * velocities[active])
+    # a 0.3 s stall: 0.1 s integrated (20 steps of 5 ms), 0.2 s counted as lost
+    q = loop.advance(0.3)
+    assert loop.steps == 3 + 20
+    assert loop.lost_time == pytest.approx(0.2)
+    np.testing.assert_allclose(q[3:][active], q0[3:][active] + 0.112 * velocities[active])
