@@ -112,3 +112,43 @@ def assert_refused_naming(result, name):
     """Return a refused change whose reason names the parameter."""
     assert not result.successful, f'{name}: a bad value was accepted'
     assert name in result.reason, f'{name}: the reason does not name it: {result.reason!r}'
+
+
+def check_parameter_kinds(harness, live, read_only):
+    """Check that the node's live and read-only parameters are ``live`` and ``read_only``."""
+    actual_live, actual_read_only = harness.parameter_kinds()
+    assert actual_live == set(live), f'live parameters without a case: {actual_live ^ set(live)}'
+    assert actual_read_only == set(read_only), actual_read_only ^ set(read_only)
+
+
+def check_live_parameter(harness, name, good, effect, bad, reason, restore, still_good=None):
+    """
+    Check one live parameter end to end.
+
+    ``good`` is accepted and ``effect()`` sees it act; then ``bad`` (skipped when None: a bool has
+    no bad value of its type) is refused with a reason naming ``name`` and containing ``reason``,
+    and ``good`` stays (``still_good()`` may check more of that); finally ``restore`` is set.
+    """
+    result = harness.set(name, good)
+    assert result.successful, result.reason
+    try:
+        effect()
+        if bad is not None:
+            kept = harness.value(name)          # as the node holds it (a list may be an array)
+            result = harness.set(name, bad)
+            assert_refused_naming(result, name)
+            assert reason in result.reason, result.reason
+            assert harness.value(name) == kept
+            if still_good is not None:
+                still_good()
+    finally:
+        assert harness.set(name, restore).successful
+
+
+def check_refused_unchanged(harness, name, value, reason):
+    """Check that ``name`` = ``value`` is refused, naming it, with ``reason``, changing nothing."""
+    before = harness.value(name)
+    result = harness.set(name, value)
+    assert_refused_naming(result, name)
+    assert reason in result.reason, result.reason
+    assert harness.value(name) == before

@@ -10,7 +10,8 @@ The recorder starts with periods of 30 s for discovery and diagnostics: what the
 within their 10 s waits comes from a changed period, or from a discovery pass the test runs
 itself (:meth:`Recorder.discover`, what the timer would run).
 """
-from test.live_parameters import assert_refused_naming, LiveParameterHarness
+from test.live_parameters import (check_live_parameter, check_parameter_kinds,
+                                  check_refused_unchanged, LiveParameterHarness)
 import time
 
 from msg_schemas.contract import TOPICS
@@ -136,32 +137,16 @@ FIXED = {'output': '/tmp/elsewhere', 'compression': 'zstd', 'chunk_size': 4096,
 
 
 def test_every_live_parameter_has_a_case(recorder):
-    live, read_only = recorder.harness.parameter_kinds()
-    assert live == set(CASES) | set(FIXED)
-    assert read_only == set()
+    check_parameter_kinds(recorder.harness, set(CASES) | set(FIXED), ())
 
 
 @pytest.mark.parametrize('name', sorted(CASES))
 def test_a_live_parameter_takes_effect_and_a_bad_value_is_refused(recorder, name):
     good, effect, bad, reason = CASES[name]
-    harness = recorder.harness
-    result = harness.set(name, good)
-    assert result.successful, result.reason
-    try:
-        effect(recorder)
-        if bad is not None:        # a bool has no bad value of its type
-            result = harness.set(name, bad)
-            assert_refused_naming(result, name)
-            assert reason in result.reason
-            assert harness.value(name) == good
-    finally:
-        assert harness.set(name, START[name]).successful
+    check_live_parameter(recorder.harness, name, good, lambda: effect(recorder), bad, reason,
+                         START[name])
 
 
 @pytest.mark.parametrize('name', sorted(FIXED))
 def test_a_storage_parameter_is_refused_while_recording(recorder, name):
-    before = recorder.harness.value(name)
-    result = recorder.harness.set(name, FIXED[name])
-    assert_refused_naming(result, name)
-    assert 'cannot change while recording' in result.reason
-    assert recorder.harness.value(name) == before
+    check_refused_unchanged(recorder.harness, name, FIXED[name], 'cannot change while recording')

@@ -7,7 +7,8 @@ parameter is refused.  The parameters are listed from the running node, so a new
 without a case here fails :func:`test_every_live_parameter_has_a_case`.
 """
 import math
-from test.live_parameters import assert_refused_naming, LiveParameterHarness
+from test.live_parameters import (check_live_parameter, check_parameter_kinds,
+                                  check_refused_unchanged, LiveParameterHarness)
 
 from msg_schemas.contract import TOPICS
 import numpy as np
@@ -175,32 +176,17 @@ READ_ONLY = {'robot': 'eight_link', 'robot_description': 'eight_link',
 
 
 def test_every_live_parameter_has_a_case(controller):
-    live, read_only = controller.parameter_kinds()
-    assert live == set(CASES)
-    assert read_only == set(READ_ONLY)
+    check_parameter_kinds(controller, CASES, READ_ONLY)
 
 
 @pytest.mark.parametrize('name', sorted(CASES))
 def test_a_live_parameter_takes_effect_and_a_bad_value_is_refused(controller, name):
     good, effect, bad, reason = CASES[name]
-    result = controller.set(name, good)
-    assert result.successful, result.reason
-    try:
-        effect(controller)
-        before = controller.value(name)
-        result = controller.set(name, bad)
-        assert_refused_naming(result, name)
-        assert reason in result.reason
-        assert controller.value(name) == before
-    finally:
-        assert controller.set(name, START[name]).successful
+    check_live_parameter(controller, name, good, lambda: effect(controller), bad, reason,
+                         START[name])
     wait_for_command(controller, expected_command(START), f'the command after {name} is reset')
 
 
 @pytest.mark.parametrize('name', sorted(READ_ONLY))
 def test_a_read_only_parameter_is_refused(controller, name):
-    before = controller.value(name)
-    result = controller.set(name, READ_ONLY[name])
-    assert_refused_naming(result, name)
-    assert 'read-only' in result.reason
-    assert controller.value(name) == before
+    check_refused_unchanged(controller, name, READ_ONLY[name], 'read-only')

@@ -7,7 +7,9 @@ are listed from the running node (:func:`test_every_live_parameter_has_a_case`).
 
 Time is counted in bus cycles (the emulator's Sync Writes, 200 per second), not on the clock.
 """
-from test.live_parameters import assert_refused_naming, LiveParameterHarness
+from test.live_parameters import (assert_refused_naming, check_live_parameter,
+                                  check_parameter_kinds, check_refused_unchanged,
+                                  LiveParameterHarness)
 
 from msg_schemas.contract import TOPICS
 import pytest
@@ -112,26 +114,17 @@ READ_ONLY = {'port': '/dev/null', 'baud_rate': 57600, 'cycle_rate': 100.0,
 
 
 def test_every_live_parameter_has_a_case(driver):
-    live, read_only = driver.harness.parameter_kinds()
-    assert live == set(CASES)
-    assert read_only == set(READ_ONLY)
+    check_parameter_kinds(driver.harness, CASES, READ_ONLY)
 
 
 @pytest.mark.parametrize('name', sorted(CASES))
 def test_a_live_parameter_takes_effect_and_a_bad_value_is_refused(driver, name):
     good, effect, bad, reason = CASES[name]
-    harness = driver.harness
-    result = harness.set(name, good)
-    assert result.successful, result.reason
-    try:
-        effect(driver)
-        result = harness.set(name, bad)
-        assert_refused_naming(result, name)
-        assert reason in result.reason
-        assert harness.value(name) == good
-        assert getattr(harness.node.core.settings, name) == good
-    finally:
-        assert harness.set(name, DEFAULTS[name]).successful
+
+    def core_keeps_good():
+        assert getattr(driver.harness.node.core.settings, name) == good
+    check_live_parameter(driver.harness, name, good, lambda: effect(driver), bad, reason,
+                         DEFAULTS[name], still_good=core_keeps_good)
 
 
 def test_a_range_violation_is_refused_naming_the_parameter(driver):
@@ -143,8 +136,4 @@ def test_a_range_violation_is_refused_naming_the_parameter(driver):
 
 @pytest.mark.parametrize('name', sorted(READ_ONLY))
 def test_a_read_only_parameter_is_refused(driver, name):
-    before = driver.harness.value(name)
-    result = driver.harness.set(name, READ_ONLY[name])
-    assert_refused_naming(result, name)
-    assert 'read-only' in result.reason
-    assert driver.harness.value(name) == before
+    check_refused_unchanged(driver.harness, name, READ_ONLY[name], 'read-only')

@@ -5,7 +5,8 @@ Every one is fixed at start, and a change through its SetParameters service from
 refused with a reason naming it.  The parameters are listed from the running node, so a new live
 parameter fails :func:`test_the_node_has_no_live_parameter` until it has a test of its own.
 """
-from test.live_parameters import assert_refused_naming, LiveParameterHarness
+from test.live_parameters import (check_parameter_kinds, check_refused_unchanged,
+                                  LiveParameterHarness)
 
 import pytest
 
@@ -28,15 +29,9 @@ def sim(tmp_path_factory):
 
 
 def test_the_node_has_no_live_parameter(sim):
-    live, read_only = sim.parameter_kinds()
-    assert live == set()
-    assert read_only == set(READ_ONLY)
+    check_parameter_kinds(sim, (), READ_ONLY)
 
 
 @pytest.mark.parametrize('name', sorted(READ_ONLY))
 def test_a_read_only_parameter_is_refused(sim, name):
-    before = sim.value(name)
-    result = sim.set(name, READ_ONLY[name])
-    assert_refused_naming(result, name)
-    assert 'read-only' in result.reason
-    assert sim.value(name) == before
+    check_refused_unchanged(sim, name, READ_ONLY[name], 'read-only')

@@ -5,7 +5,9 @@ A good value changes what the node does with rendered stereo pairs sent over DDS
 refused with a reason naming the parameter, every read-only parameter is refused.  The parameters
 are listed from the running node (:func:`test_every_live_parameter_has_a_case`).
 """
-from test.live_parameters import assert_refused_naming, LiveParameterHarness
+from test.live_parameters import (assert_refused_naming, check_live_parameter,
+                                  check_parameter_kinds, check_refused_unchanged,
+                                  LiveParameterHarness)
 from test.snake_sim.cameras.support import configuration
 
 from builtin_interfaces.msg import Time
@@ -159,38 +161,21 @@ READ_ONLY = {'markers_config': 'markers', 'extrinsics_config': 'extrinsics',
 
 
 def test_every_live_parameter_has_a_case(vision):
-    live, read_only = vision.harness.parameter_kinds()
-    assert live == set(CASES)
-    assert read_only == set(READ_ONLY)
+    check_parameter_kinds(vision.harness, CASES, READ_ONLY)
 
 
 @pytest.mark.parametrize('name', sorted(CASES))
 def test_a_live_parameter_takes_effect_and_a_bad_value_is_refused(request, name):
     vision = request.getfixturevalue('uncalibrated_vision' if name in UNCALIBRATED else 'vision')
     good, effect, bad, reason, default = CASES[name]
-    harness = vision.harness
-    result = harness.set(name, good)
-    assert result.successful, result.reason
-    try:
-        effect(vision)
-        if bad is not None:        # a bool has no bad value of its type
-            result = harness.set(name, bad)
-            assert_refused_naming(result, name)
-            assert reason in result.reason
-            assert harness.value(name) == good
-    finally:
-        assert harness.set(name, default).successful
+    check_live_parameter(vision.harness, name, good, lambda: effect(vision), bad, reason, default)
     if name == 'tracking':
         check_tracking_is_on_again(vision)
 
 
 @pytest.mark.parametrize('name', sorted(READ_ONLY))
 def test_a_read_only_parameter_is_refused(vision, name):
-    before = vision.harness.value(name)
-    result = vision.harness.set(name, READ_ONLY[name])
-    assert_refused_naming(result, name)
-    assert 'read-only' in result.reason
-    assert vision.harness.value(name) == before
+    check_refused_unchanged(vision.harness, name, READ_ONLY[name], 'read-only')
 
 
 def test_a_change_refused_as_a_whole_changes_nothing(vision):
