@@ -169,6 +169,14 @@ def processing(rng, raw=True):
             print(f'vision_pair_process_time_median_640x480{suffix}_{name}: {median * 1e3:.3f} ms')
 
 
+def print_pair_rates(renderer, pairs, label):
+    """Print pairs per second and the median pair time, with and without tracking."""
+    for tracking, name in ((True, 'tracking'), (False, 'full_frame')):
+        rate, median = pairs_per_second(renderer, pairs, tracking, repeat=3 if tracking else 1)
+        print(f'vision_pairs_per_second_{label}_{name}: {rate:.0f} pairs/s')
+        print(f'vision_pair_process_time_median_{label}_{name}: {median * 1e3:.3f} ms')
+
+
 def main():
     rng = np.random.default_rng(11)
     if '--processing' in sys.argv[1:]:
@@ -187,20 +195,14 @@ def main():
         print(line)
     print(f'vision_render_pair_time_640x480_raw_lens: {render_time(raw, rng) * 1e3:.2f} ms')
     pairs = sequence(raw, 60, rng)
-    for tracking, name in ((True, 'tracking'), (False, 'full_frame')):
-        rate, median = pairs_per_second(raw, pairs, tracking, repeat=3 if tracking else 1)
-        print(f'vision_pairs_per_second_640x480_raw_lens_{name}: {rate:.0f} pairs/s')
-        print(f'vision_pair_process_time_median_640x480_raw_lens_{name}: {median * 1e3:.3f} ms')
+    print_pair_rates(raw, pairs, '640x480_raw_lens')
     for width, height in ((640, 480), (1280, 1024)):
         resolution = f'{width}x{height}'
         scaled = renderer_at(width, height)
         print(f'vision_render_pair_time_{resolution}: {render_time(scaled, rng) * 1e3:.2f} ms')
         progress(f'rendering a {resolution} sequence ...')
         pairs = sequence(scaled, 60, rng)
-        for tracking, name in ((True, 'tracking'), (False, 'full_frame')):
-            rate, median = pairs_per_second(scaled, pairs, tracking, repeat=3 if tracking else 1)
-            print(f'vision_pairs_per_second_{resolution}_{name}: {rate:.0f} pairs/s')
-            print(f'vision_pair_process_time_median_{resolution}_{name}: {median * 1e3:.3f} ms')
+        print_pair_rates(scaled, pairs, resolution)
     progress('latency through ROS (simulated cameras at 60 Hz, separate processes) ...')
     values, received, rate = ros_latency()
     for key, name in (('latency_median_ms', 'vision_latency_stamp_to_publish_median'),

@@ -438,17 +438,18 @@ def test_health_checks_follow_health_period_and_goal_writes_are_counted(table, e
     core.shutdown()
 
 
+class StepClock:
+    """A clock that advances 1/1024 s at each call (exact in binary), from 64 s."""
+
+    def __init__(self):
+        self.now = 64.0
+
+    def __call__(self):
+        self.now += 1.0 / 1024
+        return self.now
+
+
 def test_cycle_without_now_reads_the_clock_and_measures_its_own_time(table, emulator):
-    class StepClock:
-        """Advances 1/1024 s at each call."""
-
-        def __init__(self):
-            self.now = 64.0
-
-        def __call__(self):
-            self.now += 1.0 / 1024
-            return self.now
-
     clock = StepClock()
     core, _, _ = make_core(table, emulator, clock)
     core.cycle()                                       # connects
@@ -538,16 +539,6 @@ def test_after_an_estop_release_only_zero_goals_are_written_until_a_new_command(
 
 
 def test_an_unconnected_cycle_measures_its_own_time(table, tmp_path):
-    class StepClock:
-        """Advances 1/1024 s at each call."""
-
-        def __init__(self):
-            self.now = 64.0
-
-        def __call__(self):
-            self.now += 1.0 / 1024
-            return self.now
-
     settings = DriverSettings(port=str(tmp_path / 'no_such_port'))
     core = DriverCore(table, settings, clock=StepClock())
     core.cycle()                                       # cannot connect

@@ -78,12 +78,18 @@ class _FakeBoards:
         self.angles[joint - 1] = angle
 
 
-def test_physics_step_moves_the_plant_and_feeds_the_passive_joint_back():
+def case4_commanded():
+    """Case 4's robot, initial q, servo velocities (6 active joints moving) and active indices."""
     experiment = load_experiment('case4')
     robot, q0 = experiment.robot, experiment.initial_q
     velocities = np.zeros(robot.links - 1)
     active = [j - 1 for j in robot.active_joints]
     velocities[active] = np.linspace(0.2, -0.3, len(active))
+    return robot, q0, velocities, active
+
+
+def test_physics_step_moves_the_plant_and_feeds_the_passive_joint_back():
+    robot, q0, velocities, active = case4_commanded()
     boards = _FakeBoards(q0, velocities)
     plant = KinematicPlant(robot, q0)
     loop = PhysicsLoop(boards, plant, robot, rate_hz=1000.0)
@@ -98,11 +104,7 @@ def test_physics_step_moves_the_plant_and_feeds_the_passive_joint_back():
 
 
 def test_physics_advance_integrates_the_elapsed_time_in_bounded_steps_and_counts_a_long_stall():
-    experiment = load_experiment('case4')
-    robot, q0 = experiment.robot, experiment.initial_q
-    velocities = np.zeros(robot.links - 1)
-    active = [j - 1 for j in robot.active_joints]
-    velocities[active] = np.linspace(0.2, -0.3, len(active))
+    robot, q0, velocities, active = case4_commanded()
     loop = PhysicsLoop(_FakeBoards(q0, velocities), KinematicPlant(robot, q0), robot,
                        rate_hz=1000.0, max_step=0.005, max_catch_up=0.1)
     # a busy host: 12 ms since the last pass, integrated whole in three 4 ms steps

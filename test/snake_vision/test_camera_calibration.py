@@ -83,6 +83,14 @@ def _turned_board(tmp_path, degrees):
     return str(path)
 
 
+def assert_camera_poses_close(calibrated, truth):
+    """Both cameras' calibrated poses within 1.5 mm and 0.05 degrees of the true ones."""
+    for pose, true_pose in ((calibrated.left, truth.left), (calibrated.right, truth.right)):
+        assert np.linalg.norm(pose.translation - true_pose.translation) < 1.5e-3
+        relative = pose.rotation.T @ true_pose.rotation
+        assert math.degrees(math.acos(min(1.0, (np.trace(relative) - 1) / 2))) < 0.05
+
+
 @pytest.mark.parametrize('target', ['discs', 'checkerboard', 'checkerboard_turned_17',
                                     'checkerboard_turned_200'])
 def test_calibration_recovers_the_mounted_rig(tmp_path, true_rig, capsys, target):
@@ -102,10 +110,7 @@ def test_calibration_recovers_the_mounted_rig(tmp_path, true_rig, capsys, target
     # the corner detector's sub-pixel bias (0.03-0.06 px RMS on a noiseless board) moves the
     # position by up to about 1 mm while every floor point stays put; the pose measurement
     # below is what has to be right.
-    for pose, true_pose in ((calibrated.left, truth.left), (calibrated.right, truth.right)):
-        assert np.linalg.norm(pose.translation - true_pose.translation) < 1.5e-3
-        relative = pose.rotation.T @ true_pose.rotation
-        assert math.degrees(math.acos(min(1.0, (np.trace(relative) - 1) / 2))) < 0.05
+    assert_camera_poses_close(calibrated, truth)
 
     # The vision pipeline with the calibrated YAML measures the true poses; with the nominal
     # (uncalibrated) YAML it does not.
@@ -211,10 +216,7 @@ def test_raw_cameras_are_calibrated_through_their_lenses(tmp_path, true_rig, cap
     assert args.func(args) == 0
     calibrated = load_extrinsics(out)
     truth = true_rig.extrinsics
-    for pose, true_pose in ((calibrated.left, truth.left), (calibrated.right, truth.right)):
-        assert np.linalg.norm(pose.translation - true_pose.translation) < 1.5e-3
-        relative = pose.rotation.T @ true_pose.rotation
-        assert math.degrees(math.acos(min(1.0, (np.trace(relative) - 1) / 2))) < 0.05
+    assert_camera_poses_close(calibrated, truth)
     for name, lens in zip(('left.yaml', 'right.yaml'), raw.rig.lenses):
         fields = load_camera_info_yaml(tmp_path / name)
         np.testing.assert_array_equal(np.reshape(fields.k, (3, 3)), lens.k)
