@@ -35,7 +35,7 @@ whole robot's graph under ``/snake2``.  Two topics stay global, as ROS tools exp
 from dataclasses import dataclass
 import importlib
 
-from msg_schemas.errors import UnknownMessageTypeError
+from msg_schemas.errors import NamespaceError, UnknownMessageTypeError
 from msg_schemas.qos import depth_for_rate, profile_from_dict, qos_profile_dict
 
 RELIABLE = 'reliable'
@@ -135,7 +135,7 @@ def resolve_in_namespace(name, namespace='/'):
     if name.startswith('/'):
         return name
     if not namespace.startswith('/'):
-        raise ValueError(f'namespace {namespace!r} must be absolute (start with /)')
+        raise NamespaceError(f'namespace {namespace!r} must be absolute (start with /)')
     return namespace.rstrip('/') + '/' + name
 
 

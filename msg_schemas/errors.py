@@ -14,6 +14,10 @@ class UnknownMessageTypeError(MsgSchemaError, LookupError):
     """A message type name that is malformed or whose package is not installed here."""
 
 
+class NamespaceError(MsgSchemaError, ValueError):
+    """A ROS namespace that is not absolute or not a valid name."""
+
+
 class QosError(MsgSchemaError, ValueError):
     """A QoS value that is not of the rosbag2 form; the message names the field."""
 

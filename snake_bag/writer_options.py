@@ -6,11 +6,12 @@ True
 >>> WriterOptions(compression='gzip').validate()
 Traceback (most recent call last):
 ...
-ValueError: compression 'gzip' is not one of ['lz4', 'none', 'zstd']
+snake_bag.errors.RecorderConfigError: compression 'gzip' is not one of ['lz4', 'none', 'zstd']
 """
 from dataclasses import dataclass, field
 
 from mcap.writer import CompressionType
+from snake_bag.errors import RecorderConfigError
 
 #: Chunk compression by option value.
 COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
@@ -43,17 +44,17 @@ class WriterOptions:
     custom_data: dict = field(default_factory=dict)
 
     def validate(self):
-        """``self`` if every option is valid, else ``ValueError`` naming the option."""
+        """``self`` if every option is valid, else a ``RecorderConfigError`` naming the option."""
         if self.compression not in COMPRESSIONS:
-            raise ValueError(f'compression {self.compression!r} is not one of '
-                             f'{sorted(COMPRESSIONS)}')
+            raise RecorderConfigError(f'compression {self.compression!r} is not one of '
+                                      f'{sorted(COMPRESSIONS)}')
         if int(self.chunk_size) < 1024:
-            raise ValueError(f'chunk_size {self.chunk_size} must be at least 1024 bytes')
+            raise RecorderConfigError(f'chunk_size {self.chunk_size} must be at least 1024 bytes')
         if self.max_bag_size < 0 or (0 < self.max_bag_size < 1024):
-            raise ValueError(f'max_bag_size {self.max_bag_size} must be 0 (no split) or at '
-                             'least 1024 bytes (rosbag2_storage_mcap minimum)')
+            raise RecorderConfigError(f'max_bag_size {self.max_bag_size} must be 0 (no split) or '
+                                      'at least 1024 bytes (rosbag2_storage_mcap minimum)')
         if self.max_bag_duration < 0:
-            raise ValueError(f'max_bag_duration {self.max_bag_duration} must be >= 0')
+            raise RecorderConfigError(f'max_bag_duration {self.max_bag_duration} must be >= 0')
         if self.max_chunk_duration <= 0:
-            raise ValueError(f'max_chunk_duration {self.max_chunk_duration} must be > 0')
+            raise RecorderConfigError(f'max_chunk_duration {self.max_chunk_duration} must be > 0')
         return self

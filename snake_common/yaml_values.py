@@ -12,17 +12,19 @@ the configuration files may write them as strings, evaluated here by a restricte
     >>> number('__import__("os")', field='w0[2]')
     Traceback (most recent call last):
     ...
-    ValueError: w0[2]: '__import__("os")' is not a number or an arithmetic expression of numbers
-    and pi
+    snake_common.errors.ConfigValueError: w0[2]: '__import__("os")' is not a number or an
+    arithmetic expression of numbers and pi
     >>> number('(-2)**0.5', field='w0[2]')
     Traceback (most recent call last):
     ...
-    ValueError: w0[2]: '(-2)**0.5' is not a real number
+    snake_common.errors.ConfigValueError: w0[2]: '(-2)**0.5' is not a real number
 """
 import ast
 import math
 import operator
 import os
+
+from snake_common.errors import ConfigValueError
 
 _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
            ast.Div: operator.truediv, ast.Pow: operator.pow}
@@ -41,36 +43,37 @@ def _evaluate(node):
         return _BINARY[type(node.op)](_evaluate(node.left), _evaluate(node.right))
     if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
         return _UNARY[type(node.op)](_evaluate(node.operand))
-    raise ValueError('unsupported')
+    raise ValueError('unsupported')      # internal: caught just below
 
 
 def number(value, field='value'):
     """``value`` (a YAML number or expression string) as a finite float; errors name ``field``."""
     if isinstance(value, bool):
-        raise ValueError(f'{field}: {value!r} is not a number')
+        raise ConfigValueError(f'{field}: {value!r} is not a number')
     if isinstance(value, (int, float)):
         result = float(value)
     elif isinstance(value, str):
         try:
             result = _evaluate(ast.parse(value.strip(), mode='eval'))
         except (ValueError, SyntaxError, ZeroDivisionError, OverflowError):
-            raise ValueError(f'{field}: {value!r} is not a number or an arithmetic expression of '
-                             f'numbers and pi') from None
+            raise ConfigValueError(f'{field}: {value!r} is not a number or an arithmetic '
+                                   f'expression of numbers and pi') from None
     else:
-        raise ValueError(f'{field}: {value!r} is not a number')
+        raise ConfigValueError(f'{field}: {value!r} is not a number')
     if isinstance(result, complex):     # a negative number to a fractional power
-        raise ValueError(f'{field}: {value!r} is not a real number')
+        raise ConfigValueError(f'{field}: {value!r} is not a real number')
     if not math.isfinite(result):
-        raise ValueError(f'{field}: {value!r} is not finite')
+        raise ConfigValueError(f'{field}: {value!r} is not finite')
     return result
 
 
 def numbers(values, field='values', length=None):
     """Return a list of :func:`number` s; ``length`` (if given) is checked, naming ``field``."""
     if not isinstance(values, (list, tuple)):
-        raise ValueError(f'{field}: expected a list, got {values!r}')
+        raise ConfigValueError(f'{field}: expected a list, got {values!r}')
     if length is not None and len(values) != length:
-        raise ValueError(f'{field}: expected {length} values, got {len(values)}: {values!r}')
+        raise ConfigValueError(
+            f'{field}: expected {length} values, got {len(values)}: {values!r}')
     return [number(value, f'{field}[{index}]') for index, value in enumerate(values)]
 
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import math
 
 import numpy as np
+from snake_control.errors import ControllerParameterError
 from snake_control.law import control_input, ControlGains
 
 
@@ -97,11 +98,13 @@ class ControllerCore:
     def __post_init__(self):
         if len(self.joint_names) != self.robot.links - 1 or len(set(self.joint_names)) != len(
                 self.joint_names):
-            raise ValueError(f'joint_names must name the {self.robot.links - 1} joints of '
-                             f'{self.robot.name} once each, got {list(self.joint_names)!r}')
+            raise ControllerParameterError(
+                f'joint_names must name the {self.robot.links - 1} joints of {self.robot.name} '
+                f'once each, got {list(self.joint_names)!r}')
         if len(self.trajectory) != self.robot.controlled_dim:
-            raise ValueError(f'the trajectory has {len(self.trajectory)} components, w of '
-                             f'{self.robot.name} has {self.robot.controlled_dim}')
+            raise ControllerParameterError(
+                f'the trajectory has {len(self.trajectory)} components, w of {self.robot.name} '
+                f'has {self.robot.controlled_dim}')
         self.gains.gain_vector(self.robot)
 
     # -- inputs --------------------------------------------------------------------------------

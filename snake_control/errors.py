@@ -26,6 +26,10 @@ class RedundancyConditionError(RobotDescriptionError):
         self.condition = condition
 
 
+class DimensionError(ControlError):
+    """An array has the wrong number of entries for the robot (the message gives both)."""
+
+
 class GainError(ControlError):
     """A control gain with a bad value (the message names the gain and the value)."""
 

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import functools
 
 import numpy as np
+from snake_control.errors import DimensionError
 
 
 @dataclass(frozen=True)
@@ -95,8 +96,8 @@ def index_structure(robot):
 def _as_configuration(robot, q):
     q = np.asarray(q, dtype=float)
     if q.shape != (robot.links + 2,):
-        raise ValueError(f'q must have n + 2 = {robot.links + 2} entries for {robot.name}, '
-                         f'got shape {q.shape}')
+        raise DimensionError(f'q must have n + 2 = {robot.links + 2} entries for {robot.name}, '
+                             f'got shape {q.shape}')
     return q
 
 
@@ -231,10 +232,10 @@ def compose_state(robot, w, theta):
     w = np.asarray(w, dtype=float)
     theta = np.asarray(theta, dtype=float)
     if w.shape != (robot.controlled_dim,):
-        raise ValueError(f'w must have 3 + s = {robot.controlled_dim} entries, got {w.shape}')
+        raise DimensionError(f'w must have 3 + s = {robot.controlled_dim} entries, got {w.shape}')
     if theta.shape != (robot.input_dim,):
-        raise ValueError(f'theta must have n - 1 - s = {robot.input_dim} entries, got '
-                         f'{theta.shape}')
+        raise DimensionError(f'theta must have n - 1 - s = {robot.input_dim} entries, got '
+                             f'{theta.shape}')
     w_index, theta_index = state_indices(robot)
     q = np.empty(robot.links + 2)
     q[w_index] = w

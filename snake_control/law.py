@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 from snake_control.cost import gradient_terms, manipulabilities_from_determinants
-from snake_control.errors import GainError
+from snake_control.errors import DimensionError, GainError
 from snake_control.kinematics import constraint_matrices, evaluate_constraints, state_indices
 
 
@@ -136,8 +136,8 @@ def control_input(robot, q, w_desired, w_desired_rate, gains):
     w_desired = np.asarray(w_desired, dtype=float)
     w_desired_rate = np.asarray(w_desired_rate, dtype=float)
     if w_desired.shape != (robot.controlled_dim,) or w_desired_rate.shape != w_desired.shape:
-        raise ValueError(f"w_d and w_d' must have 3 + s = {robot.controlled_dim} entries, got "
-                         f'{w_desired.shape} and {w_desired_rate.shape}')
+        raise DimensionError(f"w_d and w_d' must have 3 + s = {robot.controlled_dim} entries, got "
+                             f'{w_desired.shape} and {w_desired_rate.shape}')
     evaluation = evaluate_constraints(robot, q)
     A, B = constraint_matrices(robot, q, evaluation.jacobian)
     w_index, _ = state_indices(robot)

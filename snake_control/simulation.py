@@ -9,6 +9,7 @@ controller), so the result converges to the exact closed-loop solution as the st
 from dataclasses import dataclass
 
 import numpy as np
+from snake_control.errors import ScenarioError
 from snake_control.kinematics import plant_rate, state_indices
 from snake_control.law import control_input
 
@@ -61,7 +62,7 @@ def simulate(robot, initial_q, trajectory, gains, duration, step=0.02, sample_pe
     """
     steps_per_sample = int(round(sample_period / step))
     if steps_per_sample < 1 or abs(steps_per_sample * step - sample_period) > 1e-9:
-        raise ValueError(f'sample_period {sample_period} must be a multiple of step {step}')
+        raise ScenarioError(f'sample_period {sample_period} must be a multiple of step {step}')
     sample_count = int(round(duration / sample_period)) + 1
 
     def rate(t, q):

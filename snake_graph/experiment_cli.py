@@ -101,8 +101,14 @@ def run(args):
         out_dir = run_dir if namespace == '/' else os.path.join(run_dir, namespace.strip('/'))
         os.makedirs(out_dir, exist_ok=True)
         keys = {process_key(namespace, name) for name in ROBOT_PROCESSES} | {'recorder'}
-        print(report_robot(robot, collected[namespace], graph.activation_times[namespace], wall,
-                           {key: code for key, code in codes.items() if key in keys}, out_dir))
+        try:
+            print(report_robot(robot, collected[namespace], graph.activation_times[namespace],
+                               wall, {key: code for key, code in codes.items() if key in keys},
+                               out_dir))
+        except GraphError as error:        # e.g. no true head pose after activation
+            print(f'snake experiment: no report for {namespace}: {error}; logs in '
+                  f'{run_dir}/logs', file=sys.stderr)
+            return 1
         print(f'results in {out_dir}')
     return 0 if all(code == 0 for code in codes.values()) else 1
 

@@ -14,6 +14,7 @@ import numpy as np
 from snake_control.cost import manipulabilities
 from snake_control.law import wrap_angle
 from snake_control.trajectory import trajectory_from_config
+from snake_graph.errors import GraphError
 
 
 @dataclass
@@ -42,7 +43,7 @@ def build_series(experiment, observer_series, activated_at):
     robot = experiment.robot
     true = np.array([row for row in observer_series['true_pose'] if row[0] >= activated_at])
     if true.size == 0:
-        raise ValueError('no true head pose was received after activation')
+        raise GraphError('no true head pose was received after activation')
     t = true[:, 0] - activated_at
     joint_rows = list(observer_series['joint_states'])
     joint_t = np.array([row[0] for row in joint_rows]) - activated_at

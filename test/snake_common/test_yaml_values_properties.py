@@ -12,6 +12,7 @@ import math
 from hypothesis import example, given
 from hypothesis import strategies as st
 import pytest
+from snake_common.errors import ConfigValueError
 from snake_common.yaml_values import number, numbers
 import yaml
 
@@ -92,7 +93,7 @@ def test_an_expression_parses_to_its_value_or_fails_naming_the_field(expression)
     text, value = expression
     expected = finite_or_none(value)
     if expected is None:
-        with pytest.raises(ValueError, match=r'^robot\.initial_q\[3\]: '):
+        with pytest.raises(ConfigValueError, match=r'^robot\.initial_q\[3\]: '):
             number(from_yaml(text), FIELD)
     else:
         assert number(from_yaml(text), FIELD) == expected
@@ -101,7 +102,7 @@ def test_an_expression_parses_to_its_value_or_fails_naming_the_field(expression)
 @given(st.text(st.characters(blacklist_characters='#'), max_size=10), st.sampled_from(FORBIDDEN),
        st.text(st.characters(blacklist_characters='#'), max_size=10))
 def test_anything_else_fails_naming_the_field(before, forbidden, after):
-    with pytest.raises(ValueError, match=r'^robot\.initial_q\[3\]: '):
+    with pytest.raises(ConfigValueError, match=r'^robot\.initial_q\[3\]: '):
         number(before + forbidden + after, FIELD)
 
 
@@ -110,10 +111,10 @@ def test_a_list_names_the_index_of_its_first_bad_entry(items, length):
     values = [from_yaml(text) for text, _ in items]
     expected = [finite_or_none(value) for _, value in items]
     if length != len(values):
-        with pytest.raises(ValueError, match=rf'^w0: expected {length} values'):
+        with pytest.raises(ConfigValueError, match=rf'^w0: expected {length} values'):
             numbers(values, 'w0', length)
     elif None in expected:
-        with pytest.raises(ValueError, match=rf'^w0\[{expected.index(None)}\]: '):
+        with pytest.raises(ConfigValueError, match=rf'^w0\[{expected.index(None)}\]: '):
             numbers(values, 'w0', length)
     else:
         assert numbers(values, 'w0', length) == expected
@@ -122,5 +123,5 @@ def test_a_list_names_the_index_of_its_first_bad_entry(items, length):
 @given(st.one_of(st.booleans(), st.none(), st.lists(st.integers(), max_size=2),
                  st.dictionaries(st.text(max_size=3), st.integers(), max_size=2)))
 def test_a_value_of_another_yaml_type_fails_naming_the_field(value):
-    with pytest.raises(ValueError, match=r'^robot\.initial_q\[3\]: .* is not a number'):
+    with pytest.raises(ConfigValueError, match=r'^robot\.initial_q\[3\]: .* is not a number'):
         number(value, FIELD)

@@ -6,6 +6,7 @@ from msg_schemas.planar import quaternion_yaw, yaw_quaternion
 import numpy as np
 import pytest
 from snake_control.controller_core import ControllerCore, SafetyLimits, scale_to_limit
+from snake_control.errors import ControllerParameterError
 from snake_control.kinematics import constraint_matrices
 from snake_control.law import control_input, ControlGains
 from snake_control.trajectory import trajectory_from_config
@@ -103,10 +104,10 @@ def test_near_a_singularity_the_command_is_limited_and_flagged():
 
 def test_joint_names_and_trajectory_must_fit_the_robot():
     robot = paper_robots()[0]
-    with pytest.raises(ValueError, match='joint_names'):
+    with pytest.raises(ControllerParameterError, match='joint_names'):
         ControllerCore(robot, ControlGains(K=[1.0]), trajectory_from_config(TRAJECTORY),
                        robot.joint_names[:-1])
-    with pytest.raises(ValueError, match='trajectory has 2 components'):
+    with pytest.raises(ControllerParameterError, match='trajectory has 2 components'):
         ControllerCore(robot, ControlGains(K=[1.0]), trajectory_from_config(TRAJECTORY[:2]),
                        robot.joint_names)
 

@@ -4,6 +4,7 @@ from test.snake_control.support import all_test_robots, paper_robots
 import numpy as np
 import pytest
 from scipy.linalg import null_space
+from snake_control.errors import DimensionError
 from snake_control.kinematics import (
     compose_state,
     constraint_jacobian,
@@ -144,5 +145,5 @@ def test_forward_kinematics_geometry():
                        np.angle(np.exp(1j * (q[2] + np.r_[0, np.cumsum(q[3:])]))))
     assert np.allclose(body.link_midpoints, body.joint_points[:-1] + links / 2)
     assert body.wheel_points.shape == (robot.wheeled_count, 2)
-    with pytest.raises(ValueError, match='n \\+ 2 = 10'):
+    with pytest.raises(DimensionError, match='n \\+ 2 = 10'):
         forward_kinematics(robot, q[:-1])
