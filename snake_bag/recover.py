@@ -84,7 +84,7 @@ def scan_complete_chunks(path):
         except (McapError, EOFError, ValueError, OSError, MemoryError, KeyError,
                 UnicodeDecodeError, Exception) as error:  # any damage ends the readable prefix
             from mcap.exceptions import EndOfFile
-            if isinstance(error, EndOfFile):
+            if isinstance(error, EndOfFile) or _record_overruns_file(handle, end_offset):
                 reason = (f'the file ends inside a record after byte {end_offset} '
                           '(the writer was interrupted)')
             else:
@@ -92,6 +92,19 @@ def scan_complete_chunks(path):
     if header is None:
         raise BagReadError(f'{path} has no readable MCAP header; nothing can be recovered')
     return header, schemas, channels, items, end_offset, reason
+
+
+def _record_overruns_file(handle, offset):
+    """
+    Whether the record at ``offset`` is cut off by the end of the file.
+
+    MCAP frames every record as opcode (1 byte) and length (u64, little-endian) before its
+    content, so a record that ends beyond the file is a cut, whatever error its parser raised.
+    """
+    size = os.fstat(handle.fileno()).st_size
+    handle.seek(offset)
+    frame = handle.read(9)
+    return len(frame) < 9 or offset + 9 + int.from_bytes(frame[1:], 'little') > size
 
 
 def _chunk_compression(path):

@@ -254,3 +254,99 @@ def test_a_closed_or_failed_writer_refuses_writes_with_the_reason(tmp_path):
         write_sample_bag_into(failing)
     with pytest.raises(BagWriteError, match='^writing .* failed: I/O'):
         failing.write('/js', joint_state_cdr(T0, 0), T0, T0)
+
+
+def _big_messages(count, size=1500):
+    """``count`` payloads of ``size`` bytes, each larger than the 1024-byte minimum chunk."""
+    return [bytes([index % 251]) * size for index in range(count)]
+
+
+def test_a_size_split_that_is_due_after_one_message_starts_the_next_file(tmp_path):
+    # each 1500-byte message closes its own chunk (chunk_size 1024), so after one message the
+    # file is past max_bag_size and the next message opens a new file: one message a file
+    folder = tmp_path / 'one_each'
+    writer = BagWriter(str(folder), WriterOptions(chunk_size=1024, max_bag_size=1024,
+                                                  compression='none'))
+    add_topic(writer, '/blob', 'std_msgs/msg/String')
+    for index, data in enumerate(_big_messages(4)):
+        writer.write('/blob', data, T0 + index, T0 + index)
+    writer.close()
+    metadata = fmt.read_metadata_yaml(str(folder))
+    assert [f['message_count'] for f in metadata['files']] == [1, 1, 1, 1]
+
+
+def test_a_file_of_exactly_max_bag_size_is_split(tmp_path):
+    # the size of the file after one message, measured on a bag that never splits; a second bag
+    # with that size as max_bag_size must split at it (rosbag2: split when size >= maximum)
+    messages = _big_messages(3)
+    probe = BagWriter(str(tmp_path / 'probe'), WriterOptions(chunk_size=1024, compression='none'))
+    add_topic(probe, '/blob', 'std_msgs/msg/String')
+    probe.write('/blob', messages[0], T0, T0)
+    size_after_one = Path(probe.file_paths[0]).stat().st_size
+    probe.close()
+    assert size_after_one >= 1024
+    folder = tmp_path / 'exact'
+    writer = BagWriter(str(folder), WriterOptions(chunk_size=1024, max_bag_size=size_after_one,
+                                                  compression='none'))
+    add_topic(writer, '/blob', 'std_msgs/msg/String')
+    writer.write('/blob', messages[0], T0, T0)
+    assert Path(writer.file_paths[0]).stat().st_size == size_after_one
+    for index, data in enumerate(messages[1:], start=1):
+        writer.write('/blob', data, T0 + index, T0 + index)
+    writer.close()
+    assert [f['message_count'] for f in fmt.read_metadata_yaml(str(folder))['files']][0] == 1
+
+
+def test_a_failed_writer_closes_without_writing_more(tmp_path):
+    opened = []
+
+    def failing_file(path):
+        opened.append(_FailingFile(path, OSError(errno.EIO, 'I/O')))
+        return opened[-1]
+    failing = BagWriter(str(tmp_path / 'failing'), WriterOptions(chunk_size=1024),
+                        opener=failing_file)
+    with pytest.raises(BagWriteError):
+        write_sample_bag_into(failing)
+    accepted = 2000 - opened[0]._budget
+    failing.close()                      # no summary attempted on a failed file, no error
+    assert Path(failing.file_paths[0]).stat().st_size == accepted
+    assert failing.failed.startswith('writing ') and 'I/O' in failing.failed
+
+
+def test_a_metadata_yaml_that_cannot_be_written_at_close_is_a_clear_error(tmp_path):
+    folder = tmp_path / 'no_yaml'
+    writer = BagWriter(str(folder))
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    writer.write('/js', joint_state_cdr(T0, 0), T0, T0)
+    (folder / 'metadata.yaml').unlink()
+    (folder / 'metadata.yaml').mkdir()           # the rename over it then fails: EISDIR
+    (folder / 'metadata.yaml' / 'keep').write_text('x')
+    expected = f'writing {folder}/metadata.yaml failed: Is a directory'
+    with pytest.raises(BagWriteError, match=f'^{expected}$'):
+        writer.close()
+    assert writer.failed == expected
+
+
+def test_poll_closes_a_chunk_older_than_max_chunk_duration_and_is_harmless_after_close(
+        tmp_path):
+    import time
+    writer = BagWriter(str(tmp_path / 'aged'), WriterOptions(chunk_size=1 << 20,
+                                                             max_chunk_duration=0.01))
+    add_topic(writer, '/js', 'sensor_msgs/msg/JointState')
+    data = joint_state_cdr(T0, 0)
+    writer.write('/js', data, T0, T0)
+    assert messages_of_complete_chunks(writer.file_paths[0]) == []   # still in the open chunk
+
+    def chunk_on_disk():
+        writer.poll()
+        return [payload for _, payload in messages_of_complete_chunks(writer.file_paths[0])]
+    deadline = time.monotonic() + 5.0
+    while not chunk_on_disk() and time.monotonic() < deadline:
+        time.sleep(0.005)     # the chunk's age is what poll() waits for, on the real clock
+    assert chunk_on_disk() == [data]
+    writer.write('/js', data, T0 + 1, T0 + 1)      # a new chunk, with its own age
+    writer.close()
+    started = time.monotonic()
+    while time.monotonic() - started < 0.02:       # older than max_chunk_duration now
+        time.sleep(0.005)
+    writer.poll()                                  # nothing open: nothing to do, no error

@@ -154,3 +154,35 @@ def test_unexpected_poll_and_close_errors_stop_the_recording_with_their_message(
     assert queued.close() == 'chunk flush failed'
     closing = _FullRecordingWriter(close_error=BagWriteError('summary write failed'))
     assert QueuedBagWriter(closing, write_period=0.005).close() == 'summary write failed'
+
+
+def test_messages_queued_behind_a_failed_write_are_dropped_at_once():
+    # 100 messages queued while the thread sleeps; the first write fails; close() must drop
+    # the other 99 in one pass and end the thread, not one per wake-up (an hour apart here)
+    from snake_bag.errors import BagWriteError
+    writer = _RecordingWriter(fail_with=BagWriteError('writing x failed: the disk is full'))
+    queued = QueuedBagWriter(writer, write_period=3600.0, wake_bytes=1 << 30)
+    for index in range(100):
+        assert queued.write('/js', b'abc', index, index) is True
+    assert queued.close(timeout=10.0) == 'writing x failed: the disk is full'
+    assert not queued._thread.is_alive()
+    assert writer.calls == [('close', ())]
+
+
+def test_close_gives_up_on_a_writer_that_hangs_and_says_so():
+    release = threading.Event()
+
+    class HangingWriter(_RecordingWriter):
+        def write(self, *args):
+            release.wait(20.0)        # a disk that stopped answering (bounded for the test)
+
+    writer = HangingWriter()
+    queued = QueuedBagWriter(writer, write_period=0.005)
+    assert queued.write('/js', b'abc', 1, 2) is True
+    try:
+        assert queued.close(timeout=0.2) == ('the bag writer did not finish the queue within '
+                                              '0.2 s')
+        assert queued._thread.is_alive()
+    finally:
+        release.set()
+    assert wait_for(lambda: not queued._thread.is_alive(), 10, what='the thread to end')
