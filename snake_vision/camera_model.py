@@ -209,10 +209,10 @@ def intrinsics_from_dict(data, source='<inline>'):
 def intrinsics_from_camera_info(left, right, left_frame_id='stereo_left_optical',
                                 right_frame_id='stereo_right_optical'):
     """
-    ``(StereoIntrinsics of the rectified P, lenses or None)`` of a CameraInfo pair.
+    Return ``(StereoIntrinsics of the rectified P, lenses or None)`` of a CameraInfo pair.
 
-    :class:`~snake_vision.camera_info_yaml.CameraInfoFields`; checks:
-    :func:`snake_vision.lens.stereo_from_camera_info`.
+    ``left`` and ``right`` are :class:`~snake_vision.camera_info_yaml.CameraInfoFields`; the
+    checks are :func:`snake_vision.lens.stereo_from_camera_info`'s.
 
     >>> from snake_vision.camera_info_yaml import rectified_pair_fields
     >>> intr = StereoIntrinsics(640, 480, 500.0, 501.0, 319.5, 239.5, 0.3)

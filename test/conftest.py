@@ -55,7 +55,7 @@ def renderer():
     """
     Return the rendered stereo rig of config/vision, for the vision and the simulated-camera tests.
 
-    :func:`test.snake_sim.cameras.support.default_renderer`.
+    It is :func:`test.snake_sim.cameras.support.default_renderer`'s, made once per module.
     """
     from test.snake_sim.cameras.support import default_renderer
     return default_renderer()
