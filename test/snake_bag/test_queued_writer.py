@@ -180,8 +180,8 @@ def test_close_gives_up_on_a_writer_that_hangs_and_says_so():
     queued = QueuedBagWriter(writer, write_period=0.005)
     assert queued.write('/js', b'abc', 1, 2) is True
     try:
-        assert queued.close(timeout=0.2) == ('the bag writer did not finish the queue within '
-                                              '0.2 s')
+        expected = 'the bag writer did not finish the queue within 0.2 s'
+        assert queued.close(timeout=0.2) == expected
         assert queued._thread.is_alive()
     finally:
         release.set()

@@ -161,7 +161,7 @@ def _unchunked_file(path):
 
 
 def _footer_summary_start(path):
-    """The Footer's summary_start: the byte after DataEnd (MCAP spec, Footer record)."""
+    """Return the Footer's summary_start: the byte after DataEnd (MCAP spec, Footer record)."""
     with open(path, 'rb') as handle:
         data = handle.read()
     # the file ends with Footer (opcode, u64 length, u64 summary_start, u64 summary_offset_start,
