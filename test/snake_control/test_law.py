@@ -1,4 +1,6 @@
 """Control law (8): null-space projection, main objective, wrapped errors, gains."""
+from fractions import Fraction
+import math
 from test.snake_control.support import all_test_robots, paper_robots
 
 import numpy as np
@@ -138,3 +140,35 @@ def test_gain_checks_name_the_gain_and_store_floats():
     gains = ControlGains(K=[1.0], alpha=1, a=2, b=3)
     assert (gains.alpha, gains.a, gains.b) == (1.0, 2.0, 3.0)
     assert all(type(value) is float for value in (gains.alpha, gains.a, gains.b))
+
+
+def exact_wrap(angle):
+    """
+    Return ``angle - 2 pi k`` in ``(-pi, pi]``, computed exactly with fractions.
+
+    ``pi`` is the float ``np.pi`` (the constant wrap_angle works with), taken as an exact value.
+    """
+    x, pi = Fraction(float(angle)), Fraction(np.pi)
+    return x - 2 * pi * math.ceil((x - pi) / (2 * pi))
+
+
+# Inputs where the float value of the first step (angle - 2 pi ceil((angle - pi) / 2 pi)) lands
+# outside (-pi, pi] by rounding, found by a float search and kept as plain numbers:
+# above pi (one turn too few taken off) ...
+ABOVE_PI = (-493.2300466135975, -461.81412007769956, -442.9645641561608)
+# ... and at or below -pi (one turn too many; rare, only at very large angles).
+BELOW_MINUS_PI = (1183817207145.8235, -1247416945264.893)
+# Just outside +-pi, and angles over many turns.
+NEAR_PI = (3.141592653589794, -3.1415926535897922, float(np.nextafter(np.pi, 4.0)),
+           float(np.nextafter(-np.pi, -4.0)), np.pi, -np.pi, 0.0)
+
+
+@pytest.mark.parametrize('angle', ABOVE_PI + BELOW_MINUS_PI + NEAR_PI
+                         + tuple(np.linspace(-60.0, 60.0, 49)) + (1e6, -1e6))
+def test_wrap_angle_lands_in_the_half_open_interval_even_after_rounding(angle):
+    wrapped = float(wrap_angle(angle))
+    assert -np.pi < wrapped <= np.pi
+    # The same angle: within a few rounding steps of the exact value, modulo one turn.
+    exact, turn = exact_wrap(angle), 2 * Fraction(np.pi)
+    error = min(abs(Fraction(wrapped) - exact - shift) for shift in (-turn, 0, turn))
+    assert error <= 2 * np.spacing(abs(angle)) + 4 * np.spacing(np.pi), (angle, wrapped)

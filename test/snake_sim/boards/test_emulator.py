@@ -3,12 +3,16 @@ The dispatch of instruction packets (snake_sim.boards.emulator) driven by dynami
 
 Over its pty: PING, status packets that need byte stuffing.
 """
+import struct
 from test.snake_sim.boards.support import PH
 from test.support import wait_for
 
 import dynamixel_sdk as sdk
+import pytest
 from snake_driver import control_table as ct
+from snake_driver import protocol as proto
 from snake_driver.bus import DynamixelBus
+from snake_sim.boards.emulator import MotorBoardEmulator
 
 
 def test_ping_reports_model_and_missing_ids_time_out(port):
@@ -68,3 +72,34 @@ def test_every_received_packet_is_counted(port, emulator):
     for _ in range(3):
         assert PH.ping(port, 1)[1] == sdk.COMM_SUCCESS
     assert emulator.stats['packets_received'] == before + 3
+
+
+def sync_write_packet(register, records):
+    """Return a parsed SYNC WRITE packet of ``register`` (records: motor ID -> value)."""
+    params = struct.pack('<HH', register.address, register.size) + b''.join(
+        bytes([motor_id]) + value.to_bytes(register.size, 'little', signed=register.signed)
+        for motor_id, value in records.items())
+    (packet,) = proto.PacketParser().feed(
+        proto.encode_packet(proto.BROADCAST_ID, proto.INST_SYNC_WRITE, params))
+    return packet
+
+
+@pytest.mark.parametrize('register, value', [(ct.GOAL_VELOCITY, 5), (ct.BUS_WATCHDOG, 5)])
+def test_a_sync_write_feeds_the_watchdog_at_the_time_of_the_packet(
+        table, clock, register, value):
+    # No serial thread (not started): its own watchdog checks would hide the packet's time.
+    emulator = MotorBoardEmulator(table, clock=clock)
+    motor_id = table.active[0].motor_id
+    servo = emulator.servo(table.active[0].number)
+    servo.write(ct.OPERATING_MODE.address, bytes([1]), clock.now)
+    servo.write(ct.BUS_WATCHDOG.address, bytes([5]), clock.now)             # 100 ms
+    servo.write(ct.TORQUE_ENABLE.address, bytes([1]), clock.now)
+    clock.now += 0.05
+    emulator._execute(sync_write_packet(register, {motor_id: value}))
+    sent = clock.now
+    clock.now = sent + 0.09
+    emulator.step(0.0)
+    assert not servo.watchdog_error
+    clock.now = sent + 0.11                                                 # 110 ms of silence
+    emulator.step(0.0)
+    assert servo.watchdog_error

@@ -92,3 +92,22 @@ def test_a_corrupted_status_differs_in_exactly_one_bit_of_its_crc():
         changed = [i - len(status) for i, (a, b) in enumerate(zip(sent, status)) if a != b]
         assert len(sent) == len(status) and len(changed) == 1 and changed[0] in (-1, -2), seed
         assert bin(sent[changed[0]] ^ status[changed[0]]).count('1') == 1, seed
+
+
+@pytest.mark.parametrize('latency_s', [1.0, 1.5])
+def test_a_latency_of_a_second_or_more_is_refused(latency_s):
+    with pytest.raises(EmulatorError, match=rf'latency_s must be in 0\.\.1 s, got {latency_s}'):
+        FaultConfig(latency_s=latency_s).validate()
+    assert FaultConfig(latency_s=0.999).validate().latency_s == 0.999
+
+
+def test_every_corrupted_instruction_packet_is_rejected_and_counted_once():
+    # Parameters of 0x01, 0x02, .., 0x80: a corruption that wrote a bit instead of flipping it
+    # would leave some of these bytes unchanged and let the packet through.
+    params = bytes([ct.GOAL_VELOCITY.address, 0]) + bytes(1 << bit for bit in range(8)) * 4
+    (packet,) = proto.PacketParser().feed(proto.encode_packet(1, proto.INST_WRITE, params))
+    stats = new_stats()
+    injector = FaultInjector(FaultConfig(corrupt_rate=1.0), random.Random(0), stats)
+    for _ in range(300):
+        assert injector.receive(packet) is None
+    assert (stats['corrupted_in'], stats['crc_errors'], stats['dropped_in']) == (300, 300, 0)

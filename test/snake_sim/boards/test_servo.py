@@ -110,3 +110,34 @@ def test_arming_the_watchdog_starts_its_interval_at_the_write(emulator):
     servo.write(ct.BUS_WATCHDOG.address, bytes([5]), 10.0)    # 100 ms, armed at t = 10 s
     assert servo.check_watchdog(10.25)                         # silent for 250 ms: trips
     assert servo.watchdog_error
+
+
+def test_a_watchdog_trips_only_after_more_than_its_time_of_silence(emulator):
+    # 50 x 20 ms = 1 s; the times are exact binary fractions, so "more than 1 s" is sharp.
+    servo = emulator.servo(1)
+    assert servo.check_watchdog(0.0) is False                  # torque off, disarmed
+    servo.write(ct.TORQUE_ENABLE.address, bytes([1]), 0.0)
+    assert servo.check_watchdog(100.0) is False                # torque on, 0 = disarmed
+    assert not servo.watchdog_error and servo.get(ct.BUS_WATCHDOG) == 0
+    servo.write(ct.BUS_WATCHDOG.address, bytes([50]), 4.0)
+    assert servo.check_watchdog(5.0) is False                  # exactly 1 s: not yet
+    assert not servo.watchdog_error
+    assert servo.check_watchdog(5.0625) is True
+    assert servo.watchdog_error and servo.get(ct.BUS_WATCHDOG) == -1
+
+
+def test_the_shortest_watchdog_time_trips_too(emulator):
+    servo = emulator.servo(1)
+    servo.write(ct.TORQUE_ENABLE.address, bytes([1]), 0.0)
+    servo.write(ct.BUS_WATCHDOG.address, bytes([1]), 0.0)      # 20 ms
+    assert servo.check_watchdog(0.03) is True
+    assert servo.watchdog_error
+
+
+def test_only_writing_the_watchdog_restarts_its_interval(emulator):
+    servo = emulator.servo(1)
+    servo.write(ct.TORQUE_ENABLE.address, bytes([1]), 0.0)
+    servo.write(ct.BUS_WATCHDOG.address, bytes([5]), 10.0)     # 100 ms from t = 10 s
+    assert servo.check_watchdog(10.05) is False                # 50 ms since the arming write
+    servo.write(ct.LED.address, bytes([1]), 10.08)             # no packet: not a feed
+    assert servo.check_watchdog(10.15) is True                 # 150 ms since the arming write
