@@ -117,6 +117,7 @@ def test_a_watchdog_trips_only_after_more_than_its_time_of_silence(emulator):
     servo = emulator.servo(1)
     assert servo.check_watchdog(0.0) is False                  # torque off, disarmed
     servo.write(ct.TORQUE_ENABLE.address, bytes([1]), 0.0)
+    servo.touch(0.0)                                           # a packet, then 100 s of silence
     assert servo.check_watchdog(100.0) is False                # torque on, 0 = disarmed
     assert not servo.watchdog_error and servo.get(ct.BUS_WATCHDOG) == 0
     servo.write(ct.BUS_WATCHDOG.address, bytes([50]), 4.0)
