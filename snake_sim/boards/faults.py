@@ -58,8 +58,10 @@ class FaultInjector:
             self.stats['dropped_in'] += 1
             return None
         if faults.corrupt_rate and rng.random() < faults.corrupt_rate:
-            # Flip one bit of a byte after the header and length (ID .. CRC), then run the
-            # device's own CRC check on it: the packet must be rejected, never executed.
+            # Flip one bit of a byte after the header, ID and length (bytes 0-6: a flip there
+            # changes the framing or the addressee, another fault), i.e. of the instruction, the
+            # parameters or the CRC; then run the device's own CRC check on it: the packet must
+            # be rejected, never executed.
             raw = bytearray(packet.raw)
             position = rng.randrange(7, len(raw))
             raw[position] ^= 1 << rng.randrange(8)
