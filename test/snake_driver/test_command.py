@@ -23,6 +23,8 @@ def test_valid_command_is_reordered_to_active_joint_order():
     (['joint_1', 'joint_3', 'joint_4'], [0, 0], 'velocity has 2 values for 3 names'),
     (['joint_1', 'joint_3', 'joint_4'], [0, math.nan, 0], "velocity of 'joint_3' is nan"),
     (['joint_1', 'joint_3', 'joint_4'], [0, 0, math.inf], "velocity of 'joint_4' is inf"),
+    (['joint_1', 'joint_3', 'joint_4'], [0, 'fast', 0],
+     "velocity of 'joint_3' is 'fast', not a number"),
     ([], [], 'name is empty'),
 ])
 def test_bad_commands_are_rejected_naming_field_and_value(names, velocities, fragment):
@@ -118,3 +120,9 @@ def test_integer_velocities_within_limits_come_back_as_floats():
     assert factor == 1.0
     assert scaled.dtype == np.float64
     np.testing.assert_array_equal(scaled, [1.0, -2.0])
+
+
+def test_a_missing_velocity_limit_is_a_settings_error_naming_the_limits():
+    # None (an empty YAML value) is no limit: refused as a bad setting, not a comparison crash.
+    with pytest.raises(SettingsError, match=r'velocity limits .* got \[2\.0, nan\]'):
+        scale_to_limits([1.0, 1.0], [2.0, None])

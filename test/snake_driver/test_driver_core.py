@@ -563,3 +563,140 @@ def test_a_command_is_aged_from_the_time_given_with_it(running):
                         now=clock.now + PERIOD - 0.25)  # received 0.25 s before the next cycle
     tick(core, clock)
     assert core.goal_state == 'command timed out'
+
+
+def test_the_estop_writes_zero_goal_velocity_to_every_active_motor(running, emulator, table):
+    core, clock, _, _ = running
+    submit(core, clock)
+    tick(core, clock)
+    drain(core)
+    emulator.goal_log.clear()
+    core.request_estop('test')
+    tick(core, clock)
+    drain(core)
+    received = [(motor_id, value) for _, motor_id, value in emulator.goal_log]
+    assert {motor_id for motor_id, _ in received} == {j.motor_id for j in table.active}
+    assert {value for _, value in received} == {0}, received
+
+
+def test_a_second_estop_after_a_release_turns_torque_off_again(running, emulator):
+    core, clock, logs, _ = running
+    active = [0, 2, 3, 4, 5, 6]                        # indexes of joints 1, 3..7
+    core.request_estop('first')
+    tick(core, clock)
+    core.reset_estop()
+    submit(core, clock)
+    tick(core, clock, 3)
+    assert emulator.torque_enabled()[active].all()
+    assert [entry for entry in logs if entry[1].startswith('torque on again')] == \
+        [('info', 'torque on again (e-stop released)')]   # once, not at every cycle
+    core.request_estop('second')
+    tick(core, clock)
+    assert core.wait_estop_applied(0)
+    assert not emulator.torque_enabled().any()
+    assert ('warn', 'e-stop: zero velocity and torque off (second)') in logs
+
+
+def test_reads_failing_from_the_first_connected_cycle_command_zero_as_stale(running, emulator):
+    core, clock, _, _ = running                        # connected, no read yet
+    emulator.set_faults(drop_rate=1.0)                 # every read times out
+    try:
+        submit(core, clock)
+        tick(core, clock)
+        assert core.goal_state == 'bus state stale'
+        assert core.last_goal_raw == (0,) * 6
+    finally:
+        emulator.set_faults(drop_rate=0.0)
+
+
+def test_the_goal_state_says_not_connected_after_a_port_loss(running, emulator):
+    core, clock, _, _ = running
+    submit(core, clock)
+    tick(core, clock)
+    assert core.goal_state == 'command'
+    emulator.close_port()
+    tick(core, clock, 2)                               # the failure, then an unconnected cycle
+    assert core.snapshot()['goal_state'] == 'not connected'
+
+
+def _recording_factory(buses):
+    from snake_driver.bus import DynamixelBus
+
+    def factory(*args, **kwargs):
+        buses.append(DynamixelBus(*args, **kwargs))
+        return buses[-1]
+    return factory
+
+
+def test_a_reconnect_is_tried_exactly_when_the_backoff_has_elapsed(table, emulator):
+    clock = FakeClock(64.0)
+    buses = []
+    settings = DriverSettings(port=emulator.port_path, latency_timer_ms=16.0, state_timeout=1.0,
+                              reconnect_backoff_min=0.25)
+    core = DriverCore(table, settings, clock=clock, bus_factory=_recording_factory(buses))
+    core.cycle(64.0)
+    assert core.connected, 'the emulator did not answer in time (machine overloaded?)'
+    emulator.close_port()
+    core.cycle(64.5)                                   # port failure: next attempt at 64.75
+    assert not core.connected and len(buses) == 1
+    core.cycle(64.625)
+    assert len(buses) == 1                             # inside the back-off
+    core.cycle(64.75)                                  # binary fractions: exactly its end
+    assert len(buses) == 2
+    core.shutdown()
+
+
+def test_an_unconnected_cycle_given_now_leaves_the_timing_to_the_caller(table, tmp_path):
+    core = DriverCore(table, DriverSettings(port=str(tmp_path / 'no_such_port')),
+                      clock=StepClock())
+    core.cycle(64.0)                                   # cannot connect
+    assert not core.connected
+    assert core.snapshot()['cycle_time_max'] == 0.0
+
+
+def test_a_health_check_runs_exactly_one_health_period_after_the_last(table, emulator):
+    clock = FakeClock(64.0)
+    calls = {}
+    settings = DriverSettings(port=emulator.port_path, latency_timer_ms=16.0, state_timeout=1.0,
+                              health_period=0.5)
+    core = DriverCore(table, settings, clock=clock, bus_factory=_counting_factory(calls))
+    core.cycle(64.0)                                   # connects
+    assert core.connected, 'the emulator did not answer in time (machine overloaded?)'
+    core.cycle(64.25)                                  # first connected cycle: check, next 64.75
+    core.cycle(64.5)
+    assert calls['health'] == 1
+    core.cycle(64.75)                                  # binary fractions: exactly due
+    assert calls['health'] == 2
+    core.shutdown()
+
+
+def test_a_port_failure_logs_the_error_the_bus_raised(table, emulator):
+    from snake_driver.bus import DynamixelBus
+    from snake_driver.errors import BusIOError
+
+    class ReadFailsBus(DynamixelBus):
+        def read_state(self):
+            raise BusIOError('read failed on the test port')
+
+    clock = FakeClock(64.0)
+    logs = []
+    settings = DriverSettings(port=emulator.port_path, latency_timer_ms=16.0)
+    core = DriverCore(table, settings, clock=clock, bus_factory=ReadFailsBus,
+                      log=lambda level, message: logs.append((level, message)))
+    core.cycle(64.0)
+    assert core.connected, 'the emulator did not answer in time (machine overloaded?)'
+    core.cycle(64.25)
+    message = 'serial port failure: read failed on the test port; reconnecting (commanding zero)'
+    assert ('error', message) in logs
+    assert core.snapshot()['last_error'] == message
+    core.shutdown()
+
+
+def test_accepted_and_rejected_commands_are_counted_one_each(running):
+    core, clock, _, _ = running
+    bad = {'joint_1': 0.1}                             # the other active joints are missing
+    for command in (ACTIVE_COMMAND, ACTIVE_COMMAND, bad, ACTIVE_COMMAND, bad):
+        submit(core, clock, command)
+    snapshot = core.snapshot()
+    assert snapshot['commands_accepted'] == 3
+    assert snapshot['commands_rejected'] == 2
