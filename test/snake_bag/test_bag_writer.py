@@ -13,6 +13,7 @@ from test.snake_bag.support import (
     T0,
     write_sample_bag,
 )
+from test.support import wait_for
 
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -340,13 +341,10 @@ def test_poll_closes_a_chunk_older_than_max_chunk_duration_and_is_harmless_after
     def chunk_on_disk():
         writer.poll()
         return [payload for _, payload in messages_of_complete_chunks(writer.file_paths[0])]
-    deadline = time.monotonic() + 5.0
-    while not chunk_on_disk() and time.monotonic() < deadline:
-        time.sleep(0.005)     # the chunk's age is what poll() waits for, on the real clock
-    assert chunk_on_disk() == [data]
+    # the chunk's age is what poll() acts on, on the real clock
+    assert wait_for(chunk_on_disk, 5.0, what='poll() to close the aged chunk') == [data]
     writer.write('/js', data, T0 + 1, T0 + 1)      # a new chunk, with its own age
     writer.close()
-    started = time.monotonic()
-    while time.monotonic() - started < 0.02:       # older than max_chunk_duration now
-        time.sleep(0.005)
+    closed_at = time.monotonic()
+    wait_for(lambda: time.monotonic() - closed_at >= 0.02, 5.0, what='max_chunk_duration')
     writer.poll()                                  # nothing open: nothing to do, no error
