@@ -135,6 +135,7 @@ def check_live_parameter(harness, name, good, effect, bad, reason, restore, stil
         effect()
         if bad is not None:
             kept = harness.value(name)          # as the node holds it (a list may be an array)
+            assert list(kept) == list(good) if isinstance(good, list) else kept == good
             result = harness.set(name, bad)
             assert_refused_naming(result, name)
             assert reason in result.reason, result.reason
