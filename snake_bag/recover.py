@@ -96,7 +96,7 @@ def scan_complete_chunks(path):
 
 def _record_overruns_file(handle, offset):
     """
-    Whether the record at ``offset`` is cut off by the end of the file.
+    Return whether the record at ``offset`` is cut off by the end of the file.
 
     MCAP frames every record as opcode (1 byte) and length (u64, little-endian) before its
     content, so a record that ends beyond the file is a cut, whatever error its parser raised.
