@@ -41,6 +41,8 @@ from msg_schemas.qos import depth_for_rate, profile_from_dict, qos_profile_dict
 RELIABLE = 'reliable'
 BEST_EFFORT = 'best_effort'
 VOLATILE = 'volatile'
+#: a late-joining subscriber that requests it gets the last ``depth`` messages (latched)
+TRANSIENT_LOCAL = 'transient_local'
 
 
 @dataclass(frozen=True)
@@ -272,6 +274,11 @@ _SPECS = [
               description='manipulability_a, manipulability_b, V, null_space_share, t [s] '
                           'since activation, head_pose_stamp [s] of the pose the command used, '
                           'head_pose_age [s] of it at the tick (labels in layout.dim[0].label).'),
+    TopicSpec('controller_parameters', '/snake/controller/parameters', 'std_msgs/msg/String',
+              'controller_node', 0.0, durability=TRANSIENT_LOCAL, depth=1,
+              description="The controller's parameters as it runs them (YAML, see "
+                          'snake_control.controller_params.parameters_document), published at '
+                          'start and after every accepted change; latched.'),
     TopicSpec('body_markers', '/snake/controller/body_markers',
               'visualization_msgs/msg/MarkerArray', 'controller_node', 10.0,
               description=('The body as the controller sees it (links, wheels, head), '

@@ -29,6 +29,12 @@ name ``robot_description`` is still read (one release): a warning naming both, a
 Defaults, ranges and descriptions: :mod:`snake_control.controller_params`, which also validates a
 change as a whole (a bad value is rejected with the reason).
 
+The parameters it runs with go, as a YAML document
+(:func:`snake_control.controller_params.parameters_document`: the values, the robot description,
+the clock time they took effect), to the latched (transient local, depth 1) topic
+``controller_parameters``, at start and after every accepted change; a recorder started later
+still gets the last one, so a bag holds what the controller ran with.
+
     controller_node --ros-args --params-file config/controller.yaml
 """
 import math
@@ -52,13 +58,14 @@ from snake_control.controller_params import (
     DEPRECATED_NAMES,
     load_robot_reference,
     PARAMETERS,
+    parameters_document,
     renamed_parameters,
     robot_defaults,
     SPECS,
 )
 from snake_control.errors import ControlError, ControllerParameterError
 from snake_control.kinematics import forward_kinematics
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import SetBool
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -118,11 +125,13 @@ class ControllerNode(Node):
 
         publishers = {}
         for key in ('joint_velocity_command', 'controller_reference', 'controller_reference_pose',
-                    'controller_error', 'controller_metrics', 'body_markers', 'diagnostics'):
+                    'controller_error', 'controller_metrics', 'body_markers', 'diagnostics',
+                    'controller_parameters'):
             spec = TOPICS[key]
             publishers[key] = self.create_publisher(spec.message_class(), spec.relative_name,
                                                     spec.qos_profile())
         self.publishers_ = publishers
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         # The contract's subscription QoS (joint states best effort: a sensor-data driver is
         # heard); a publisher whose QoS still does not match goes to the log and diagnostics.
         self.qos_events = IncompatibleQosReporter(self, status_name_prefix(self))
@@ -150,6 +159,7 @@ class ControllerNode(Node):
                     f'trajectory_start_time: {start!r} is later than now ({now:.3f}): a '
                     'trajectory starts at or before the controller')
             self.core.activate(start)
+        self.publish_parameters()
         self.get_logger().info(
             f'controller for {self.robot.name}: {self.robot.input_dim} active joints '
             f'{self.active_names}, w = [{self.labels}], {rate:g} Hz, '
@@ -214,7 +224,17 @@ class ControllerNode(Node):
         self.core.trajectory = params.desired_trajectory
         return SetParametersResult(successful=True)
 
+    def _on_parameters_set(self, parameters):
+        # After rclpy stored a change that _on_set_parameters accepted (and adopted): record it.
+        if any(parameter.name in SPECS for parameter in parameters):
+            self.publish_parameters()
+
     # -- outputs ------------------------------------------------------------------------------
+    def publish_parameters(self):
+        """Publish the parameters the node runs with, stamped now (latched: transient local)."""
+        self.publishers_['controller_parameters'].publish(
+            String(data=parameters_document(self.params, self._now())))
+
     def _warn(self, cause, text):
         text = self._throttle.report(cause, text, self._now())
         if text is not None:

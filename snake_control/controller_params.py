@@ -39,6 +39,7 @@ from snake_common.config import resolve_config
 from snake_common.yaml_values import number, read_yaml
 from snake_control.controller_core import SafetyLimits
 from snake_control.errors import (
+    ControlError,
     ControllerParameterError,
     GainError,
     RobotDescriptionError,
@@ -52,7 +53,7 @@ from snake_control.plausibility import (
     pose_limits_from,
     POSE_PARAMETERS,
 )
-from snake_control.robot import load_robot
+from snake_control.robot import load_robot, robot_from_dict, robot_to_dict
 from snake_control.trajectory import trajectory_from_config
 import yaml
 
@@ -215,6 +216,19 @@ def robot_defaults(robot):
             'trajectory': default_trajectory(robot)}
 
 
+def is_trajectory_file(text):
+    """
+    Return whether a ``trajectory`` value is a file reference (one line ending in .yaml/.yml).
+
+    Otherwise it is the YAML text of the component list itself.
+
+    >>> is_trajectory_file('scenarios/case2.yaml'), is_trajectory_file('[{type: sum, ...}]')
+    (True, False)
+    """
+    text = text.strip()
+    return text.endswith(('.yaml', '.yml')) and '\n' not in text
+
+
 def trajectory_document(text, relative_to=None, where=''):
     """
     Return the component list that the ``trajectory`` text gives.
@@ -224,7 +238,7 @@ def trajectory_document(text, relative_to=None, where=''):
     """
     label = where + 'trajectory'
     text = text.strip()
-    if text.endswith(('.yaml', '.yml')) and '\n' not in text:
+    if is_trajectory_file(text):
         try:
             path = resolve_config(text, 'scenarios', relative_to, field=label)
         except ValueError as error:
@@ -486,3 +500,92 @@ def load_params_file(path, warn=None):
     values = ros_parameters_of(document, f'params {path}')
     return ControllerParams.from_mapping(values, os.path.dirname(os.path.abspath(path)),
                                          warn=warn)
+
+
+#: the node entry of :func:`parameters_document` (the controller's default node name)
+DOCUMENT_NODE_NAME = 'controller_node'
+
+
+def parameters_document(params, stamp):
+    """
+    Return the YAML text that records ``params`` as the controller runs them, at ``stamp``.
+
+    ``stamp`` [s] is the controller's clock time they took effect.  The document::
+
+        controller_node:
+          ros__parameters: {...}   # params.ros_parameters()
+        robot_model: {...}         # the loaded robot (snake_control.robot.robot_to_dict)
+        stamp: <float>
+
+    is self-contained, so that it re-creates the controller on another machine
+    (:func:`recorded_parameters`): a ``trajectory`` that names a file is replaced by the YAML
+    flow text of the components read from it when the params were built (what the controller
+    runs, even if the file changed since); an inline ``trajectory`` is kept as written (it is
+    already that text, and the round trip then gives equal params).  ``robot`` is kept as given,
+    for the record; the robot itself is ``robot_model``.
+
+    >>> params = ControllerParams.from_mapping({'robot': 'eight_link', 'alpha': 0.01})
+    >>> text = parameters_document(params, 12.5)
+    >>> text.splitlines()[:3]
+    ['controller_node:', '  ros__parameters:', '    robot: eight_link']
+    >>> recorded, stamp = recorded_parameters(text)
+    >>> recorded == params, recorded.robot_model == params.robot_model, stamp
+    (True, True, 12.5)
+    """
+    values = params.ros_parameters()
+    if is_trajectory_file(params.trajectory):
+        components = params.trajectory_components
+        if components is None:  # built with a parsed trajectory only: read the file now
+            components = trajectory_document(params.trajectory, params.relative_to, params.where)
+        values['trajectory'] = yaml.safe_dump(components, default_flow_style=True,
+                                              sort_keys=False, width=10000).strip()
+    document = {DOCUMENT_NODE_NAME: {'ros__parameters': values},
+                'robot_model': robot_to_dict(params.robot_model),
+                'stamp': float(stamp)}
+    return yaml.safe_dump(document, sort_keys=False, default_flow_style=False, width=10000)
+
+
+def recorded_parameters(text, where='recorded parameters'):
+    """
+    Return ``(ControllerParams, stamp)`` from a :func:`parameters_document` text.
+
+    The robot is the document's ``robot_model``, never the file its ``robot`` names (a bag is read
+    on another machine).  Every error is a :class:`ControllerParameterError` whose message starts
+    with ``where`` and names the field and the value: text that is not YAML, a missing or bad
+    ``robot_model`` or ``stamp``, a bad parameter (the gain, trajectory or robot error it was is
+    the ``__cause__``).
+
+    >>> recorded_parameters('stamp: 1.0')
+    Traceback (most recent call last):
+    ...
+    snake_control.errors.ControllerParameterError: recorded parameters: robot_model: missing (the
+    robot description the parameters ran with)
+    """
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ControllerParameterError(f'{where}: not valid YAML: {error}') from None
+    if not isinstance(document, dict):
+        raise ControllerParameterError(
+            f'{where}: expected a mapping with {DOCUMENT_NODE_NAME}, robot_model and stamp, '
+            f'got {document!r}')
+    stamp = document.get('stamp')
+    if isinstance(stamp, bool) or not isinstance(stamp, (int, float)) or \
+            not math.isfinite(stamp):
+        raise ControllerParameterError(
+            f'{where}: stamp: must be a finite time [s], got {stamp!r}')
+    if 'robot_model' not in document:
+        raise ControllerParameterError(
+            f'{where}: robot_model: missing (the robot description the parameters ran with)')
+    try:
+        robot = robot_from_dict(document['robot_model'], source=f'{where} robot_model')
+    except RobotDescriptionError as error:
+        raise ControllerParameterError(f'{where}: robot_model: {error}') from error
+    values = ros_parameters_of(document, where, DOCUMENT_NODE_NAME)
+    try:
+        params = ControllerParams.from_mapping(values, robot_model=robot)
+    except ControllerParameterError as error:
+        raise ControllerParameterError(f'{where}: {error}') from None
+    except ControlError as error:
+        raise ControllerParameterError(f'{where}: {error}') from error
+    return params, float(stamp)

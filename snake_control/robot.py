@@ -213,6 +213,29 @@ def robot_from_dict(data, source='<inline>'):
     return RobotDescription(source=source, **kwargs).validate()
 
 
+def robot_to_dict(robot):
+    """
+    Return ``robot`` as the mapping :func:`robot_from_dict` accepts (the YAML's ``robot:`` block).
+
+    Plain lists, ints, floats and strings (``yaml.safe_dump`` writes it); every field is given, so
+    the mapping needs no defaults to stand for the same robot.  ``source`` is not part of it.
+
+    >>> robot = RobotDescription(links=7, half_link_length=0.0335, wheeled_links=(2, 4, 5, 6, 7),
+    ...                          name='seven_link')
+    >>> data = robot_to_dict(robot)
+    >>> data['wheeled_links'], data['joint_names'][:2]
+    ([2, 4, 5, 6, 7], ['joint_1', 'joint_2'])
+    >>> robot_from_dict(data) == robot
+    True
+    """
+    return {'name': str(robot.name), 'links': int(robot.links),
+            'half_link_length': float(robot.half_link_length),
+            'wheeled_links': [int(i) for i in robot.wheeled_links],
+            'passive_joints': [int(j) for j in robot.passive_joints],
+            'shape_controllable_points': [int(j) for j in robot.shape_controllable_points],
+            'joint_names': [str(name) for name in robot.joint_names]}
+
+
 def load_robot(path):
     """Load and validate ``config/robots/<name>.yaml`` (top-level key ``robot:``)."""
     path = os.fspath(path)

@@ -2,7 +2,8 @@
 ControllerParams.
 
 The defaults per robot, config/controller.yaml, each bad value rejected with its field named,
-params files in the ROS format, docs/control.md's table.
+params files in the ROS format, docs/control.md's table; the recorded parameters document
+(parameters_document and back with recorded_parameters, self-contained).
 """
 import os
 
@@ -13,7 +14,10 @@ from snake_control.controller_params import (
     ControllerParams,
     load_params_file,
     PARAMETERS,
+    parameters_document,
+    recorded_parameters,
     ros_parameters_of,
+    trajectory_document,
 )
 from snake_control.errors import (
     ControlError,
@@ -23,6 +27,7 @@ from snake_control.errors import (
     TrajectoryError,
 )
 from snake_control.robot import load_robot
+import yaml
 
 
 def defaults(robot_name):
@@ -255,3 +260,145 @@ def test_both_names_with_different_values_are_an_error_naming_both():
                                           'robot_description': 'eight_link'},
                                          warn=warnings.append) == defaults('eight_link')
     assert warnings == [OLD_NAME_WARNING]
+
+
+# -- the recorded parameters document ---------------------------------------------------------
+def _changed(robot_name):
+    """Return ``robot_name``'s defaults with every kind of parameter away from its default."""
+    robot = load_robot(config_path('robots', f'{robot_name}.yaml'))
+    passive = [{'type': 'sinusoid', 'amplitude': 0.1, 'frequency': 0.25}] * robot.shape_index
+    return ControllerParams.from_mapping({
+        'robot': robot_name, 'K': [1.5 + index for index in range(robot.controlled_dim)],
+        'alpha': 0.013, 'a': 4.0, 'b': 0.5, 'control_rate': 80.0, 'input_timeout': 0.25,
+        'workspace': [-2.0, 3.0, -1.5, 2.5], 'autostart': True, 'tick_on_pose': False,
+        'trajectory_start_time': 1.7e9 + 0.125,
+        'joint_names': [f'j{index}' for index in range(1, robot.links)],
+        'trajectory': [{'type': 'linear', 'initial': 0.1, 'rate': 0.02},
+                       {'type': 'sum', 'terms': [{'type': 'constant', 'value': 'pi/4'},
+                                                 {'type': 'sinusoid', 'amplitude': 0.2,
+                                                  'angular_frequency': 1.5, 'phase': 0.3}]},
+                       {'type': 'piecewise', 'segments': [
+                           {'start': 0, 'trajectory': {'type': 'constant', 'value': 0.0}},
+                           {'start': 2.5, 'trajectory': {'type': 'constant', 'value': 'pi'}}]},
+                       ] + passive}, expressions=True)
+
+
+@pytest.mark.parametrize('make', [lambda name: defaults(name), _changed],
+                         ids=['defaults', 'changed'])
+@pytest.mark.parametrize('robot_name', shipped_names('robots'))
+def test_the_document_gives_back_equal_params_the_robot_and_the_stamp(robot_name, make):
+    params = make(robot_name)
+    stamp = 1_700_000_123.456789
+    recorded, recorded_stamp = recorded_parameters(parameters_document(params, stamp))
+    assert recorded == params
+    assert recorded.ros_parameters() == params.ros_parameters()
+    assert recorded.robot_model == params.robot_model
+    assert recorded.robot_model.name == robot_name
+    assert recorded_stamp == stamp
+    for t in (0.0, 1.0, 3.0):
+        np.testing.assert_array_equal(recorded.desired_trajectory.value(t),
+                                      params.desired_trajectory.value(t))
+        np.testing.assert_array_equal(recorded.desired_trajectory.rate(t),
+                                      params.desired_trajectory.rate(t))
+
+
+def test_the_document_is_a_params_file_with_the_robot_and_the_stamp(tmp_path):
+    params = _changed('eight_link')
+    document = yaml.safe_load(parameters_document(params, 12.0))
+    assert list(document) == ['controller_node', 'robot_model', 'stamp']
+    values = ros_parameters_of(document)
+    assert list(values) == [spec.name for spec in PARAMETERS]
+    assert values['alpha'] == 0.013 and values['K'] == [1.5, 2.5, 3.5, 4.5]
+    assert document['robot_model']['passive_joints'] == [2] and document['stamp'] == 12.0
+    # ros2 run ... --params-file takes it (the other two keys are not node entries)
+    path = tmp_path / 'recorded.yaml'
+    path.write_text(parameters_document(params, 12.0))
+    assert load_params_file(str(path)) == params
+
+
+def test_a_trajectory_file_is_inlined_as_it_was_read(tmp_path):
+    path = tmp_path / 'path.yaml'
+    path.write_text('scenario:\n  trajectory:\n    - {type: linear, initial: 0.1, rate: 0.5}\n'
+                    '    - {type: constant, value: 0.2}\n    - {type: constant, value: pi}\n')
+    params = ControllerParams.from_mapping({'trajectory': str(path), 'alpha': 0.01})
+    path.write_text('[{type: constant, value: 9}, {type: constant, value: 9}, '
+                    '{type: constant, value: 9}]\n')    # edited after start: not what runs
+    text = parameters_document(params, 3.0)
+    path.unlink()                                        # and not needed to read the record
+    inline = ros_parameters_of(yaml.safe_load(text))['trajectory']
+    assert trajectory_document(inline) == [{'type': 'linear', 'initial': 0.1, 'rate': 0.5},
+                                           {'type': 'constant', 'value': 0.2},
+                                           {'type': 'constant', 'value': 'pi'}]
+    recorded, _ = recorded_parameters(text)
+    assert recorded.trajectory == inline and recorded.alpha == 0.01
+    assert recorded.desired_trajectory.value(2.0).tolist() == [1.1, 0.2, np.pi]
+    # every other field as the params had it
+    assert recorded == params.with_changes({'trajectory': inline})
+
+
+def test_the_robot_is_the_recorded_model_not_the_file_robot_names(tmp_path):
+    path = tmp_path / 'long_seven.yaml'
+    path.write_text('robot:\n  name: long_seven\n  links: 7\n  half_link_length: 0.05\n'
+                    '  wheeled_links: [2, 4, 5, 6, 7]\n')
+    params = ControllerParams.from_mapping({'robot': str(path)})
+    text = parameters_document(params, 1.0)
+    path.write_text('robot:\n  name: other\n  links: 7\n  half_link_length: 0.01\n'
+                    '  wheeled_links: [2, 4, 5, 6, 7]\n')
+    recorded, _ = recorded_parameters(text)
+    assert recorded.robot == str(path)                   # kept as given, for the record
+    assert (recorded.robot_model.name, recorded.robot_model.half_link_length) == (
+        'long_seven', 0.05)
+    path.unlink()
+    assert recorded_parameters(text)[0].robot_model == params.robot_model
+
+
+def _document(**changes):
+    """Return a good document of the seven_link defaults with top-level or parameter changes."""
+    document = yaml.safe_load(parameters_document(defaults('seven_link'), 5.0))
+    for key, value in changes.items():
+        if key in document:
+            document[key] = value
+        else:
+            document['controller_node']['ros__parameters'][key] = value
+    return document
+
+
+def _without(key):
+    document = _document()
+    del document[key]
+    return yaml.safe_dump(document)
+
+
+@pytest.mark.parametrize('text, naming', [
+    ('controller_node: {ros__parameters: [1', 'not valid YAML'),
+    ('- 1\n- 2\n', 'expected a mapping with controller_node, robot_model and stamp, got [1, 2]'),
+    (_without('robot_model'), 'robot_model: missing'),
+    (_without('stamp'), 'stamp: must be a finite time [s], got None'),
+    (yaml.safe_dump(_document(stamp='soon')), "stamp: must be a finite time [s], got 'soon'"),
+    (yaml.safe_dump(_document(stamp=float('nan'))), 'stamp: must be a finite time [s], got nan'),
+    (yaml.safe_dump(_document(robot_model={'links': 1, 'half_link_length': 0.03,
+                                           'wheeled_links': [1]})),
+     'robot_model: links must be an integer >= 2, got 1'),
+    (yaml.safe_dump(_document(robot_model=[7])), 'robot_model: robot description must be a '
+                                                 'mapping, got [7]'),
+    (yaml.safe_dump(_document(alpha=-1.0)), 'alpha: must be in [0, 100], got -1.0'),
+    (yaml.safe_dump(_document(trajectory='[{type: constant, value: 0}]')),
+     'trajectory: w has 3 components but the trajectory gives 1'),
+    (yaml.safe_dump(_document(input_timeout=0.0)), 'input_timeout: must be in [0.001, 10]'),
+    (yaml.safe_dump(_document(kp=1.0)), 'kp: not a controller parameter'),
+    (yaml.safe_dump(_document(controller_node={'parameters': {}})),
+     'has no "/**:" or "controller_node:" entry'),
+])
+def test_a_bad_record_is_a_parameter_error_naming_the_field_and_value(text, naming):
+    with pytest.raises(ControllerParameterError) as raised:
+        recorded_parameters(text, where='bag run.mcap')
+    assert str(raised.value).startswith('bag run.mcap')
+    assert naming in str(raised.value)
+
+
+def test_a_bad_gain_in_a_record_keeps_the_gain_error_as_its_cause():
+    with pytest.raises(ControllerParameterError) as raised:
+        recorded_parameters(yaml.safe_dump(_document(K=[2.0, -1.0, 2.0])))
+    assert str(raised.value) == ('recorded parameters: K[1]: must be a finite gain > 0 [1/s], '
+                                 'got -1.0')
+    assert isinstance(raised.value.__cause__, GainError)

@@ -1,9 +1,10 @@
 """Robot descriptions: the paper's robots load; each violated condition is named."""
-from test.snake_control.support import paper_robots
+from test.snake_control.support import all_test_robots, paper_robots
 
 import pytest
 from snake_control.errors import RedundancyConditionError, RobotDescriptionError
-from snake_control.robot import robot_from_dict, RobotDescription
+from snake_control.robot import robot_from_dict, robot_to_dict, RobotDescription
+import yaml
 
 
 def test_paper_robots_load_with_the_papers_dimensions():
@@ -56,3 +57,16 @@ def test_malformed_fields_are_rejected_naming_the_field(data, field):
     assert not isinstance(raised.value, RedundancyConditionError)
     assert field in str(raised.value)
     assert 'test.yaml' in str(raised.value)
+
+
+@pytest.mark.parametrize('robot', all_test_robots() + [
+    RobotDescription(links=8, half_link_length=0.04, wheeled_links=(2, 4, 6, 7, 8),
+                     passive_joints=(2,), shape_controllable_points=(2,),
+                     joint_names=tuple('abcdefg'), name='lettered').validate()],
+    ids=lambda robot: robot.name)
+def test_robot_to_dict_gives_the_same_robot_back_through_yaml(robot):
+    data = robot_to_dict(robot)
+    assert robot_from_dict(data) == robot
+    again = robot_from_dict(yaml.safe_load(yaml.safe_dump(data)), source='a bag')
+    assert again == robot and again.source == 'a bag'
+    assert (again.joint_names, again.passive_joints) == (robot.joint_names, robot.passive_joints)
