@@ -4,13 +4,21 @@ The controller publishes the parameters it runs with on the latched contract top
 A real controller node and a client node in one private DDS domain (:mod:`test.live_parameters`):
 a subscriber that joins after the node published still gets the document (transient local), it
 parses back to the node's parameters and robot, every accepted change publishes the new
-parameters with a later stamp, and a refused change publishes nothing.
+parameters with a later stamp, and a refused change publishes nothing.  A recorder_node process
+started after the controller published records the document (it requests what is offered).
 """
+import sys
 from test.live_parameters import LiveParameterHarness
+from test.support import RosTestNode, start_process, stop_process, wait_for
 
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from msg_schemas.contract import TOPICS
 import pytest
+import rclpy
+from rclpy.parameter import Parameter
 from snake_control.controller_params import recorded_parameters
+import yaml
 
 SPEC = TOPICS['controller_parameters']
 TIMEOUT = 10.0
@@ -101,3 +109,47 @@ def test_a_changed_trajectory_is_recorded_as_it_runs(harness):
     assert params.trajectory == text
     assert params.desired_trajectory.value(2.0).tolist() == \
         harness.node.core.trajectory.value(2.0).tolist()
+
+
+def test_a_recorder_started_after_the_controller_records_its_parameters(tmp_path, ros_env):
+    """The recorder matches the latched offer (transient local), so the bag has the document."""
+    from snake_control.controller_node import ControllerNode
+
+    bag = tmp_path / 'bag'
+    with RosTestNode('parameters_recorder_test') as ros:
+        controller = ControllerNode(context=ros.context)    # publishes its parameters now
+        try:
+            publisher = controller.publishers_['controller_parameters']
+            started = controller.params
+            recorder = start_process([sys.executable, '-m', 'snake_bag.recorder_node',
+                                      '--ros-args', '-p', f'output:={bag}',
+                                      '-p', f'regex:={SPEC.name}'], ros_env)
+            try:
+                wait_for(lambda: publisher.get_subscription_count() >= 1
+                         or recorder.poll() is not None, 30,
+                         what='the recorder subscribed to the parameters')
+                assert recorder.poll() is None, recorder.communicate()[0]
+                assert publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=20))
+                # and a change while it records: set as the parameter service would
+                result, = controller.set_parameters([Parameter('alpha', value=0.03)])
+                assert result.successful, result.reason
+                assert publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=20))
+            finally:
+                code, output = stop_process(recorder, timeout=60)
+            changed = controller.params
+        finally:
+            controller.destroy_node()
+    assert code == 0, output
+    texts = []
+    for name in sorted(path.name for path in bag.iterdir() if path.suffix == '.mcap'):
+        with open(bag / name, 'rb') as handle:
+            reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+            texts += [decoded.data for _, channel, _, decoded in reader.iter_decoded_messages()
+                      if channel.topic == SPEC.name]
+    assert [recorded_parameters(text)[0] for text in texts] == [started, changed]
+    assert changed.alpha == 0.03 != started.alpha
+    with open(bag / 'metadata.yaml') as handle:
+        topics = yaml.safe_load(handle)['rosbag2_bagfile_information']['topics_with_message_count']
+    entry, = [t for t in topics if t['topic_metadata']['name'] == SPEC.name]
+    assert entry['message_count'] == 2
+    assert 'transient_local' in str(entry['topic_metadata']['offered_qos_profiles'])
