@@ -231,7 +231,11 @@ class ControllerNode(Node):
 
     # -- outputs ------------------------------------------------------------------------------
     def publish_parameters(self):
-        """Publish the parameters the node runs with, stamped now (latched: transient local)."""
+        """
+        Publish the parameters the node runs with, stamped now (latched: transient local).
+
+        Now is the node's clock: with ``use_sim_time``, 0 until the first ``/clock`` arrives.
+        """
         self.publishers_['controller_parameters'].publish(
             String(data=parameters_document(self.params, self._now())))
 
