@@ -11,7 +11,8 @@ from setuptools import find_packages, setup
 
 PACKAGE = 'redundant_snake'
 PYTHON_PACKAGES = ['snake_common', 'msg_schemas', 'snake_control', 'snake_driver', 'snake_vision',
-                   'snake_bag', 'snake_sim', 'snake_view', 'snake_graph', 'snake_cli']
+                   'snake_bag', 'snake_sim', 'snake_view', 'snake_graph', 'snake_tune',
+                   'snake_cli']
 
 
 def share_tree(folder):

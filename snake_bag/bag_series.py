@@ -17,11 +17,17 @@ from snake_bag.reader import BagReader
 
 @dataclass
 class Series:
-    """Samples of one topic: ``times`` (N,), ``values`` (N, k), ``labels`` (k names)."""
+    """
+    Samples of one topic: ``times`` (N,), ``values`` (N, k), ``labels`` (k names).
+
+    ``stamps`` (N,): the messages' header stamps on the same time base (``None`` for a message
+    without a header).
+    """
 
     times: np.ndarray
     values: np.ndarray
     labels: list = field(default_factory=list)
+    stamps: np.ndarray = None
 
     def __len__(self):
         return len(self.times)
@@ -36,6 +42,10 @@ class RunSeries:
     metrics: Series = None          # controller_metrics
     reference: Series = None        # controller_reference
     missing: list = field(default_factory=list)
+    true_head_pose: Series = None   # sim_true_head_pose (a simulated run only)
+    joint_velocities: Series = None  # the joint states' velocities (when they carry them)
+    #: controller_parameters: ``(time [s], YAML text)`` in bag order
+    parameters: list = field(default_factory=list)
 
 
 def _typestore():
@@ -49,10 +59,14 @@ def read_run(path):
     wanted = {key: TOPICS[key].name for key in ('head_pose', 'joint_states',
                                                 'joint_velocity_command', 'controller_metrics',
                                                 'controller_reference')}
+    #: read when present, never reported missing
+    optional = {key: TOPICS[key].name for key in ('sim_true_head_pose', 'controller_parameters')}
     with BagReader(path) as reader:
-        present = {key: name for key, name in wanted.items() if name in reader.topics
-                   and reader.topics[name].message_count > 0}
+        present = {key: name for key, name in {**wanted, **optional}.items()
+                   if name in reader.topics and reader.topics[name].message_count > 0}
         rows = {key: [] for key in present}
+        stamps = {key: [] for key in present}
+        velocities = []
         names = {}
         start = reader.start_ns
         by_name = {name: key for key, name in present.items()}
@@ -64,10 +78,16 @@ def read_run(path):
             except Exception as error:
                 raise BagReadError(f'a {message.topic} message does not decode: '
                                    f'{type(error).__name__}: {error}') from None
-            if key == 'head_pose':
+            if key in ('head_pose', 'joint_states', 'sim_true_head_pose'):
+                stamp = decoded.header.stamp
+                stamp_ns = stamp.sec * 10**9 + stamp.nanosec
+            if key in ('head_pose', 'sim_true_head_pose'):
                 p = decoded.pose
                 rows[key].append((message.log_time_ns, [p.position.x, p.position.y,
                                                         quaternion_yaw(p.orientation)]))
+                stamps[key].append(stamp_ns)
+            elif key == 'controller_parameters':
+                rows[key].append((message.log_time_ns, decoded.data))
             elif key in ('joint_states', 'joint_velocity_command'):
                 field_name = 'position' if key == 'joint_states' else 'velocity'
                 labels = tuple(decoded.name)
@@ -75,12 +95,18 @@ def read_run(path):
                 if len(values) != len(labels):
                     continue
                 names.setdefault(key, labels)
+                speeds = list(decoded.velocity) if key == 'joint_states' else []
                 if labels != names[key]:
                     mapping = dict(zip(labels, values))
                     if not all(n in mapping for n in names[key]):
                         continue
                     values = [mapping[n] for n in names[key]]
+                    if len(speeds) == len(labels):
+                        speeds = [dict(zip(labels, speeds))[n] for n in names[key]]
                 rows[key].append((message.log_time_ns, values))
+                if key == 'joint_states':
+                    stamps[key].append(stamp_ns)
+                    velocities.append(speeds if len(speeds) == len(values) else None)
             else:
                 labels = decoded.layout.dim[0].label if decoded.layout.dim else ''
                 names.setdefault(key, tuple(s.strip() for s in labels.split(',') if s.strip()))
@@ -95,12 +121,21 @@ def read_run(path):
         if unwrap_column is not None and width > unwrap_column:
             values[:, unwrap_column] = unwrap_finite(values[:, unwrap_column])
         labels = list(names.get(key, ()))[:width]
-        return Series((log_ns - start) * 1e-9, values, labels)
+        stamped = None
+        if stamps.get(key):
+            stamped = (np.array(stamps[key], dtype=np.int64) - start) * 1e-9
+        return Series((log_ns - start) * 1e-9, values, labels, stamped)
 
     run = RunSeries(start, series('head_pose', unwrap_column=2), series('joint_states'),
                     series('joint_velocity_command'), series('controller_metrics'),
                     series('controller_reference', unwrap_column=2))
     run.missing = [wanted[key] for key in wanted if key not in present]
+    run.true_head_pose = series('sim_true_head_pose', unwrap_column=2)
+    if run.joints is not None and velocities and all(v is not None for v in velocities):
+        run.joint_velocities = Series(run.joints.times, np.array(velocities, dtype=float),
+                                      list(run.joints.labels), run.joints.stamps)
+    run.parameters = [((t - start) * 1e-9, text) for t, text in rows.get(
+        'controller_parameters', ())]
     return run
 
 

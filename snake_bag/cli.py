@@ -65,8 +65,14 @@ def run_play(args):
     return run_player(args)
 
 
-def add_parser(subparsers):
-    """Register ``bag`` and its tools on ``subparsers`` (the ``snake`` command's)."""
+def add_parser(subparsers, closed_loop=None):
+    """
+    Register ``bag`` and its tools on ``subparsers`` (the ``snake`` command's).
+
+    ``closed_loop``: ``(add_arguments(parser), run(args))`` of ``rerun --closed-loop``, which a
+    package above this one provides (:mod:`snake_tune.bag_cli`), so that this package does not
+    import the plant.
+    """
     from snake_bag.player import add_arguments
     from snake_bag.plot import run_plot
     from snake_bag.rerun import run_rerun
@@ -107,11 +113,29 @@ def add_parser(subparsers):
     rerun = tools.add_parser('rerun', help='what-if: replay recorded poses and joint states '
                                            'through the control law with other parameters')
     rerun.add_argument('bag', help='bag folder or .mcap file')
-    rerun.add_argument('--params', required=True,
+    rerun.add_argument('--params', required=closed_loop is None,
                        help='controller params YAML (the format of config/controller.yaml)')
     rerun.add_argument('--out', default=None,
                        help='output bag folder (default <bag>_rerun); a PNG is written beside')
     rerun.set_defaults(func=run_rerun)
+    if closed_loop is not None:
+        add_arguments, run_closed_loop = closed_loop
+        add_arguments(rerun)
+
+        def run_either(args):
+            if args.closed_loop:
+                return run_closed_loop(args)
+            given = [option for option, value in (
+                ('--start', args.start), ('--duration', args.duration),
+                ('--servo-lag', args.servo_lag), ('--camera-delay', args.camera_delay))
+                if value is not None]
+            if given:
+                return _error('rerun', f'{given[0]} is an option of --closed-loop')
+            if args.params is None:
+                return _error('rerun', 'the open-loop rerun needs --params (or give '
+                                       '--closed-loop)')
+            return run_rerun(args)
+        rerun.set_defaults(func=run_either)
     return parser
 
 

@@ -37,15 +37,11 @@ def build_controller(params_path, warn=warn_on_stderr):
 
     ``warn(text)`` reports a deprecated parameter name.
     """
-    from snake_control.controller_core import ControllerCore
-    from snake_control.controller_params import load_params_file
+    from snake_control.controller_params import controller_core, load_params_file
     try:
         params = load_params_file(params_path, warn=lambda text: warn(f'params {params_path}: '
                                                                       f'{text}'))
-        return params, ControllerCore(params.robot_model, params.gains,
-                                      params.desired_trajectory,
-                                      params.joint_names, params.limits, params.pose_limits,
-                                      params.joint_limits)
+        return params, controller_core(params)
     except ValueError as error:     # ControlError (the field and the value) or a config file
         raise RerunError(f'params {params_path}: {error}') from None
 

@@ -13,12 +13,13 @@ import sys
 SUBCOMMANDS = {
     'paper': 'snake_control.paper',
     'emulator': 'snake_sim.boards.cli',
-    'bag': 'snake_bag.cli',
+    'bag': 'snake_tune.bag_cli',
     'experiment': 'snake_graph.experiment_cli',
     'view': 'snake_view.cli',
     'calibrate-cameras': 'snake_vision.camera_calibration',
     'motors': 'snake_driver.motors_cli',
     'graph': 'snake_graph.graph_cli',
+    'tune': 'snake_tune.cli',
 }
 
 

@@ -52,8 +52,10 @@ from sensor_msgs.msg import JointState
 from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor, status_name_prefix
 from snake_common.warning_throttle import WarningThrottle
-from snake_control.controller_core import ControllerCore, null_space_share, passive_reference_names
+from snake_control.controller_core import null_space_share, passive_reference_names
 from snake_control.controller_params import (
+    adopt_parameters,
+    controller_core,
     ControllerParams,
     DEPRECATED_NAMES,
     load_robot_reference,
@@ -116,9 +118,7 @@ class ControllerNode(Node):
         self._tick_on_pose = params.tick_on_pose
         self._period = 1.0 / rate
         self._last_tick = -math.inf
-        self.core = ControllerCore(self.robot, params.gains, params.desired_trajectory,
-                                   params.joint_names, params.limits, params.pose_limits,
-                                   params.joint_limits)
+        self.core = controller_core(params)
         self.labels = ','.join(passive_reference_names(self.robot, params.joint_names))
         self.active_names = params.active_joint_names
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -217,11 +217,7 @@ class ControllerNode(Node):
             self.get_logger().warning(f'parameter change rejected: {error}')
             return SetParametersResult(successful=False, reason=str(error))
         self.params = params
-        self.core.gains = params.gains
-        self.core.limits = params.limits
-        self.core.pose_limits = params.pose_limits
-        self.core.joint_limits = params.joint_limits
-        self.core.trajectory = params.desired_trajectory
+        adopt_parameters(self.core, params)
         return SetParametersResult(successful=True)
 
     def _on_parameters_set(self, parameters):

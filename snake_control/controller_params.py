@@ -37,7 +37,7 @@ import warnings
 
 from snake_common.config import resolve_config
 from snake_common.yaml_values import number, read_yaml
-from snake_control.controller_core import SafetyLimits
+from snake_control.controller_core import ControllerCore, SafetyLimits
 from snake_control.errors import (
     ControlError,
     ControllerParameterError,
@@ -462,6 +462,22 @@ class ControllerParams:
         """Return the joint state plausibility limits (:class:`~.plausibility.JointLimits`)."""
         return joint_limits_from({name: getattr(self, name) for name in _JOINT},
                                  CLOCK_RESET_AFTER)
+
+
+def controller_core(params):
+    """Return a :class:`~snake_control.controller_core.ControllerCore` run with ``params``."""
+    return ControllerCore(params.robot_model, params.gains, params.desired_trajectory,
+                          params.joint_names, params.limits, params.pose_limits,
+                          params.joint_limits)
+
+
+def adopt_parameters(core, params):
+    """Give a running ``core`` the live parameters of ``params`` (gains, limits, trajectory)."""
+    core.gains = params.gains
+    core.limits = params.limits
+    core.pose_limits = params.pose_limits
+    core.joint_limits = params.joint_limits
+    core.trajectory = params.desired_trajectory
 
 
 def ros_parameters_of(document, source='params', node_name='controller_node'):

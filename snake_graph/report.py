@@ -103,12 +103,9 @@ def summarize(series, transient=5.0):
     return summary
 
 
-def write_figures(experiment, series, out_dir):
-    import matplotlib.pyplot as plt
+def write_paper_figures(out_dir, title, robot, series):
+    """Write ``time_responses.png`` (as Fig. 11) and ``movement.png`` (Fig. 12) of ``series``."""
     from snake_control.figures import plot_body_snapshots, plot_time_responses
-
-    title = f'{experiment.name} on the simulated robot - {experiment.description}'
-    robot = experiment.robot
     plot_time_responses(
         os.path.join(out_dir, 'time_responses.png'), title, series.t, series.true_head,
         series.joints, series.manipulability_a, series.manipulability_b,
@@ -117,7 +114,14 @@ def write_figures(experiment, series, out_dir):
         input_labels=[f'u_{k} ({name})' for k, name in enumerate(robot.active_joint_names, 1)])
     configurations = np.concatenate([series.true_head, series.joints], axis=1)
     plot_body_snapshots(os.path.join(out_dir, 'movement.png'), title, robot, series.t,
-                        configurations, np.linspace(0.0, series.t[-1], 4))
+                        configurations, np.linspace(series.t[0], series.t[-1], 4))
+
+
+def write_figures(experiment, series, out_dir):
+    import matplotlib.pyplot as plt
+
+    title = f'{experiment.name} on the simulated robot - {experiment.description}'
+    write_paper_figures(out_dir, title, experiment.robot, series)
     figure, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
     figure.suptitle(f'{experiment.name}: true (simulator) vs measured (vision) head pose')
     for index, (axis, label, scale) in enumerate(zip(
@@ -140,14 +144,19 @@ def write_summary(out_dir, summary):
     with open(os.path.join(out_dir, 'summary.json'), 'w', encoding='utf-8') as stream:
         json.dump(summary, stream, indent=2, sort_keys=True, default=str)
     lines = ['| figure | value |', '|---|---|']
-    for key, value in summary.items():
-        if isinstance(value, dict):
-            for inner, inner_value in value.items():
-                lines.append(f'| {key}.{inner} | {inner_value} |')
-        else:
-            lines.append(f'| {key} | {value:.4g} |' if isinstance(value, float)
-                         else f'| {key} | {value} |')
+    for key, value in _flat(summary):
+        lines.append(f'| {key} | {value:.4g} |' if isinstance(value, float)
+                     else f'| {key} | {value} |')
     text = '\n'.join(lines) + '\n'
     with open(os.path.join(out_dir, 'summary.md'), 'w', encoding='utf-8') as stream:
         stream.write(text)
     return text
+
+
+def _flat(mapping, prefix=''):
+    """``(dotted key, value)`` of a nested mapping, depth first (an empty mapping stays)."""
+    for key, value in mapping.items():
+        if isinstance(value, dict) and value:
+            yield from _flat(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}', value

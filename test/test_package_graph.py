@@ -24,8 +24,10 @@ ALLOWED = {
     'snake_view': {'snake_common', 'msg_schemas', 'snake_control', 'snake_vision', 'snake_sim'},
     'snake_graph': {'snake_common', 'msg_schemas', 'snake_control', 'snake_driver',
                     'snake_vision', 'snake_bag', 'snake_sim', 'snake_view'},
+    'snake_tune': {'snake_common', 'msg_schemas', 'snake_control', 'snake_bag', 'snake_sim',
+                   'snake_graph'},
     'snake_cli': {'snake_common', 'msg_schemas', 'snake_control', 'snake_driver', 'snake_vision',
-                  'snake_bag', 'snake_sim', 'snake_graph', 'snake_view'},
+                  'snake_bag', 'snake_sim', 'snake_graph', 'snake_view', 'snake_tune'},
 }
 
 #: modules that must stay free of ROS, plotting and hardware libraries: the model, the law, the
@@ -37,7 +39,7 @@ PURE_MODULES = ('snake_control.robot', 'snake_control.kinematics', 'snake_contro
                 'snake_driver.errors', 'snake_driver.units', 'snake_driver.control_table',
                 'snake_driver.command', 'snake_driver.protocol', 'snake_driver.settings',
                 'snake_driver.diagnostics', 'snake_driver.joint_table',
-                'snake_driver.wire_budget')
+                'snake_driver.wire_budget', 'snake_sim.closed_loop', 'snake_tune.estimates')
 #: what a pure module must not reach, directly or through the project's modules it imports
 IMPURE_ROOTS = ('rclpy', 'matplotlib', 'ament_index_python', 'rcl_interfaces', 'cv2',
                 'dynamixel_sdk', 'serial')

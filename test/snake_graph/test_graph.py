@@ -113,6 +113,36 @@ def test_alpha_decides_the_manipulability(runs):
     assert median_between(with_alpha, *late) > 3.0 * median_between(without, *late)
 
 
+def test_the_recorded_run_is_re_simulated_from_its_bag_alone(runs, tmp_path):
+    """
+    Issue 15 on the graph's own bag: the parameters and the robot come from the bag.
+
+    The re-simulation starts from the state measured at the activation and follows the
+    recorded head within the stated tolerance (docs/tuning.md: the graph's recorded tracking
+    error, asserted under 10 mm above, is most of it, as the model has none of the machine's
+    stalls), with a body that moves as the recorded one did (the manipulability of A); and
+    without the redundancy (alpha = 0, case 1) the manipulability of A stays far lower.
+    """
+    from snake_tune.rerun import closed_loop_rerun
+    import yaml
+    _, graph, series = runs[0.005]
+    bag = os.path.join(graph.run_dir, 'bag')
+    same = closed_loop_rerun(bag, str(tmp_path / 'same'), servo_lag='auto', camera_delay='auto')
+    assert same['source']['parameters'] == 'recorded'
+    fidelity = same['model_fidelity']['true_head']
+    print('re-simulation of the graph run:', fidelity, same['recorded'])
+    assert fidelity['samples'] > 0.5 * (RUN_SECONDS - 2.0) * 30
+    assert fidelity['rms_position_mm'] < 10.0 and fidelity['rms_attitude_deg'] < 3.0
+    assert same['manipulability_a_mean'] == pytest.approx(
+        same['recorded']['manipulability_a_mean'], rel=0.3)
+    params = tmp_path / 'case1.yaml'
+    params.write_text(yaml.safe_dump({'controller_node': {'ros__parameters': {'alpha': 0.0}}}))
+    case1 = closed_loop_rerun(bag, str(tmp_path / 'case1'), str(params), servo_lag='auto',
+                              camera_delay='auto')
+    assert case1['manipulability_a_min'] < 0.3 * same['manipulability_a_min']
+    assert case1['model_fidelity'] == same['model_fidelity']
+
+
 def test_vision_loss_stops_the_robot_and_restart_resumes_and_gains_change_live(tmp_path):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
