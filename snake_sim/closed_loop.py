@@ -20,6 +20,8 @@ modelled sensors:
 Time is a clock time ``[s]`` (in a re-simulation of a bag, bag time): the loop runs from
 ``start`` for ``duration`` in physics steps of ``physics_step``; every event falls on a step
 (events due within a step are handled at its start, in the order joint state, pose, tick).
+The controller starts with the state at ``start`` in hand (a joint state stamped ``start``, the
+pose of a frame captured ``pose_delay`` before it).
 Angles in radians; ``q = (x_h, y_h, theta_h, phi_1 .. phi_{n-1})`` (conventions section 1).
 
 Pure numpy; no ROS.
@@ -164,6 +166,11 @@ def simulate_closed_loop(core, plant, start, duration, timing, events=(), sample
         servos.command(now, result.velocities)
         ticks.append((now, result))
 
+    # The loop starts with its inputs in hand, as a running controller has them: the state at
+    # ``start``, its pose from the frame that arrives at ``start``.
+    q = plant.state.q
+    core.set_joint_state(core.joint_names, q[3:], start)
+    core.set_head_pose(*q[:3], start - timing.pose_delay)
     slack = 1e-9
     for step in range(steps + 1):
         now = start + step * dt

@@ -171,7 +171,8 @@ def add_closed_loop_arguments(parser):
                         help='closed loop: bag time [s] of the initial state (default: the '
                              'activation)')
     parser.add_argument('--duration', type=float, default=None,
-                        help='closed loop: seconds to simulate (default: to the end of the bag)')
+                        help='closed loop: seconds to simulate (default: as long as the recorded '
+                             'controller acted)')
     parser.add_argument('--servo-lag', default=None, type=_auto_or_seconds,
                         help='closed loop: servo velocity lag: auto (estimated from the bag) or '
                              'seconds (default 0: ideal servos)')

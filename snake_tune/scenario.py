@@ -130,7 +130,8 @@ def scenario_from_bag(bag, start=None, duration=None, params_path=None, warn=Non
     The parameters are the bag's own (``/snake/controller/parameters``, with the robot description
     inline); ``params_path`` (a controller params YAML) stands in for a bag recorded without them
     (and is ignored, with a warning to ``warn``, when the bag has them).  ``start``: bag time [s]
-    of the initial state (default: the activation); ``duration`` [s] (default: to the end of the
+    of the initial state (default: the activation); ``duration`` [s] (default: to the last
+    recorded controller metrics, where the recorded run stopped acting, or the end of the
     recorded inputs).  The initial state is the head pose and the joint angles as measured: the
     latest of each received at ``start``.
     """
@@ -178,7 +179,10 @@ def scenario_from_bag(bag, start=None, duration=None, params_path=None, warn=Non
     if not (math.isfinite(start) and first <= start < last):
         raise RecordedRunError(f'start: {start!r} s is outside the recorded inputs '
                                f'[{first:.3f}, {last:.3f}) s of {bag}')
-    duration = _duration(duration, last - start, 'duration')
+    end = last
+    if run.metrics is not None and run.metrics.times[-1] > start:
+        end = min(last, float(run.metrics.times[-1]))    # the recorded controller stopped there
+    duration = _duration(duration, end - start, 'duration')
     pose = _latest(run.head_pose, start)
     joint_values = _latest(run.joints, start)
     angles = [joint_values[run.joints.labels.index(name)] for name in params.joint_names]

@@ -348,16 +348,26 @@ def write_tradeoff(path, sweep, scenario, rows, best):
     figure, axis = plt.subplots(figsize=(7.5, 5.5), constrained_layout=True)
     x = [row['manipulability_a_min'] for row in rows]
     y = [row['tracking_rms_position_mm'] for row in rows]
-    axis.scatter(x, y, c='C0', s=25)
+    # one colour per value of the first parameter swept, the set's number beside each point
+    first = sweep.swept[0]
+    groups = {}
     for row, px, py in zip(rows, x, y):
-        label = ', '.join(f'{name}={_cell(row[name])}' for name in sweep.swept
-                          if row[name] != '')
-        axis.annotate(f'{row["set"]}: {label}', (px, py), fontsize=6, xytext=(3, 3),
-                      textcoords='offset points')
+        groups.setdefault(_cell(row[first]), []).append((px, py))
+    for index, (value, points) in enumerate(groups.items()):
+        axis.scatter(*zip(*points), s=28, color=f'C{index % 10}', label=f'{first} = {value}')
+    for row, px, py in zip(rows, x, y):
+        others = ', '.join(f'{name}={_cell(row[name])}' for name in sweep.swept[1:]
+                           if row[name] != '')
+        axis.annotate(f'{row["set"]}' + (f' ({others})' if others else ''), (px, py),
+                      fontsize=6, xytext=(4, 2), textcoords='offset points')
+    bound = sweep.require.get('manipulability_a_min', {}).get('min')
+    if bound is not None:
+        axis.axvline(bound, color='0.5', linestyle=':', linewidth=1.0,
+                     label=f'required: min manipulability of A >= {bound:g}')
     if best is not None:
-        axis.scatter([x[best]], [y[best]], s=120, facecolors='none', edgecolors='C3',
+        axis.scatter([x[best]], [y[best]], s=140, facecolors='none', edgecolors='k',
                      linewidths=1.5, label=f'best: set {best}')
-        axis.legend(fontsize=8)
+    axis.legend(fontsize=8)
     axis.set_xlabel('min normalized manipulability of A (after the transient) [-]')
     axis.set_ylabel('tracking RMS of the head position [mm]')
     axis.set_title(f'{os.path.basename(sweep.path)}: {scenario.name}, closed-loop '
