@@ -11,8 +11,9 @@ modelled sensors:
 - camera frames at ``pose_rate``, each the true head pose at its capture time, stamped with it,
   reaching the controller ``pose_delay`` later (the vision pipeline's latency);
 - joint states at ``joint_rate``, the true joint angles, stamped and delivered at once;
-- ticks: at ``control_rate``, and on every delivered pose when ``tick_on_pose`` (a timer tick is
-  skipped when a tick ran less than half a period before), as in ``controller_node``;
+- ticks: at ``control_rate``, and on every delivered pose the core accepts when ``tick_on_pose``
+  (a timer tick is skipped when a tick ran less than half a period before), as in
+  ``controller_node``;
 - servos: a command acts ``command_delay`` after its tick (the driver's cycle); the joint
   velocity follows it with a first-order lag of ``servo_time_constant`` (0 = at once), as the
   emulated servos' velocity loop does.
@@ -190,8 +191,8 @@ def simulate_closed_loop(core, plant, start, duration, timing, events=(), sample
             next_frame += frame_period
         while in_flight and in_flight[0][0] <= now + slack:
             _, stamp, x, y, yaw = in_flight.pop(0)
-            core.set_head_pose(x, y, yaw, stamp)
-            if timing.tick_on_pose:
+            # as controller_node: a refused pose does not tick
+            if core.set_head_pose(x, y, yaw, stamp).ok and timing.tick_on_pose:
                 tick(now)
         while next_timer <= now + slack:
             if now - last_tick >= 0.5 * timer_period - slack:

@@ -10,7 +10,8 @@ rad/s.  The figures feed :class:`snake_sim.closed_loop.LoopTiming`.
   controller receives at about the same time; DDS adds well under a millisecond);
 - servo lag: the dead time ``d`` and first-order time constant ``tau`` of the active joints'
   measured velocities behind the commanded ones, the model
-  ``tau v'(t) + v(t) = u(t - d)`` fitted by least squares over a grid of ``(d, tau)``.
+  ``tau v'(t) + v(t) = u(t - d)`` fitted by least squares over a grid of ``(d, tau)``, on the
+  samples outside the loop's stalls (:func:`steady`).
 """
 from dataclasses import dataclass
 import math
@@ -50,7 +51,7 @@ class ServoLag:
 
     ``dead_time`` and ``time_constant`` [s]; ``residual_rms`` [rad/s] of the fit,
     ``still_rms`` [rad/s] that of a model with no lag (the gain of the fit is their difference);
-    ``samples`` compared.
+    ``samples`` compared.  :attr:`doubt` says why the fit should not be trusted ('' if it can).
     """
 
     dead_time: float
@@ -58,6 +59,60 @@ class ServoLag:
     residual_rms: float
     still_rms: float
     samples: int
+    #: the largest values of the grids: a fit there is not a minimum found
+    grid_edges: tuple = (0.05, 0.5)
+
+    @property
+    def doubt(self):
+        """
+        Return why the fit is not to be trusted, or ''.
+
+        Too few samples; a value on the edge of its grid; a lag found that explains under a
+        third of the no-lag residual (the measured velocities follow something else: stalls,
+        a loaded machine, a blocked joint).
+        """
+        if self.samples < 100:
+            return f'{self.samples} samples compared'
+        if self.dead_time >= self.grid_edges[0] - 1e-9 or \
+                self.time_constant >= self.grid_edges[1] - 1e-9:
+            return (f'on the edge of the fitted range (dead time {self.dead_time} s, time '
+                    f'constant {self.time_constant} s)')
+        found = self.time_constant > 0 or self.dead_time > 0
+        if found and not self.residual_rms <= (2.0 / 3.0) * self.still_rms:
+            return (f'the lag model leaves {self.residual_rms:.3g} rad/s of the '
+                    f'{self.still_rms:.3g} rad/s it should explain')
+        return ''
+
+    @property
+    def reliable(self):
+        """Return whether the fit can be trusted (:attr:`doubt` is empty)."""
+        return not self.doubt
+
+
+def steady(times, streams, factor=5.0, settle=0.2):
+    """
+    Return a mask of ``times`` [s] outside the loop's stalls.
+
+    A stall is a gap longer than ``factor`` median intervals in one of ``streams`` (arrays of
+    times [s]: the joint states', the commands'); samples in it and for ``settle`` [s] after it
+    are masked out, since a stalled loop's velocities follow no servo model.
+
+    >>> joints = np.r_[np.arange(0.0, 1.0, 0.01), np.arange(1.5, 2.0, 0.01)]   # 0.5 s stall
+    >>> mask = steady(joints, [joints])
+    >>> int(mask.sum()), bool(mask[joints < 1.0].all()), bool(mask[joints >= 1.7].all())
+    (130, True, True)
+    """
+    times = np.asarray(times, dtype=float)
+    mask = np.ones(times.size, dtype=bool)
+    for stream in streams:
+        stream = np.asarray(stream, dtype=float)
+        if stream.size < 3:
+            continue
+        intervals = np.diff(stream)
+        limit = factor * np.median(intervals)
+        for index in np.flatnonzero(intervals > limit):
+            mask &= ~((times > stream[index]) & (times < stream[index + 1] + settle))
+    return mask
 
 
 def _lagged(held, time_constant, step):
@@ -84,8 +139,8 @@ def servo_lag(command_times, commands, joint_times, velocities, step=0.001,
     >>> held = u[np.searchsorted(t, fine, side='right') - 1]
     >>> v = _lagged(held, 0.03, 0.001)[::5]
     >>> fit = servo_lag(t, u, fine[::5], v)
-    >>> round(fit.time_constant, 3), round(fit.dead_time, 3), fit.residual_rms < 0.01
-    (0.03, 0.0, True)
+    >>> round(fit.time_constant, 3), round(fit.dead_time, 3), fit.residual_rms < 0.01, fit.doubt
+    (0.03, 0.0, True, '')
     """
     command_times = np.asarray(command_times, dtype=float)
     commands = np.asarray(commands, dtype=float)
@@ -116,4 +171,5 @@ def servo_lag(command_times, commands, joint_times, velocities, step=0.001,
             if best is None or rms < best[0] - 1e-12:
                 best = (rms, float(dead), float(tau))
     still = float(np.sqrt(np.mean((held[at] - measured) ** 2)))
-    return ServoLag(round(best[1], 6), round(best[2], 6), best[0], still, int(compared.sum()))
+    return ServoLag(round(best[1], 6), round(best[2], 6), best[0], still, int(compared.sum()),
+                    (float(max(dead_times)), float(max(time_constants))))

@@ -28,15 +28,37 @@ SUMMARY_KEYS_RECORDED = ('tracking_rms_position_mm', 'tracking_max_position_mm',
 
 
 def write_params_file(path, params):
-    """Write ``params`` as a controller params file (``controller_node: ros__parameters``)."""
+    """
+    Write ``params`` as a controller params file (``controller_node: ros__parameters``).
+
+    Ready for a new run: the trajectory inline; the robot by its name when it is one that
+    config/robots ships unchanged (any install has it), else its description written beside
+    (``<name>_robot.yaml``, by absolute path: a ROS parameter's relative path is the working
+    directory's); ``autostart`` and ``trajectory_start_time``, which belong to the recorded run
+    (a graph sets them), are the node's defaults.
+    """
     import yaml
+    from snake_control.controller_params import load_robot_reference, SPECS
+    from snake_control.robot import robot_to_dict
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    recorded = robot_to_dict(params.robot_model)
+    try:
+        shipped = robot_to_dict(load_robot_reference(recorded['name']))
+    except ValueError:
+        shipped = None
+    if shipped == recorded:
+        robot = recorded['name']
+    else:
+        robot = os.path.join(folder, os.path.splitext(os.path.basename(path))[0] + '_robot.yaml')
+        with open(robot, 'w', encoding='utf-8') as stream:
+            yaml.safe_dump({'robot': recorded}, stream, sort_keys=False, default_flow_style=None)
     values = params.ros_parameters()
-    # a trajectory file reference would not resolve from the run folder: write the components
     values['trajectory'] = yaml.safe_dump(params.trajectory_components, default_flow_style=True,
                                           width=10**6).strip()
-    values['robot'] = params.robot_model.source if os.path.isfile(
-        str(params.robot_model.source)) else params.robot
-    os.makedirs(os.path.dirname(path), exist_ok=True)
+    values['robot'] = robot
+    for name in ('autostart', 'trajectory_start_time'):
+        values[name] = SPECS[name].default
     with open(path, 'w', encoding='utf-8') as stream:
         stream.write('# controller_node parameters (written by snake_tune)\n')
         yaml.safe_dump({'controller_node': {'ros__parameters': values}}, stream,
@@ -119,6 +141,7 @@ def effects_summary(effects):
     """Return the measured effects as a summary's mapping."""
     lag = effects.servo_lag
     return {'camera_delay_s': effects.camera_delay,
+            'servo_fit_doubt': None if lag is None else lag.doubt,
             'servo_time_constant_s': None if lag is None else lag.time_constant,
             'servo_dead_time_s': None if lag is None else lag.dead_time,
             'servo_fit_rms_rad_s': None if lag is None else lag.residual_rms,

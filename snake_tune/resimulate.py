@@ -58,12 +58,15 @@ def params_file_changes(path):
     import os
 
     from snake_common.yaml_values import read_yaml
-    from snake_control.controller_params import ros_parameters_of
+    from snake_control.controller_params import ROS_COMMON_PARAMETERS, ros_parameters_of
     from snake_control.errors import ControlError
     try:
         document = read_yaml(path, TuneError, 'params')
-        return (ros_parameters_of(document, f'params {path}'),
-                os.path.dirname(os.path.abspath(path)))
+        values = ros_parameters_of(document, f'params {path}')
+        # what every node takes (use_sim_time) is no controller parameter to change
+        values = {name: value for name, value in values.items()
+                  if name not in ROS_COMMON_PARAMETERS}
+        return values, os.path.dirname(os.path.abspath(path))
     except ControlError as error:
         raise TuneError(str(error)) from None
 
@@ -122,14 +125,22 @@ def run_series(resimulation):
 
 def _desired_head(resimulation, times):
     """Return ``w_d``'s head part at ``times`` [clock s], with the trajectory in force at each."""
-    scenario = resimulation.scenario
-    pieces = [(scenario.start, resimulation.params)]
-    if resimulation.replayed_changes:
-        pieces += list(scenario.parameter_changes)
+    changes = resimulation.scenario.parameter_changes if resimulation.replayed_changes else ()
+    return desired_head(resimulation.scenario, resimulation.params, changes, times)
+
+
+def desired_head(scenario, params, changes, times):
+    """
+    Return ``w_d``'s head part at ``times`` [clock s].
+
+    ``params`` from the start, each of ``changes`` (``(time, params)``) from its time.
+    """
+    pieces = [(scenario.start, params)] + list(changes)
     desired = np.empty((len(times), 3))
     for index, time in enumerate(times):
-        params = [p for start, p in pieces if start <= time + 1e-9][-1]
-        desired[index] = params.desired_trajectory.value(time - scenario.activated_at)[:3]
+        in_force = [p for start, p in pieces if start <= time + 1e-9]
+        in_force = in_force[-1] if in_force else params
+        desired[index] = in_force.desired_trajectory.value(time - scenario.activated_at)[:3]
     return desired
 
 
@@ -149,17 +160,21 @@ def recorded_series(scenario):
         return None
     head = run.true_head_pose if run.true_head_pose is not None else run.head_pose
     end = scenario.start + scenario.duration
-    inside = (head.times >= scenario.start) & (head.times <= end)
+    head_times = head.stamps if head.stamps is not None else head.times
+    inside = (head_times >= scenario.start) & (head_times <= end)
     if inside.sum() < 2:
         return None
-    times = head.times[inside]
+    times = head_times[inside]
     names = list(scenario.params.joint_names)
-    joints = resample(run.joints, times)[:, [run.joints.labels.index(n) for n in names]]
+    joint_series = run.joints if run.joints.stamps is None else replace(
+        run.joints, times=run.joints.stamps)
+    joints = resample(joint_series, times)[:, [run.joints.labels.index(n) for n in names]]
     measures = [manipulabilities(scenario.robot, np.r_[pose, angles])
                 for pose, angles in zip(head.values[inside], joints)]
-    desired = np.array([scenario.params.desired_trajectory.value(time - scenario.activated_at)[:3]
-                        for time in times])
+    desired = desired_head(scenario, scenario.params, scenario.parameter_changes, times)
     measured = run.head_pose
+    # a measured pose is of its stamp's instant (the image's), not of when it was received
+    measured_times = measured.stamps if measured.stamps is not None else measured.times
     command_t, commands = np.zeros(0), np.zeros((0, scenario.robot.input_dim))
     if run.command is not None:
         active = scenario.params.active_joint_names
@@ -170,7 +185,8 @@ def recorded_series(scenario):
     return RunSeries(times - scenario.activated_at, head.values[inside], desired, joints,
                      np.array([m.manipulability_a for m in measures]),
                      np.array([m.manipulability_b for m in measures]),
-                     measured.times - scenario.activated_at, measured.values, command_t, commands)
+                     measured_times - scenario.activated_at, measured.values, command_t,
+                     commands)
 
 
 def head_difference(series, reference_t, reference_head):
@@ -202,6 +218,7 @@ def evaluate(resimulation, series=None):
     summary = summarize(series, transient=TRANSIENT_S)
     settled = series.t >= summary['transient_s']
     summary.update({
+        'simulated_s': float(resimulation.scenario.duration),
         'manipulability_b_min': float(series.manipulability_b[settled].min()),
         'manipulability_b_mean': float(series.manipulability_b[settled].mean()),
         'ticks': int(result.counters.get('ticks', 0)),

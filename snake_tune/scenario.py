@@ -88,10 +88,16 @@ def scenario_from_experiment(name_or_path, duration=None):
                     source=experiment.source)
 
 
+#: the longest re-simulation [s] (about 40 min of computing at 15x real time)
+MAX_DURATION = 36000.0
+
+
 def _duration(value, default, field_name):
     value = default if value is None else value
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise TuneError(f'{field_name}: must be a number of seconds > 0, got {value!r}')
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                       and 0 < value <= MAX_DURATION):
+        raise TuneError(f'{field_name}: must be a number of seconds in (0, {MAX_DURATION:g}], '
+                        f'got {value!r}')
     return float(value)
 
 
@@ -151,17 +157,14 @@ def scenario_from_bag(bag, start=None, duration=None, params_path=None, warn=Non
     parameters_topic = TOPICS['controller_parameters'].name
     sets = recorded_parameter_sets(run, f'{bag} {parameters_topic}')
     if sets:
-        if params_path is not None and warn is not None:
-            warn(f'{bag} records the parameters the run used ({parameters_topic}): '
-                 f'{params_path} is not used for them')
-        params = sets[0][1]
+        params = sets[0][1]          # at the start, the latest set in force (below)
     elif params_path is not None:
         params = _params_file(params_path)
     else:
         raise RecordedRunError(
             f'{bag}: lacks {parameters_topic} (the parameters and the robot the run used; '
             'controllers publish it since issue 15): give the params file the run used '
-            '(--params)')
+            '(--params; in a sweep, params:)')
     robot = params.robot_model
     missing_joints = [name for name in params.joint_names if name not in run.joints.labels]
     if missing_joints:
@@ -179,6 +182,12 @@ def scenario_from_bag(bag, start=None, duration=None, params_path=None, warn=Non
     if not (math.isfinite(start) and first <= start < last):
         raise RecordedRunError(f'start: {start!r} s is outside the recorded inputs '
                                f'[{first:.3f}, {last:.3f}) s of {bag}')
+    if start < activated - 1e-6:
+        raise RecordedRunError(f'start: {start!r} s is before the activation ({activated:.3f} '
+                               's): the recorded controller was not acting yet')
+    in_force = [later for time, later in sets if time <= start + 1e-9]
+    if in_force:
+        params = in_force[-1]
     end = last
     if run.metrics is not None and run.metrics.times[-1] > start:
         end = min(last, float(run.metrics.times[-1]))    # the recorded controller stopped there
@@ -191,7 +200,7 @@ def scenario_from_bag(bag, start=None, duration=None, params_path=None, warn=Non
         control_rate=params.control_rate, tick_on_pose=params.tick_on_pose,
         pose_rate=_rate(run.head_pose, SIMULATED_CAMERA_RATE),
         joint_rate=_rate(run.joints, DRIVER_CYCLE_RATE))
-    changes = tuple((time, later) for time, later in sets[1:] if time > start)
+    changes = tuple((time, later) for time, later in sets if time > start + 1e-9)
     name = os.path.basename(os.path.normpath(bag))
     if name == 'bag':       # a run folder's (snake experiment, snake graph): name the run
         name = os.path.basename(os.path.dirname(os.path.abspath(bag))) + '/bag'
@@ -223,7 +232,7 @@ def _rate(series, default):
 
 def measured_effects(run, params):
     """Return the :class:`MeasuredEffects` of a recorded run (:mod:`snake_tune.estimates`)."""
-    from snake_tune.estimates import camera_delay, servo_lag
+    from snake_tune.estimates import camera_delay, servo_lag, steady
     delay = 0.0
     if run.head_pose.stamps is not None:
         delay = camera_delay(run.head_pose.stamps, run.head_pose.times)
@@ -234,7 +243,10 @@ def measured_effects(run, params):
             name in run.command.labels and name in velocities.labels for name in active):
         commands = run.command.values[:, [run.command.labels.index(n) for n in active]]
         measured = velocities.values[:, [velocities.labels.index(n) for n in active]]
-        lag = servo_lag(run.command.times, commands, velocities.times, measured)
+        # commands as the driver got them (receive times), velocities as measured (stamps)
+        joint_times = velocities.stamps if velocities.stamps is not None else velocities.times
+        keep = steady(joint_times, [joint_times, run.command.times])
+        lag = servo_lag(run.command.times, commands, joint_times[keep], measured[keep])
     return MeasuredEffects(delay, lag)
 
 
@@ -253,13 +265,24 @@ def with_effects(scenario, servo_lag=None, camera_delay=None):
                 raise TuneError('camera_delay: auto needs a bag (an experiment has no recorded '
                                 'delay)')
             camera_delay = scenario.effects.camera_delay
+            if camera_delay > scenario.params.input_timeout:
+                raise TuneError(
+                    f'camera_delay: auto measured {camera_delay:.6g} s, more than the input '
+                    f'timeout ({scenario.params.input_timeout} s): stamps and receive times of '
+                    'the head pose are not on one clock (sim time?); give the delay in seconds')
         timing = replace(timing, pose_delay=_seconds(camera_delay, 'camera_delay'))
     if servo_lag is not None:
         if servo_lag == 'auto':
+            if scenario.recorded is None:
+                raise TuneError('servo_lag: auto needs a bag (an experiment has no recorded '
+                                'servo lag)')
             lag = scenario.effects.servo_lag
             if lag is None or lag.samples == 0:
                 raise TuneError('servo_lag: auto needs recorded commands and measured joint '
                                 'velocities, and the bag lacks them')
+            if not lag.reliable:
+                raise TuneError(f'servo_lag: auto: the fit is not to be trusted ({lag.doubt}); '
+                                'give the lag in seconds')
             timing = replace(timing, servo_time_constant=lag.time_constant,
                              command_delay=lag.dead_time)
         else:

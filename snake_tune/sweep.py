@@ -96,6 +96,16 @@ def load_sweep(path):
         if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
                                   or not math.isfinite(value)):
             raise SweepConfigError(f'{where}{key}: must be a number of seconds, got {value!r}')
+    for key in ('servo_lag', 'camera_delay'):
+        value = data.get(key)
+        if value is not None and value != 'auto' and (
+                isinstance(value, bool) or not isinstance(value, (int, float))
+                or not (math.isfinite(value) and 0 <= value <= 10)):
+            raise SweepConfigError(f'{where}{key}: must be auto or seconds in [0, 10], got '
+                                   f'{value!r}')
+        if value == 'auto' and experiment is not None:
+            raise SweepConfigError(f'{where}{key}: auto needs a bag (an experiment has no '
+                                   'recorded effects)')
     if data.get('start') is not None and experiment is not None:
         raise SweepConfigError(f'{where}start: only for a bag (an experiment starts at its '
                                f'initial state), got {data["start"]!r}')
@@ -221,10 +231,17 @@ def _init_worker(scenario):
 
 
 def _run_set(job):
-    """Re-simulate one set in a worker; return ``(index, summary)``."""
+    """
+    Re-simulate one set in a worker; return ``(index, summary)``.
+
+    A failure is a :class:`TuneError` naming the set (it crosses the process boundary).
+    """
     from snake_tune.resimulate import evaluate, resimulate
     index, params = job
-    return index, evaluate(resimulate(_WORKER_SCENARIO, params))
+    try:
+        return index, evaluate(resimulate(_WORKER_SCENARIO, params))
+    except Exception as error:      # noqa: B902 - any failure of a set is reported as that set's
+        raise TuneError(f'set {index}: {type(error).__name__}: {error}') from None
 
 
 def run_sweep(sweep, out_dir, jobs=None, progress=None, warn=None):
@@ -235,7 +252,10 @@ def run_sweep(sweep, out_dir, jobs=None, progress=None, warn=None):
     None)``; a row is ``{'set': index, <swept name>: value, <figure>: value}``.
     """
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
     import multiprocessing
+    # small matrices: a threaded BLAS in each of the jobs would only fight over the cores
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     scenario, base = scenario_of(sweep, warn)
     sets = parameter_sets(sweep, base)
     jobs = jobs or os.cpu_count() or 1
@@ -257,6 +277,9 @@ def run_sweep(sweep, out_dir, jobs=None, progress=None, warn=None):
             done += 1
             if progress is not None:
                 progress.status(_bar(done, len(sets)), force=done == len(sets))
+    except BrokenProcessPool as error:
+        raise TuneError(f'a worker process died ({error}); {done} of {len(sets)} sets done') \
+            from None
     finally:
         if executor is not None:
             executor.shutdown(cancel_futures=True)

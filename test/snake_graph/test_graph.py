@@ -127,17 +127,22 @@ def test_the_recorded_run_is_re_simulated_from_its_bag_alone(runs, tmp_path):
     import yaml
     _, graph, series = runs[0.005]
     bag = os.path.join(graph.run_dir, 'bag')
-    same = closed_loop_rerun(bag, str(tmp_path / 'same'), servo_lag='auto', camera_delay='auto')
+    # the emulated servos' lag (a fit on a loaded CI machine's run may be refused as untrustworthy)
+    same = closed_loop_rerun(bag, str(tmp_path / 'same'), servo_lag=0.02, camera_delay='auto')
     assert same['source']['parameters'] == 'recorded'
     fidelity = same['model_fidelity']['true_head']
     print('re-simulation of the graph run:', fidelity, same['recorded'])
     assert fidelity['samples'] > 0.5 * (RUN_SECONDS - 2.0) * 30
-    assert fidelity['rms_position_mm'] < 10.0 and fidelity['rms_attitude_deg'] < 3.0
+    # The model has none of the machine's stalls, which the recorded tracking error measures:
+    # within 1 mm plus twice that error (a quiet run: 0.28 mm against 0.25 mm of tracking).
+    bound = 1.0 + 2.0 * same['recorded']['tracking_rms_position_mm']
+    assert fidelity['rms_position_mm'] < min(bound, 10.0), (fidelity, same['recorded'])
+    assert fidelity['rms_attitude_deg'] < 3.0
     assert same['manipulability_a_mean'] == pytest.approx(
         same['recorded']['manipulability_a_mean'], rel=0.3)
     params = tmp_path / 'case1.yaml'
     params.write_text(yaml.safe_dump({'controller_node': {'ros__parameters': {'alpha': 0.0}}}))
-    case1 = closed_loop_rerun(bag, str(tmp_path / 'case1'), str(params), servo_lag='auto',
+    case1 = closed_loop_rerun(bag, str(tmp_path / 'case1'), str(params), servo_lag=0.02,
                               camera_delay='auto')
     assert case1['manipulability_a_min'] < 0.3 * same['manipulability_a_min']
     assert case1['model_fidelity'] == same['model_fidelity']

@@ -72,6 +72,16 @@ def test_ticks_follow_the_timer_and_the_poses_as_the_node_does(case2):
     assert len(ticks) < len(arrivals) + 200           # so some timer ticks were skipped
 
 
+def test_a_refused_pose_does_not_tick(case2):
+    """As controller_node: a pose the core refuses (here: outside the workspace) is no tick."""
+    outside = case2.controller.with_changes({'workspace': [2.0, 3.0, 2.0, 3.0]})
+    result = run(case2, LoopTiming(control_rate=100.0, tick_on_pose=True), 2.0, params=outside)
+    assert len(result.tick_times) == 200                    # the timer's ticks only
+    assert set(result.causes) == {'no_head_pose'} and not result.ok.any()
+    assert result.rejections.get('head_outside_workspace', 0) > 100 or sum(
+        result.rejections.values()) > 100
+
+
 def test_a_camera_later_than_the_input_timeout_zeroes_every_command_and_nothing_moves(case2):
     timeout = case2.controller.input_timeout
     result = run(case2, LoopTiming(pose_delay=timeout + 0.05), 1.0)

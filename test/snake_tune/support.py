@@ -27,13 +27,16 @@ def ns_at(seconds):
 
 
 def write_recorded_run(folder, seconds=6.0, changes=None, with_parameters=True,
-                       with_true_pose=True, without=(), later_changes=None, step=0.001):
+                       with_true_pose=True, without=(), later_changes=None, step=0.001,
+                       pose_latency=0.0, joint_latency=0.0):
     """
     Write the bag; return ``(params, result)``: the parameters used and the SimulationResult.
 
     ``changes``: parameters changed on the experiment's controller; ``without``: contract keys of
     topics left out; ``later_changes``: ``(bag time, changes)`` of a second parameters message
-    (recorded only: the simulated run does not change); ``step`` [s] of the integration.
+    (recorded only: the simulated run does not change); ``step`` [s] of the integration;
+    ``pose_latency`` and ``joint_latency`` [s]: from a head pose's or a joint state's stamp to
+    when the recorder got it (its log time).
     """
     experiment = load_experiment('case2')
     params = experiment.controller.with_changes(dict(changes or {}))
@@ -67,16 +70,18 @@ def write_recorded_run(folder, seconds=6.0, changes=None, with_parameters=True,
                              np.array([t for t, _, _, _ in rows]), axis=0)
     for (t, q, u, since), rate in zip(rows, theta_rate):
         ns = ns_at(t)
-        for key in ('head_pose', 'sim_true_head_pose'):
+        for key, latency in (('head_pose', pose_latency), ('sim_true_head_pose', 0.0)):
             if key in topics:
-                writer.write(topics[key].name, pose_cdr(ns, q[0], q[1], q[2]), ns + 1, ns)
+                writer.write(topics[key].name, pose_cdr(ns, q[0], q[1], q[2]),
+                             ns + 1 + int(round(latency * 1e9)), ns)
         if 'joint_states' in topics:
             joints = types['sensor_msgs/msg/JointState'](
                 header=types['std_msgs/msg/Header'](stamp=stamp(ns), frame_id=''),
                 name=list(params.joint_names), position=np.asarray(q[3:], dtype=float),
                 velocity=np.asarray(rate, dtype=float), effort=np.array([], dtype=float))
             writer.write(topics['joint_states'].name, bytes(STORE.serialize_cdr(
-                joints, 'sensor_msgs/msg/JointState')), ns + 2, ns)
+                joints, 'sensor_msgs/msg/JointState')), ns + 2 + int(round(joint_latency * 1e9)),
+                ns)
         if since is None:
             continue
         if 'joint_velocity_command' in topics:

@@ -76,3 +76,50 @@ def test_a_start_outside_the_recording_is_refused(recorded):
         scenario_from_bag(recorded[0], start=99.0)
     with pytest.raises(TuneError, match='duration: .*-2'):
         scenario_from_bag(recorded[0], duration=-2)
+
+
+def test_a_start_after_a_recorded_change_runs_with_the_parameters_then_in_force(tmp_path):
+    bag = str(tmp_path / 'bag')
+    write_recorded_run(bag, seconds=4.0, later_changes=(ACTIVATED_AT + 1.5, {'alpha': 0.0}),
+                       step=0.002)
+    early = scenario_from_bag(bag, start=ACTIVATED_AT + 1.0)
+    assert early.params.alpha == 0.005
+    assert [(round(time, 6), p.alpha) for time, p in early.parameter_changes] == [
+        (ACTIVATED_AT + 1.5, 0.0)]
+    late = scenario_from_bag(bag, start=ACTIVATED_AT + 2.5)
+    assert late.params.alpha == 0.0 and late.parameter_changes == ()
+
+
+def test_a_start_before_the_activation_is_refused(recorded):
+    with pytest.raises(RecordedRunError, match='before the activation'):
+        scenario_from_bag(recorded[0], start=ACTIVATED_AT - 0.2)
+
+
+def test_the_camera_delay_and_the_servo_lag_are_measured_on_the_stamps(tmp_path):
+    """
+    A bag whose poses and joint states were received 12 ms and 4 ms after their stamps.
+
+    The camera delay is the poses' latency; the servos have no lag in this run (the commanded
+    velocity is the joints' at once): the fit, on the joint states' stamps, finds none, where
+    their receive times would have made the transport a dead time.
+    """
+    bag = str(tmp_path / 'bag')
+    write_recorded_run(bag, seconds=4.0, pose_latency=0.012, joint_latency=0.004, step=0.002)
+    effects = scenario_from_bag(bag).effects
+    assert effects.camera_delay == pytest.approx(0.012, abs=1e-4)
+    assert effects.servo_lag.dead_time < 0.0025 and effects.servo_lag.time_constant < 0.003
+    assert effects.servo_lag.reliable, effects.servo_lag.doubt
+
+
+def test_a_fit_that_explains_little_is_not_used_by_auto(recorded):
+    from dataclasses import replace
+
+    from snake_tune.estimates import ServoLag
+    from snake_tune.scenario import MeasuredEffects
+    scenario = scenario_from_bag(recorded[0])
+    poor = ServoLag(0.0, 0.112, 0.228, 0.281, 2000)          # demo15's: 19 % explained
+    assert not poor.reliable and 'leaves 0.228 rad/s' in poor.doubt
+    with pytest.raises(TuneError, match='servo_lag: auto: the fit is not to be trusted'):
+        with_effects(replace(scenario, effects=MeasuredEffects(0.01, poor)), servo_lag='auto')
+    edge = ServoLag(0.05, 0.02, 0.01, 0.2, 2000)
+    assert 'edge of the fitted range' in edge.doubt

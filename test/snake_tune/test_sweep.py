@@ -89,7 +89,14 @@ def test_a_sweep_of_a_bag_from_the_command_line(tmp_path, ros_env, repo_root):
     assert done.returncode == 0, done.stderr
     assert '2/2 sets' in done.stderr and 'best: set' in done.stderr
     assert done.stdout.splitlines()[0] == str(tmp_path / 'out')
-    assert (tmp_path / 'out' / 'best_controller.yaml').exists()
+    best = tmp_path / 'out' / 'best_controller.yaml'
+    values = yaml.safe_load(best.read_text())['controller_node']['ros__parameters']
+    # ready for a new run: the shipped robot by name, the recorded run's start not carried over
+    assert values['robot'] == 'seven_link'
+    assert values['autostart'] is False and values['trajectory_start_time'] == 0.0
+    with controller_node_in_process('--params-file', str(best)) as node:
+        assert list(node.get_parameter('K').value) in ([1.0], [3.0])
+        assert node.params.robot_model.links == 7
 
 
 @pytest.mark.parametrize('fields, message', [
