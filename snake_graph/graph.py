@@ -187,7 +187,32 @@ class BackgroundNode:
     subclass creates its subscriptions on :attr:`node`, then calls :meth:`start_spinning`.
     """
 
-    def __init__(self, domain_id, name):
+    def __init__(self, domain_id, name, network_namespace=None):
+        if network_namespace is None:
+            self._create(domain_id, name)
+        else:
+            # Fast DDS's threads and sockets belong to the network namespace of the thread that
+            # creates the participant: a thread moved into the namespace creates it.
+            failure = []
+
+            def create_in_namespace():
+                try:
+                    enter_network_namespace(network_namespace)
+                    self._create(domain_id, name)
+                except BaseException as error:       # noqa: B902 - handed to the caller
+                    failure.append(error)
+            creator = threading.Thread(target=create_in_namespace, name=f'{name}-netns')
+            creator.start()
+            creator.join()
+            if failure:
+                raise GraphError(f'{name} in network namespace {network_namespace}: '
+                                 f'{failure[0]}') from None
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
+        self.spun_at = time.monotonic()
+
+    def _create(self, domain_id, name):
         import rclpy
         import rclpy.signals
         from snake_common.node_runtime import make_executor
@@ -198,10 +223,6 @@ class BackgroundNode:
                                       start_parameter_services=False, enable_rosout=False)
         self.executor = make_executor(self.context)
         self.executor.add_node(self.node)
-        self.lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
-        self.spun_at = time.monotonic()
 
     def start_spinning(self):
         self.spun_at = time.monotonic()
@@ -232,8 +253,9 @@ class GraphObserver(BackgroundNode):
     ALL_TOPICS = ('sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
                   'controller_metrics', 'diagnostics')
 
-    def __init__(self, env_domain, topics=ALL_TOPICS, namespaces=('/',)):
-        super().__init__(env_domain, 'experiment_observer')
+    def __init__(self, env_domain, topics=ALL_TOPICS, namespaces=('/',),
+                 network_namespace=None):
+        super().__init__(env_domain, 'experiment_observer', network_namespace)
         self.namespaces = tuple(namespaces)
         self.series = defaultdict(list)      # (namespace, key) -> list of (receive time, ...)
         self.counts = defaultdict(int)       # (namespace, key) -> messages
@@ -368,6 +390,25 @@ STATUS_AFTER_CHANGE_S = 0.2
 OBSERVER_SILENT_S = 1.5
 
 
+def enter_network_namespace(name):
+    """
+    Move the calling thread into the network namespace ``/run/netns/<name>`` (setns; root).
+
+    Only this thread moves: what it creates afterwards (a DDS participant and its threads and
+    sockets) lives in that namespace.  Python 3.11 has no ``os.setns``: libc's, through ctypes.
+    """
+    import ctypes
+    clone_newnet = 0x40000000
+    descriptor = os.open(f'/run/netns/{name}', os.O_RDONLY | os.O_CLOEXEC)
+    try:
+        setns = ctypes.CDLL(None, use_errno=True).setns
+        if setns(descriptor, clone_newnet) != 0:
+            number = ctypes.get_errno()
+            raise OSError(number, f'setns into {name}: {os.strerror(number)}')
+    finally:
+        os.close(descriptor)
+
+
 def interrupt_when_parent_dies(parent, prctl):
     """
     Ask the kernel to send SIGINT to this (child) process when its parent dies (Linux).
@@ -499,6 +540,15 @@ class ProcessGraph:
         """Return the recorder's bag folder (None: no recorder)."""
         return None
 
+    def launch(self, key):
+        """
+        Return ``(argv prefix, environment changes)`` of process ``key``.
+
+        Default: none; a graph over several hosts runs a node in its host's network namespace
+        and tells it the other hosts (``ROS_STATIC_PEERS``).
+        """
+        return [], {}
+
     def log_path(self, key):
         return os.path.join(self.run_dir, 'logs', f'{key.replace("/", "_")}.log')
 
@@ -568,9 +618,11 @@ class ProcessGraph:
                      self.write_params_file(key, extra)]
         if namespace != '/':
             arguments += ['-r', f'__ns:={namespace}']
-        env = self.env
+        prefix, env_changes = self.launch(key)
+        arguments = [*prefix, *arguments]
+        env = dict(self.env, **env_changes) if env_changes else self.env
         if key in self.processes:
-            env = dict(self.env, FASTRTPS_DEFAULT_PROFILES_FILE=self._restart_profile(key))
+            env = dict(env, FASTRTPS_DEFAULT_PROFILES_FILE=self._restart_profile(key))
             if key in self.log_files:
                 self.log_files[key].close()
         log_file = open(self.log_path(key), 'a', encoding='utf-8')

@@ -30,9 +30,11 @@ import traceback
 #: the nodes ``snake graph`` can start, in start order (the simulated robot first: its pty)
 GRAPH_NODES = ('sim', 'recorder', 'driver', 'vision', 'controller')
 #: the fields of one node's entry
-NODE_FIELDS = ('params', 'parameters', 'supervision')
+NODE_FIELDS = ('params', 'parameters', 'supervision', 'host')
 #: the top-level fields of a graph YAML
-GRAPH_FIELDS = ('namespace', 'run_dir', 'supervision', 'nodes')
+GRAPH_FIELDS = ('namespace', 'run_dir', 'supervision', 'hosts', 'nodes')
+#: the fields of one host's entry
+HOST_FIELDS = ('address',)
 
 
 class GraphConfig:
@@ -43,9 +45,20 @@ class GraphConfig:
     :func:`~snake_graph.supervision.load_policies` returns them.
     """
 
-    def __init__(self, namespace, run_dir, nodes, policies, source):
+    def __init__(self, namespace, run_dir, nodes, policies, source, hosts=None):
         self.namespace, self.run_dir, self.nodes = namespace, run_dir, nodes
         self.policies, self.source = policies, source
+        #: host name -> IPv4 address, in the YAML's order ({} for a graph on one machine)
+        self.hosts = dict(hosts or {})
+
+    def nodes_of(self, host):
+        """Return the names of the nodes placed on ``host`` (all of them without hosts)."""
+        return [name for name, node in self.nodes.items()
+                if host is None or node.get('host') == host]
+
+    def peers_of(self, host):
+        """Return the addresses of the hosts other than ``host``."""
+        return [address for name, address in self.hosts.items() if name != host]
 
 
 def load_graph_config(path):
@@ -88,6 +101,7 @@ def load_graph_config(path):
     if not isinstance(nodes, dict) or not nodes:
         raise GraphError(f'{where}: nodes: {nodes!r} is not a mapping of node names (any of '
                          f'{", ".join(GRAPH_NODES)}) to their settings')
+    hosts = load_hosts(document.get('hosts'), where)
     parsed = {}
     for name, entry in nodes.items():
         if name not in GRAPH_NODES:
@@ -116,11 +130,60 @@ def load_graph_config(path):
             policies[name] = policy_from_mapping(
                 entry['supervision'], policy_for(policies, name),
                 f'{where}: nodes.{name}.supervision')
-        parsed[name] = {'params': params, 'parameters': dict(parameters)}
+        host = entry.get('host')
+        if hosts and host not in hosts:
+            raise GraphError(f'{where}: nodes.{name}.host: {host!r} is not a host of hosts: '
+                             f'({", ".join(hosts)})')
+        if not hosts and host is not None:
+            raise GraphError(f'{where}: nodes.{name}.host: {host!r} but the graph has no hosts:')
+        parsed[name] = {'params': params, 'parameters': dict(parameters), 'host': host}
     if 'sim' in parsed and 'port_link' not in parsed['sim']['parameters']:
         raise GraphError(f'{where}: nodes.sim.parameters.port_link: missing (where the driver '
                          'finds the simulated motor bus, e.g. "{run_dir}/motor_bus")')
-    return GraphConfig(namespace, run_dir, parsed, policies, path)
+    if hosts and 'sim' in parsed and 'driver' in parsed and \
+            parsed['sim']['host'] != parsed['driver']['host']:
+        raise GraphError(f'{where}: nodes.driver.host: {parsed["driver"]["host"]!r}: the driver '
+                         f'reaches the simulated motor bus (a pty) only on the host of sim, '
+                         f'{parsed["sim"]["host"]!r}')
+    return GraphConfig(namespace, run_dir, parsed, policies, path, hosts)
+
+
+def load_hosts(hosts, where):
+    """
+    Return ``{host name: IPv4 address}`` of a graph YAML's ``hosts:`` (``{}`` when absent).
+
+    >>> load_hosts({'camera': {'address': '10.77.0.1'}, 'robot': {'address': '10.77.0.2'}}, 'g')
+    {'camera': '10.77.0.1', 'robot': '10.77.0.2'}
+    >>> load_hosts({'camera': {'address': 'cam.local'}}, 'g')
+    Traceback (most recent call last):
+    ...
+    snake_graph.errors.GraphError: g: hosts.camera.address: 'cam.local' is not an IPv4 address
+    """
+    import ipaddress
+
+    from snake_graph.errors import GraphError
+    if hosts is None:
+        return {}
+    if not isinstance(hosts, dict) or not hosts:
+        raise GraphError(f'{where}: hosts: {hosts!r} is not a mapping of host names to '
+                         '{address: ...}')
+    parsed = {}
+    for name, entry in hosts.items():
+        if not isinstance(name, str) or not name.isidentifier():
+            raise GraphError(f'{where}: hosts.{name}: a host name is a word (letters, digits, _)')
+        if not isinstance(entry, dict) or set(entry) - set(HOST_FIELDS):
+            raise GraphError(f'{where}: hosts.{name}: {entry!r} is not a mapping of '
+                             f'{", ".join(HOST_FIELDS)}')
+        address = entry.get('address')
+        try:
+            # a literal address: rmw refuses a participant whose peer does not resolve
+            parsed[name] = str(ipaddress.IPv4Address(address))
+        except (ValueError, TypeError):
+            raise GraphError(f'{where}: hosts.{name}.address: {address!r} is not an IPv4 '
+                             'address') from None
+    if len(set(parsed.values())) != len(parsed):
+        raise GraphError(f'{where}: hosts: two hosts have one address: {parsed}')
+    return parsed
 
 
 def params_values(path, name):
@@ -156,15 +219,29 @@ def hardware_graph_class():
     class HardwareGraph(ProcessGraph):
         """The nodes of one :class:`GraphConfig`, started, supervised and stopped."""
 
-        def __init__(self, config, run_dir=None, domain_id=None, on_event=print_event):
-            super().__init__(run_dir or config.run_dir, ros_environment(domain_id),
-                             config.policies, on_event)
-            self.config = config
+        def __init__(self, config, run_dir=None, domain_id=None, on_event=print_event,
+                     host=None, network=None):
+            """
+            Start ``host``'s nodes (None: every node), or every host's in ``network``.
+
+            ``network``: a created :class:`~snake_graph.netns.HostNetwork` whose namespaces
+            stand for the hosts; this process then watches from ``host``'s namespace.
+            """
+            env = ros_environment(domain_id)
+            if config.hosts:
+                from snake_common.config import config_path
+                env['FASTRTPS_DEFAULT_PROFILES_FILE'] = config_path('fastdds_profile_hosts.xml')
+                env['ROS_STATIC_PEERS'] = ';'.join(config.peers_of(host))
+                env.pop('ROS_LOCALHOST_ONLY', None)       # it would override the peers
+            super().__init__(run_dir or config.run_dir, env, config.policies, on_event)
+            self.config, self.host, self.network = config, host, network
             for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                        'AMENT_PREFIX_PATH'):
-                os.environ[key] = self.env[key]
+                        'AMENT_PREFIX_PATH', 'ROS_STATIC_PEERS'):
+                if key in self.env:
+                    os.environ[key] = self.env[key]
+            local = config.nodes_of(None if network is not None else host)
             self.keys = {name: process_key(config.namespace, name) if name != 'recorder'
-                         else name for name in config.nodes}
+                         else name for name in local}
             self.values = {}
             for name, node in config.nodes.items():
                 values = {**params_values(node['params'], name), **node['parameters']}
@@ -176,6 +253,16 @@ def hardware_graph_class():
 
         def recorder_output(self):
             return self.values['recorder']['output'] if 'recorder' in self.values else None
+
+        def launch(self, key):
+            if not self.config.hosts:
+                return [], {}
+            from snake_graph.netns import in_namespace
+            host = self.config.nodes[self.split_key(key)[1]]['host']
+            changes = {'ROS_STATIC_PEERS': ';'.join(self.config.peers_of(host))}
+            if self.network is None:
+                return [], changes
+            return in_namespace(self.network.namespace(host), []), changes
 
         def write_params_file(self, key, extra=None):
             name = self.split_key(key)[1]
@@ -191,7 +278,8 @@ def hardware_graph_class():
             self.observer = GraphObserver(
                 self.env['ROS_DOMAIN_ID'],
                 ('head_pose', 'joint_states', 'joint_velocity_command', 'diagnostics'),
-                (self.config.namespace,))
+                (self.config.namespace,),
+                None if self.network is None else self.network.namespace(self.host))
             for name in GRAPH_NODES:
                 if name not in self.keys:
                     continue
@@ -223,17 +311,73 @@ def hardware_graph_class():
     return HardwareGraph
 
 
+def host_network(config, args):
+    """
+    Return the :class:`~snake_graph.netns.HostNetwork` of ``--netns`` (not yet created), or None.
+
+    Errors (no hosts, not root, an unknown ``--host``) as :class:`GraphError`.
+    """
+    from snake_graph.errors import GraphError
+    from snake_graph.netns import HostNetwork, namespaces_available
+    if args.host is not None and args.host not in config.hosts:
+        raise GraphError(f'--host: {args.host!r} is not a host of {config.source} (hosts: '
+                         f'{", ".join(config.hosts) or "none"})')
+    if not args.netns:
+        if config.hosts and args.host is None:
+            raise GraphError(f'--host: {config.source} places its nodes on hosts '
+                             f'({", ".join(config.hosts)}): say which one this machine is, or '
+                             'give --netns to run every host in a network namespace here')
+        return None
+    if not config.hosts:
+        raise GraphError(f'--netns: {config.source} has no hosts:')
+    available, why = namespaces_available()
+    if not available:
+        raise GraphError(f'--netns: {why}')
+    prefix = args.netns_prefix or f'sn{os.getpid() % 10**6}'
+    return HostNetwork(config.hosts, prefix)
+
+
 def run(args):
     from snake_graph.errors import GraphError
-    from snake_graph.graph import ignore_stop_signals, interruption, stop_on_termination
     try:
         config = load_graph_config(args.config)
-        graph = hardware_graph_class()(config, run_dir=args.out, domain_id=args.domain_id)
+        network = host_network(config, args)
+        host = args.host or (next(iter(config.hosts)) if network is not None else None)
     except GraphError as error:
         print(f'snake graph: {error}', file=sys.stderr)
         return 2
-    print(f'snake graph: {", ".join(graph.keys.values())} in {config.namespace}; run folder '
-          f'{graph.run_dir}', flush=True)
+    if network is None:
+        return run_graph(config, args, host, None)
+    try:
+        network.create()
+    except GraphError as error:
+        print(f'snake graph: --netns: {error}', file=sys.stderr)
+        return 2
+    try:
+        print('snake graph: hosts as network namespaces: ' + ', '.join(
+            f'{name} {network.address(name)} in {network.namespace(name)}'
+            for name in config.hosts), flush=True)
+        return run_graph(config, args, host, network)
+    finally:
+        errors = network.remove()
+        for error in errors:
+            print(f'snake graph: removing a network namespace: {error}', file=sys.stderr)
+
+
+def run_graph(config, args, host, network):
+    """Run the graph of ``config`` on ``host`` (or every host in ``network``); exit code."""
+    from snake_graph.errors import GraphError
+    from snake_graph.graph import ignore_stop_signals, interruption, stop_on_termination
+    try:
+        graph = hardware_graph_class()(config, run_dir=args.out, domain_id=args.domain_id,
+                                       host=host, network=network)
+    except GraphError as error:
+        print(f'snake graph: {error}', file=sys.stderr)
+        return 2
+    where = '' if host is None else (f' on host {host}' if network is None else
+                                     f' on every host, watched from {host}')
+    print(f'snake graph: {", ".join(graph.keys.values())} in {config.namespace}{where}; run '
+          f'folder {graph.run_dir}', flush=True)
     stop_on_termination()
     try:
         graph.start()
@@ -273,5 +417,16 @@ def add_parser(subparsers):
                         help='seconds to run (default: until Ctrl-C)')
     parser.add_argument('--out', default=None, help="run folder (default: the YAML's run_dir)")
     parser.add_argument('--domain-id', type=int, default=None,
-                        help='ROS_DOMAIN_ID for the graph (default: ROS_DOMAIN_ID or random)')
+                        help='ROS_DOMAIN_ID for the graph (default: ROS_DOMAIN_ID or random; '
+                             'over several hosts give every host the same)')
+    parser.add_argument('--host', default=None,
+                        help='with hosts: in the YAML: the host this machine is (its nodes are '
+                             'started, the others found at their addresses)')
+    parser.add_argument('--netns', action='store_true',
+                        help="with hosts: every host's nodes here, each host a network "
+                             'namespace on a private LAN made for the run and removed after it '
+                             '(root; for tests and the demo); watched from --host (default: '
+                             'the first host)')
+    parser.add_argument('--netns-prefix', default=None,
+                        help='--netns: name prefix of the namespaces (default sn<pid>)')
     parser.set_defaults(func=run)

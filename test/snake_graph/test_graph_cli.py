@@ -30,6 +30,18 @@ from .graph_rates import LIGHTER_RATES
     ('nodes: {}', 'nodes: {} is not a mapping of node names'),
     ('namespace: snake b\nnodes: {vision: {}}', "namespace: namespace 'snake b' is not"),
     ('nodez: {vision: {}}', 'nodez: unknown field'),
+    ('hosts: {cam: {address: 10.77.0.1}}\nnodes: {vision: {host: robot}}',
+     "nodes.vision.host: 'robot' is not a host of hosts: (cam)"),
+    ('nodes: {vision: {host: cam}}', "nodes.vision.host: 'cam' but the graph has no hosts:"),
+    ('hosts: {cam: {address: 10.77.0.1}, rob: {address: 10.77.0.1}}\n'
+     'nodes: {vision: {host: cam}}', 'hosts: two hosts have one address'),
+    ('hosts: {cam: {address: camera.local}}\nnodes: {vision: {host: cam}}',
+     "hosts.cam.address: 'camera.local' is not an IPv4 address"),
+    ('hosts: {cam: {addr: 10.77.0.1}}\nnodes: {vision: {host: cam}}',
+     "hosts.cam: {'addr': '10.77.0.1'} is not a mapping of address"),
+    ('hosts: {a: {address: 10.77.0.1}, b: {address: 10.77.0.2}}\nnodes: {sim: {host: a, '
+     'parameters: {port_link: x}}, driver: {host: b}}',
+     "nodes.driver.host: 'b': the driver reaches the simulated motor bus"),
 ])
 def test_bad_graph_yaml_names_the_field_and_the_value(tmp_path, text, message):
     path = tmp_path / 'graph.yaml'
@@ -46,6 +58,40 @@ def test_the_command_exits_2_naming_the_error(tmp_path, capsys):
     path.write_text('nodes: {driver: {params: nowhere.yaml}}')
     assert main(['graph', str(path)]) == 2
     assert 'nodes.driver.params' in capsys.readouterr().err
+
+
+def test_a_graph_over_hosts_starts_the_nodes_of_one_host_and_tells_them_the_others(tmp_path):
+    config = load_graph_config('hosts_sim')
+    assert config.hosts == {'camera': '10.77.0.1', 'robot': '10.77.0.2',
+                            'workstation': '10.77.0.3'}
+    assert config.nodes_of('robot') == ['sim', 'driver', 'controller']
+    graph = hardware_graph_class()(config, run_dir=str(tmp_path), domain_id=7, host='robot')
+    assert sorted(graph.keys) == ['controller', 'driver', 'sim']
+    assert graph.env['ROS_STATIC_PEERS'] == '10.77.0.1;10.77.0.3'
+    assert graph.env['FASTRTPS_DEFAULT_PROFILES_FILE'].endswith('fastdds_profile_hosts.xml')
+    assert graph.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert graph.launch('controller') == ([], {'ROS_STATIC_PEERS': '10.77.0.1;10.77.0.3'})
+
+
+def test_a_graph_over_hosts_needs_to_know_which_host_this_is(capsys):
+    assert main(['graph', 'hosts_sim']) == 2
+    assert '--host: ' in capsys.readouterr().err
+    assert main(['graph', 'hosts_sim', '--host', 'kitchen']) == 2
+    assert "--host: 'kitchen' is not a host" in capsys.readouterr().err
+    assert main(['graph', 'sim', '--netns']) == 2
+    assert 'has no hosts:' in capsys.readouterr().err
+
+
+def test_the_hosts_profile_listens_on_every_interface():
+    """A UDP transport whitelisted to loopback would announce the LAN address unbound."""
+    from xml.etree import ElementTree
+    tree = ElementTree.parse(config_path('fastdds_profile_hosts.xml'))
+    space = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
+    udp = [descriptor for descriptor in tree.iter(f'{space}transport_descriptor')
+           if descriptor.find(f'{space}type').text == 'UDPv4']
+    assert len(udp) == 1
+    assert udp[0].find(f'{space}interfaceWhiteList') is None
+    assert int(udp[0].find(f'{space}receiveBufferSize').text) >= 8 * 2**20
 
 
 def test_the_shipped_graphs_load():
