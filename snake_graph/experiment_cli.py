@@ -135,6 +135,9 @@ def run(args):
             print(report_robot(robot, collected[namespace], graph.activation_times[namespace],
                                wall, robot_codes, out_dir, aborted))
         except GraphError as error:        # e.g. no true head pose after activation
+            # the summary still says how the run ended
+            write_summary(out_dir, {'aborted': aborted, 'exit_codes': robot_codes,
+                                    'no_report': str(error)})
             print(f'snake experiment: no report for {namespace}: {error}; logs in '
                   f'{run_dir}/logs', file=sys.stderr)
             return code or 1

@@ -30,22 +30,29 @@ class RunningExperiment:
     """
     ``snake experiment`` started and run until its progress shows ``progress_lines`` lines.
 
+    And one of them at ``min_elapsed`` [s] after the activation or later: an interrupted run is
+    evaluated from what was received, and at t = 0 that may be no true pose at all.
+
     A context manager: on leaving, a command still running is killed and, as a killed command
     cannot stop its nodes, every node of it still alive too (or they would run on, and load the
     machine, after the test).  ``nodes`` are the command's children once it is running.
     """
 
-    def __init__(self, run_dir, *options, progress_lines=1):
+    def __init__(self, run_dir, *options, progress_lines=1, min_elapsed=2.0):
         self.process = snake_experiment(run_dir, *options)
         self.reader = OutputReader(self.process.stdout)
         self.nodes = []
         self.progress_lines = progress_lines
+        self.min_elapsed = min_elapsed
+
+    def _progressed(self):
+        elapsed = [float(line.split('=', 1)[1].split('/')[0]) for line in self.reader.lines
+                   if line.lstrip().startswith('t = ')]
+        return len(elapsed) >= self.progress_lines and max(elapsed) >= self.min_elapsed
 
     def __enter__(self):
         try:
-            wait_for(lambda: sum(line.lstrip().startswith('t = ')
-                                 for line in self.reader.lines) >= self.progress_lines,
-                     180.0, what='the run to go on')
+            wait_for(self._progressed, 180.0, what='the run to go on')
             self.nodes = children(self.process.pid)
         except BaseException:
             self.__exit__()
