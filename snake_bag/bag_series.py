@@ -139,6 +139,20 @@ def read_run(path):
     return run
 
 
+def activation_time(run):
+    """
+    Return the recorded controller's activation [s, the run's time base], or ``None``.
+
+    From its metrics, whose ``t`` field is the time since activation (the median over the
+    messages, so that one late message does not move it).
+    """
+    metrics = run.metrics
+    if metrics is not None and 't' in metrics.labels:
+        column = metrics.labels.index('t')
+        return float(np.median(metrics.times - metrics.values[:, column]))
+    return None
+
+
 def unwrap_finite(angles):
     """
     ``np.unwrap`` of the finite entries of ``angles`` [rad]; NaN stays NaN.

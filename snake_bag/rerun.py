@@ -15,7 +15,8 @@ Output: a new bag (default ``<bag>_rerun``) with every recorded message plus the
 and a PNG beside it comparing recorded and rerun commands and manipulabilities.
 
 The trajectory time base: ``t = 0`` where the recorded controller's metrics say it was (their
-last field is t), else at the first instant both inputs exist.  Times are bag log times.
+``t`` field: :func:`snake_bag.bag_series.activation_time`), else at the first instant both inputs
+exist.  Times are bag log times.
 """
 import os
 import sys
@@ -47,10 +48,9 @@ def build_controller(params_path, warn=warn_on_stderr):
 
 
 def _activation_time(run, first_input_s):
-    metrics = run.metrics
-    if metrics is not None and metrics.labels and metrics.labels[-1].split()[0] == 't':
-        return float(metrics.times[0] - metrics.values[0, -1])
-    return first_input_s
+    from snake_bag.bag_series import activation_time
+    activated = activation_time(run)
+    return first_input_s if activated is None else activated
 
 
 def rerun(bag, params_path, out_folder):

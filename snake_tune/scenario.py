@@ -116,19 +116,6 @@ def recorded_parameter_sets(run, where):
     return sets
 
 
-def activation_time(run):
-    """
-    Return the recorded controller's activation in bag time [s], or ``None``.
-
-    From its metrics, whose ``t`` field is the time since activation.
-    """
-    metrics = run.metrics
-    if metrics is not None and 't' in metrics.labels:
-        column = metrics.labels.index('t')
-        return float(np.median(metrics.times - metrics.values[:, column]))
-    return None
-
-
 def scenario_from_bag(bag, start=None, duration=None, params_path=None, warn=None):
     """
     Return a :class:`Scenario` of a recorded run.
@@ -142,7 +129,7 @@ def scenario_from_bag(bag, start=None, duration=None, params_path=None, warn=Non
     latest of each received at ``start``.
     """
     from msg_schemas.contract import TOPICS
-    from snake_bag.bag_series import read_run
+    from snake_bag.bag_series import activation_time, read_run
     from snake_bag.errors import BagError
     try:
         run = read_run(bag)
