@@ -22,6 +22,7 @@ Each process is supervised (docs/supervision.md): exits and hangs are printed as
 handled by the node's policy.  Ctrl-C (or the end of ``--duration``) stops the graph, controller
 first, and exits with 0; a stop decision of a policy exits with 1.
 """
+import contextlib
 import os
 import sys
 import time
@@ -131,6 +132,9 @@ def load_graph_config(path):
                 entry['supervision'], policy_for(policies, name),
                 f'{where}: nodes.{name}.supervision')
         host = entry.get('host')
+        if hosts and host is None:
+            raise GraphError(f'{where}: nodes.{name}.host: missing (the graph has hosts: '
+                             f'{", ".join(hosts)})')
         if hosts and host not in hosts:
             raise GraphError(f'{where}: nodes.{name}.host: {host!r} is not a host of hosts: '
                              f'({", ".join(hosts)})')
@@ -177,10 +181,16 @@ def load_hosts(hosts, where):
         address = entry.get('address')
         try:
             # a literal address: rmw refuses a participant whose peer does not resolve
-            parsed[name] = str(ipaddress.IPv4Address(address))
+            parsed_address = ipaddress.IPv4Address(address)
         except (ValueError, TypeError):
             raise GraphError(f'{where}: hosts.{name}.address: {address!r} is not an IPv4 '
                              'address') from None
+        if parsed_address.is_unspecified or parsed_address.is_loopback or \
+                parsed_address.is_multicast or parsed_address == ipaddress.IPv4Address(
+                    '255.255.255.255'):
+            raise GraphError(f'{where}: hosts.{name}.address: {address!r} is not the address '
+                             'of a host (unspecified, loopback, multicast or broadcast)')
+        parsed[name] = str(parsed_address)
     if len(set(parsed.values())) != len(parsed):
         raise GraphError(f'{where}: hosts: two hosts have one address: {parsed}')
     return parsed
@@ -210,6 +220,34 @@ def with_run_dir(values, run_dir):
             for key, value in values.items()}
 
 
+#: the environment variables a DDS participant reads when it is made
+PARTICIPANT_ENVIRONMENT = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
+                           'AMENT_PREFIX_PATH', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY')
+
+
+@contextlib.contextmanager
+def graph_environment(env):
+    """
+    Give this process the participant settings of ``env`` for the ``with`` block, then restore.
+
+    A variable absent from ``env`` is absent inside the block.
+    """
+    saved = {key: os.environ.get(key) for key in PARTICIPANT_ENVIRONMENT}
+    try:
+        for key in PARTICIPANT_ENVIRONMENT:
+            if key in env:
+                os.environ[key] = env[key]
+            else:
+                os.environ.pop(key, None)
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
 def hardware_graph_class():
     """Return the :class:`~snake_graph.graph.ProcessGraph` of ``snake graph`` (rclpy lazily)."""
     import yaml
@@ -235,10 +273,6 @@ def hardware_graph_class():
                 env.pop('ROS_LOCALHOST_ONLY', None)       # it would override the peers
             super().__init__(run_dir or config.run_dir, env, config.policies, on_event)
             self.config, self.host, self.network = config, host, network
-            for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                        'AMENT_PREFIX_PATH', 'ROS_STATIC_PEERS'):
-                if key in self.env:
-                    os.environ[key] = self.env[key]
             local = config.nodes_of(None if network is not None else host)
             self.keys = {name: process_key(config.namespace, name) if name != 'recorder'
                          else name for name in local}
@@ -275,11 +309,14 @@ def hardware_graph_class():
         def start(self, timeout=60.0):
             """Start the nodes (the simulated robot first, until its pty link exists)."""
             self.clean_shared_memory()
-            self.observer = GraphObserver(
-                self.env['ROS_DOMAIN_ID'],
-                ('head_pose', 'joint_states', 'joint_velocity_command', 'diagnostics'),
-                (self.config.namespace,),
-                None if self.network is None else self.network.namespace(self.host))
+            # The observer's participant takes its settings from the environment when it is
+            # made: the graph's, for that moment only (this process may run other code after).
+            with graph_environment(self.env):
+                self.observer = GraphObserver(
+                    self.env['ROS_DOMAIN_ID'],
+                    ('head_pose', 'joint_states', 'joint_velocity_command', 'diagnostics'),
+                    (self.config.namespace,),
+                    None if self.network is None else self.network.namespace(self.host))
             for name in GRAPH_NODES:
                 if name not in self.keys:
                     continue
@@ -323,22 +360,32 @@ def host_network(config, args):
         raise GraphError(f'--host: {args.host!r} is not a host of {config.source} (hosts: '
                          f'{", ".join(config.hosts) or "none"})')
     if not args.netns:
+        if args.netns_prefix is not None:
+            raise GraphError(f'--netns-prefix: {args.netns_prefix!r} without --netns')
         if config.hosts and args.host is None:
             raise GraphError(f'--host: {config.source} places its nodes on hosts '
                              f'({", ".join(config.hosts)}): say which one this machine is, or '
                              'give --netns to run every host in a network namespace here')
+        if config.hosts and args.domain_id is None and not os.environ.get('ROS_DOMAIN_ID'):
+            raise GraphError('--domain-id: the hosts must share one ROS domain: give the same '
+                             '--domain-id (or ROS_DOMAIN_ID) on every host')
         return None
     if not config.hosts:
         raise GraphError(f'--netns: {config.source} has no hosts:')
     available, why = namespaces_available()
     if not available:
         raise GraphError(f'--netns: {why}')
-    prefix = args.netns_prefix or f'sn{os.getpid() % 10**6}'
+    from snake_graph.netns import remove_stale
+    for name in remove_stale():
+        print(f'snake graph: removed the network namespace {name} of a killed run',
+              file=sys.stderr)
+    prefix = args.netns_prefix or f'sn{os.getpid():07d}'
     return HostNetwork(config.hosts, prefix)
 
 
 def run(args):
     from snake_graph.errors import GraphError
+    from snake_graph.graph import stop_on_termination
     try:
         config = load_graph_config(args.config)
         network = host_network(config, args)
@@ -348,12 +395,14 @@ def run(args):
         return 2
     if network is None:
         return run_graph(config, args, host, None)
+    # SIGTERM and SIGHUP from here on end in the finally below (the namespaces are removed)
+    stop_on_termination()
     try:
-        network.create()
-    except GraphError as error:
-        print(f'snake graph: --netns: {error}', file=sys.stderr)
-        return 2
-    try:
+        try:
+            network.create()
+        except GraphError as error:
+            print(f'snake graph: --netns: {error}', file=sys.stderr)
+            return 2
         print('snake graph: hosts as network namespaces: ' + ', '.join(
             f'{name} {network.address(name)} in {network.namespace(name)}'
             for name in config.hosts), flush=True)
@@ -428,5 +477,6 @@ def add_parser(subparsers):
                              '(root; for tests and the demo); watched from --host (default: '
                              'the first host)')
     parser.add_argument('--netns-prefix', default=None,
-                        help='--netns: name prefix of the namespaces (default sn<pid>)')
+                        help='--netns: name prefix of the namespaces (default: sn and the pid '
+                             'in 7 digits)')
     parser.set_defaults(func=run)

@@ -21,8 +21,10 @@ root) and iproute2; :func:`namespaces_available` says whether this machine allow
 from dataclasses import dataclass, field
 import ipaddress
 import os
+import re
 import shutil
 import subprocess
+import time
 
 from snake_graph.errors import GraphError
 
@@ -57,6 +59,29 @@ def namespaces_available():
         return False, f'ip netns add failed: {made.stderr.strip()}'
     _ip('netns', 'del', probe, check=False)
     return True, ''
+
+
+def remove_stale(prefix='sn'):
+    """
+    Delete the namespaces of earlier runs that were killed before they could (SIGKILL).
+
+    Those named ``<prefix><7 digits>...`` (:class:`HostNetwork`'s of ``snake graph --netns``)
+    that no process is in and whose run's pid (the digits) is not alive.  Returns their names.
+    """
+    listed = _ip('netns', 'list', check=False).stdout.split('\n')
+    removed = []
+    for line in listed:
+        match = re.fullmatch(rf'({re.escape(prefix)}(\d{{7}})\w*)(?: \(id: \d+\))?',
+                             line.strip())
+        if match is None:
+            continue
+        name, pid = match.group(1), int(match.group(2))
+        if _ip('netns', 'pids', name, check=False).stdout.strip() or os.path.exists(
+                f'/proc/{pid}'):
+            continue
+        if _ip('netns', 'del', name, check=False).returncode == 0:
+            removed.append(name)
+    return removed
 
 
 def in_namespace(namespace, argv):
@@ -104,8 +129,14 @@ class HostNetwork:
         """Return the address of ``host`` on the LAN."""
         return self.hosts[host]
 
-    def create(self):
-        """Make the namespaces, the bridge and the links; on a failure remove what was made."""
+    def create(self, timeout=5.0):
+        """
+        Make the namespaces, the bridge and the links; on a failure remove what was made.
+
+        Returns when every host's link is up (within ``timeout`` [s]): Fast DDS computes a
+        process's host id once, from the interfaces that are up, so a node started before its
+        link would take its host for another's and use shared memory across hosts.
+        """
         try:
             self._add(self.bridge)
             _ip('-n', self.bridge, 'link', 'add', 'br0', 'type', 'bridge')
@@ -119,14 +150,24 @@ class HostNetwork:
                 _ip('-n', namespace, 'addr', 'add', f'{self.address(host)}/{self.prefix_length}',
                     'dev', 'eth0')
                 _ip('-n', namespace, 'link', 'set', 'eth0', 'mtu', str(self.mtu), 'up')
-        except GraphError:
+            deadline = time.monotonic() + timeout
+            while not all(self.carrier(host) for host in self.hosts):
+                if time.monotonic() > deadline:
+                    down = [host for host in self.hosts if not self.carrier(host)]
+                    raise GraphError(f'the links of {", ".join(down)} are not up after '
+                                     f'{timeout} s')
+                time.sleep(0.05)        # polling the kernel's link state, bounded above
+        except BaseException:           # Ctrl-C too: no half-made LAN is left behind
             self.remove()
             raise
         return self
 
     def _add(self, namespace):
+        self.created.append(namespace)          # before: a timed-out add may have made it
         _ip('netns', 'add', namespace)
-        self.created.append(namespace)
+        # IPv4 only: no IPv6 link-local address, so no solicitations to ff02:: either
+        _ip('netns', 'exec', namespace, 'sysctl', '-q', '-w',
+            'net.ipv6.conf.all.disable_ipv6=1', 'net.ipv6.conf.default.disable_ipv6=1')
         _ip('-n', namespace, 'link', 'set', 'lo', 'up')
 
     def carrier(self, host):

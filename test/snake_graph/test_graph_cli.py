@@ -37,6 +37,10 @@ from .graph_rates import LIGHTER_RATES
      'nodes: {vision: {host: cam}}', 'hosts: two hosts have one address'),
     ('hosts: {cam: {address: camera.local}}\nnodes: {vision: {host: cam}}',
      "hosts.cam.address: 'camera.local' is not an IPv4 address"),
+    ('hosts: {cam: {address: 127.0.0.1}}\nnodes: {vision: {host: cam}}',
+     "hosts.cam.address: '127.0.0.1' is not the address of a host"),
+    ('hosts: {cam: {address: 10.77.0.1}}\nnodes: {vision: {}}',
+     'nodes.vision.host: missing (the graph has hosts: cam)'),
     ('hosts: {cam: {addr: 10.77.0.1}}\nnodes: {vision: {host: cam}}',
      "hosts.cam: {'addr': '10.77.0.1'} is not a mapping of address"),
     ('hosts: {a: {address: 10.77.0.1}, b: {address: 10.77.0.2}}\nnodes: {sim: {host: a, '
@@ -65,7 +69,10 @@ def test_a_graph_over_hosts_starts_the_nodes_of_one_host_and_tells_them_the_othe
     assert config.hosts == {'camera': '10.77.0.1', 'robot': '10.77.0.2',
                             'workstation': '10.77.0.3'}
     assert config.nodes_of('robot') == ['sim', 'driver', 'controller']
+    before = dict(os.environ)
     graph = hardware_graph_class()(config, run_dir=str(tmp_path), domain_id=7, host='robot')
+    # this process keeps its own settings (a test process must never send to the hosts)
+    assert dict(os.environ) == before
     assert sorted(graph.keys) == ['controller', 'driver', 'sim']
     assert graph.env['ROS_STATIC_PEERS'] == '10.77.0.1;10.77.0.3'
     assert graph.env['FASTRTPS_DEFAULT_PROFILES_FILE'].endswith('fastdds_profile_hosts.xml')
@@ -80,6 +87,14 @@ def test_a_graph_over_hosts_needs_to_know_which_host_this_is(capsys):
     assert "--host: 'kitchen' is not a host" in capsys.readouterr().err
     assert main(['graph', 'sim', '--netns']) == 2
     assert 'has no hosts:' in capsys.readouterr().err
+    domain = os.environ.pop('ROS_DOMAIN_ID')
+    try:
+        assert main(['graph', 'hosts_sim', '--host', 'robot']) == 2
+        assert '--domain-id: the hosts must share one ROS domain' in capsys.readouterr().err
+    finally:
+        os.environ['ROS_DOMAIN_ID'] = domain
+    assert main(['graph', 'hosts_sim', '--host', 'robot', '--netns-prefix', 'x']) == 2
+    assert "--netns-prefix: 'x' without --netns" in capsys.readouterr().err
 
 
 def test_the_hosts_profile_listens_on_every_interface():

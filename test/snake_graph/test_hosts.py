@@ -37,9 +37,11 @@ def require_namespaces():
         pytest.skip(why)
 
 
-def leftover_namespaces(prefix):
+def leftover_namespaces(prefix, hosts=3):
+    """Return which of the namespaces a HostNetwork of ``prefix`` makes exist (exact names)."""
+    ours = {f'{prefix}br'} | {f'{prefix}{index}' for index in range(1, hosts + 1)}
     listed = subprocess.run(['ip', 'netns', 'list'], capture_output=True, text=True).stdout
-    return [line.split()[0] for line in listed.splitlines() if line.startswith(prefix)]
+    return [line.split()[0] for line in listed.splitlines() if line.split()[0] in ours]
 
 
 def remove_namespaces(prefix):
@@ -57,7 +59,7 @@ def remove_namespaces(prefix):
 
 def test_a_host_network_is_private_and_goes_away():
     require_namespaces()
-    prefix = f'snt{os.getpid() % 10**5}'
+    prefix = f'snt{os.getpid() % 10**5:05d}'
     network = HostNetwork({'a': '10.77.9.1', 'b': '10.77.9.2'}, prefix)
     try:
         with network:
@@ -114,7 +116,7 @@ def hosts_run(tmp_path_factory, repo_root):
     """Run the three-host graph once, with the camera's cable out for a second."""
     require_namespaces()
     folder = str(tmp_path_factory.mktemp('hosts'))
-    prefix = f'snh{os.getpid() % 10**5}'
+    prefix = f'snh{os.getpid() % 10**5:05d}'
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     command = [sys.executable, '-m', 'snake_cli.main', 'graph', graph_yaml(repo_root, folder),
                '--netns', '--netns-prefix', prefix, '--host', 'workstation',
@@ -139,9 +141,11 @@ def hosts_run(tmp_path_factory, repo_root):
         bridge = f'{prefix}br'
         # the fault's place in the run's schedule (what it hits is read from the bag after)
         time.sleep(FAULT_AFTER_S)
-        fault['down'] = time.time()
+        # the outage is at least [down, up_started]: times taken inside the commands' bracket
         subprocess.run(['ip', '-n', bridge, 'link', 'set', 'v1', 'down'], check=True)
+        fault['down'] = time.time()
         time.sleep(FAULT_S)
+        fault['up_started'] = time.time()
         subprocess.run(['ip', '-n', bridge, 'link', 'set', 'v1', 'up'], check=True)
         fault['up'] = time.time()
         code = process.wait(timeout=RUN_SECONDS + 120.0 - (time.monotonic() - started_at))
@@ -188,7 +192,12 @@ def test_the_graph_runs_over_three_hosts_and_removes_its_network(hosts_run):
     for host, address in (('camera', '10.77.0.1'), ('robot', '10.77.0.2'),
                           ('workstation', '10.77.0.3')):
         assert f'{host} {address} in' in output
-    assert 'exit codes' in output and 'respawn' not in output, output[-3000:]
+    # no node died or hung (the supervisor reports each event on a 'supervision:' line), and
+    # every node ended with 0
+    assert 'supervision:' not in output, output[-3000:]
+    codes = output.rsplit('exit codes ', 1)[1].splitlines()[0]
+    assert yaml.safe_load(codes.replace("'", '"')) == dict.fromkeys(
+        ('controller', 'vision', 'driver', 'sim', 'recorder'), 0), codes
     assert hosts_run['left'] == []                       # the graph removed every namespace
 
 
@@ -232,14 +241,17 @@ def test_the_workstation_recorded_every_topic_of_the_other_hosts_without_a_loss(
         name = TOPICS[key].name
         assert name in recorded and recorded[name], f'{name} not recorded'
         sequences = [sequence for _, sequence, _ in recorded[name]]
-        # one publisher each: its sequence numbers, from the first the recorder received
-        missing = sum(later - earlier - 1 for earlier, later in zip(sequences, sequences[1:]))
-        assert missing == 0 and sequences == sorted(sequences), (name, missing)
+        # one publisher each: its sequence numbers, one after the other from the first the
+        # recorder received (none missing, none twice)
+        steps = [later - earlier for earlier, later in zip(sequences, sequences[1:])]
+        assert all(step == 1 for step in steps), (name, [s for s in steps if s != 1][:10])
 
 
 def test_a_pulled_camera_cable_stops_the_robot_and_the_loop_closes_again(hosts_run, recorded):
-    down, up = hosts_run['fault']['down'], hosts_run['fault']['up']
-    timeout, tick = 0.1, 0.01                              # controller input_timeout, period
+    from snake_control.controller_params import recorded_parameters
+    down, up_started = hosts_run['fault']['down'], hosts_run['fault']['up_started']
+    params = recorded_parameters(recorded[TOPICS['controller_parameters'].name][0][2].data)[0]
+    timeout, tick = params.input_timeout, 1.0 / params.control_rate
     poses = recorded[TOPICS['head_pose'].name]
     commands = recorded[TOPICS['joint_velocity_command'].name]
     # the last pose the controller can have had before the cable was out
@@ -248,7 +260,9 @@ def test_a_pulled_camera_cable_stops_the_robot_and_the_loop_closes_again(hosts_r
     last_stamp = max(before)
     # every command stamped later than the pose's timeout (one tick of scheduling) is zero,
     # until poses taken after the cable was back arrive
-    fresh = min(stamp(m) for _, _, m in poses if stamp(m) > up)
+    after_fault = [stamp(m) for _, _, m in poses if stamp(m) > up_started]
+    assert after_fault, 'no head pose after the cable was back'
+    fresh = min(after_fault)
     during = [m for _, _, m in commands if last_stamp + timeout + tick < stamp(m) < fresh]
     assert during, 'no command recorded while the camera was away'
     assert all(not np.any(m.velocity) for m in during), 'a moving command on a stale pose'
@@ -265,4 +279,4 @@ def test_a_pulled_camera_cable_stops_the_robot_and_the_loop_closes_again(hosts_r
     # the recorder notes the gap: no head pose received while the cable was out
     received = sorted(time for time, _, _ in poses)
     longest = max(later - earlier for earlier, later in zip(received, received[1:]))
-    assert longest >= 0.8 * (up - down), longest
+    assert longest >= 0.8 * (up_started - down), longest
