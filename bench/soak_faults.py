@@ -41,7 +41,7 @@ sys.path.insert(0, REPO)
 
 from msg_schemas.contract import TOPICS  # noqa: E402 (after the path set-up above)
 from msg_schemas.planar import planar_pose, stamp_seconds  # noqa: E402
-from snake_graph.graph import BackgroundNode, ExperimentGraph  # noqa: E402
+from snake_graph.graph import BackgroundNode, ExperimentGraph, graph_environment  # noqa: E402
 from snake_sim.experiment import load_experiment  # noqa: E402
 
 #: what the soak injects
@@ -500,7 +500,8 @@ class Soak:
               'supervised by the graph', flush=True)
         with graph:
             graph.start()
-            self.node = SoakNode(graph.env['ROS_DOMAIN_ID'])
+            with graph_environment(graph.env):      # discovers as the graph's nodes do
+                self.node = SoakNode(graph.env['ROS_DOMAIN_ID'])
             graph.activate(True)
             self.activated_at = time.time()
             # A respawned controller continues the trajectory by itself (the graph gives it

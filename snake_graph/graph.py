@@ -23,6 +23,7 @@ in the root namespace and records every robot into one bag.  Its process keys, l
 files and motor-bus link carry the namespace (``snake_b/driver``, ``logs/snake_b_driver.log``).
 """
 from collections import defaultdict
+import contextlib
 import functools
 import os
 import signal
@@ -142,6 +143,34 @@ def ros_environment(domain_id=None):
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('OPENBLAS_NUM_THREADS', '1')
     return env
+
+
+#: the environment variables a DDS participant reads when it is made
+PARTICIPANT_ENVIRONMENT = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
+                           'AMENT_PREFIX_PATH', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY')
+
+
+@contextlib.contextmanager
+def graph_environment(env):
+    """
+    Give this process the participant settings of ``env`` for the ``with`` block, then restore.
+
+    A variable absent from ``env`` is absent inside the block.
+    """
+    saved = {key: os.environ.get(key) for key in PARTICIPANT_ENVIRONMENT}
+    try:
+        for key in PARTICIPANT_ENVIRONMENT:
+            if key in env:
+                os.environ[key] = env[key]
+            else:
+                os.environ.pop(key, None)
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def params_file_values(name):
@@ -793,10 +822,6 @@ class ExperimentGraph(ProcessGraph):
         # (``snake experiment`` asks for them unless --no-images; the poses are always recorded).
         self.record_images = record_images
         super().__init__(run_dir, ros_environment(domain_id), supervision, on_event)
-        # The in-process observer must discover on loopback only, with the same transports.
-        for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                    'AMENT_PREFIX_PATH'):
-            os.environ[key] = self.env[key]
         self.controller_overrides = dict(controller_overrides or {})
         self.node_overrides = {name: dict(values)
                                for name, values in (node_overrides or {}).items()}
@@ -894,8 +919,11 @@ class ExperimentGraph(ProcessGraph):
         """
         on_stage = on_stage or (lambda what, reached: None)
         self.clean_shared_memory()
-        self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics,
-                                      self.namespaces)
+        # The in-process observer discovers as the nodes do (loopback only, the same transports):
+        # the graph's settings, for the moment its participant is made.
+        with graph_environment(self.env):
+            self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics,
+                                          self.namespaces)
         if self.record:
             self.start_process('recorder')
         if self.view:

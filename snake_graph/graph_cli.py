@@ -22,7 +22,6 @@ Each process is supervised (docs/supervision.md): exits and hangs are printed as
 handled by the node's policy.  Ctrl-C (or the end of ``--duration``) stops the graph, controller
 first, and exits with 0; a stop decision of a policy exits with 1.
 """
-import contextlib
 import os
 import sys
 import time
@@ -220,39 +219,11 @@ def with_run_dir(values, run_dir):
             for key, value in values.items()}
 
 
-#: the environment variables a DDS participant reads when it is made
-PARTICIPANT_ENVIRONMENT = ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'FASTRTPS_DEFAULT_PROFILES_FILE',
-                           'AMENT_PREFIX_PATH', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY')
-
-
-@contextlib.contextmanager
-def graph_environment(env):
-    """
-    Give this process the participant settings of ``env`` for the ``with`` block, then restore.
-
-    A variable absent from ``env`` is absent inside the block.
-    """
-    saved = {key: os.environ.get(key) for key in PARTICIPANT_ENVIRONMENT}
-    try:
-        for key in PARTICIPANT_ENVIRONMENT:
-            if key in env:
-                os.environ[key] = env[key]
-            else:
-                os.environ.pop(key, None)
-        yield
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-
-
 def hardware_graph_class():
     """Return the :class:`~snake_graph.graph.ProcessGraph` of ``snake graph`` (rclpy lazily)."""
     import yaml
-    from snake_graph.graph import (GraphObserver, print_event, process_key, ProcessGraph,
-                                   ros_environment, STOP_ORDER)
+    from snake_graph.graph import (graph_environment, GraphObserver, print_event, process_key,
+                                   ProcessGraph, ros_environment, STOP_ORDER)
 
     class HardwareGraph(ProcessGraph):
         """The nodes of one :class:`GraphConfig`, started, supervised and stopped."""

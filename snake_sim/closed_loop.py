@@ -69,10 +69,9 @@ class ClosedLoopResult:
     A closed-loop run: the true state sampled, and every tick of the controller.
 
     ``times`` ``(N,)`` and ``q`` ``(N, n + 2)``: the plant at every ``sample_period``;
-    ``tick_times`` ``(K,)``, ``commands`` ``(K, p)`` (active joints ascending), ``ok``,
-    ``saturated``, ``singular`` ``(K,)`` and ``manipulability_a``, ``manipulability_b`` ``(K,)``
-    (NaN where the tick gave no law), ``w_desired`` ``(K, 3 + s)`` (NaN rows likewise);
-    ``counters`` and ``rejections``: the core's at the end; ``causes``: zero ticks per cause.
+    ``tick_times`` ``(K,)``, ``commands`` ``(K, p)`` (active joints ascending) and ``ok``
+    ``(K,)``: each tick; ``counters`` (ticks, zero, saturated, singular) and ``rejections``: the
+    core's at the end; ``causes``: zero ticks per cause.
     """
 
     times: np.ndarray
@@ -80,11 +79,6 @@ class ClosedLoopResult:
     tick_times: np.ndarray
     commands: np.ndarray
     ok: np.ndarray
-    saturated: np.ndarray
-    singular: np.ndarray
-    manipulability_a: np.ndarray
-    manipulability_b: np.ndarray
-    w_desired: np.ndarray
     counters: dict = field(default_factory=dict)
     rejections: dict = field(default_factory=dict)
     causes: dict = field(default_factory=dict)
@@ -204,21 +198,12 @@ def simulate_closed_loop(core, plant, start, duration, timing, events=(), sample
 
 
 def _result(robot, sample_times, samples, ticks, core):
-    count = len(ticks)
-    width = robot.controlled_dim
-    commands = np.array([r.velocities for _, r in ticks]).reshape(count, robot.input_dim)
-    manip = np.full((count, 2), np.nan)
-    w_desired = np.full((count, width), np.nan)
     causes = {}
-    for index, (_, r) in enumerate(ticks):
-        if r.ok:
-            manip[index] = (r.law.manipulability_a, r.law.manipulability_b)
-            w_desired[index] = r.w_desired
-        else:
-            causes[r.cause] = causes.get(r.cause, 0) + 1
+    for _, result in ticks:
+        if not result.ok:
+            causes[result.cause] = causes.get(result.cause, 0) + 1
     return ClosedLoopResult(
-        np.array(sample_times), np.array(samples), np.array([t for t, _ in ticks]), commands,
-        np.array([r.ok for _, r in ticks], dtype=bool),
-        np.array([r.saturated for _, r in ticks], dtype=bool),
-        np.array([r.singular for _, r in ticks], dtype=bool), manip[:, 0], manip[:, 1],
-        w_desired, dict(core.counters), dict(core.rejections), causes)
+        np.array(sample_times), np.array(samples), np.array([t for t, _ in ticks]),
+        np.array([r.velocities for _, r in ticks]).reshape(len(ticks), robot.input_dim),
+        np.array([r.ok for _, r in ticks], dtype=bool), dict(core.counters),
+        dict(core.rejections), causes)

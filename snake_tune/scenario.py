@@ -211,8 +211,8 @@ def _latest(series, time):
 
 
 def _rate(series, default):
-    stamps = series.stamps if series.stamps is not None else series.times
     from snake_tune.estimates import rate_of
+    stamps = series.stamps if series.stamps is not None else series.times
     rate = rate_of(stamps)
     return rate if rate > 0 else default
 
