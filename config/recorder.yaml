@@ -4,7 +4,7 @@
 /**:
   ros__parameters:
     output: ""                   # bag folder; "" = rosbag2_YYYY_MM_DD-HH_MM_SS in the cwd
-    compression: lz4             # MCAP chunk compression: lz4 (cheap), zstd (smaller), none
+    compression: none            # MCAP chunk compression: none, lz4 (cheap), zstd (smaller)
     chunk_size: 786432           # [bytes] MCAP chunk size (rosbag2's default, 768 KiB)
     max_bag_size: 0              # [bytes] split the bag at this file size; 0 = never
     max_bag_duration: 0.0        # [s] split the bag after this long; 0 = never

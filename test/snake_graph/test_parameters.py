@@ -41,13 +41,13 @@ def test_a_change_in_a_config_file_shows_up_in_the_run(tmp_path, monkeypatch):
     driver = copy / 'driver' / 'driver_params.yaml'
     driver.write_text(driver.read_text().replace('command_timeout: 0.1', 'command_timeout: 0.25'))
     recorder = copy / 'recorder.yaml'
-    recorder.write_text(recorder.read_text().replace('compression: lz4', 'compression: none')
+    recorder.write_text(recorder.read_text().replace('compression: none', 'compression: zstd')
                         .replace('exclude_regex: ""', 'exclude_regex: /rosout'))
     monkeypatch.setattr(graph_module, 'config_path', lambda *parts: str(copy.joinpath(*parts)))
     graph = ExperimentGraph(load_experiment('case2'), tmp_path / 'run', record=True,
                             record_images=True, domain_id=1)
     assert written(graph, 'driver')['command_timeout'] == 0.25
-    assert written(graph, 'recorder')['compression'] == 'none'
+    assert written(graph, 'recorder')['compression'] == 'zstd'
     assert written(graph, 'recorder')['exclude_regex'] == '/rosout'       # images recorded
     without_images = ExperimentGraph(load_experiment('case2'), tmp_path / 'run2', record=True,
                                      record_images=False, domain_id=1)
