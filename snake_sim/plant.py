@@ -19,7 +19,7 @@ Pure numpy; no ROS, no serial port.
 from dataclasses import dataclass
 
 import numpy as np
-from snake_control.kinematics import plant_w_rate, state_indices
+from snake_control.kinematics import plant_solver, plant_w_rate, state_indices
 from snake_sim.errors import SimulationConfigError
 
 
@@ -45,6 +45,8 @@ class KinematicPlant:
         self.lateral_slip = float(lateral_slip)
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.w_index, self.theta_index = state_indices(robot)
+        # plant_w_rate without its per-call checks and lookups (bitwise the same w')
+        self._solve = plant_solver(robot)
 
     def _slip(self, constraint_velocity):
         """Return the wheel compliance of the module docstring, applied to ``B u``."""
@@ -63,7 +65,8 @@ class KinematicPlant:
         ``active_velocities`` [rad/s]; returns the new ``q``.
         """
         q = self.state.q
-        rate = self.w_rate(q, np.asarray(active_velocities, dtype=float))
+        rate = self._solve(q, np.asarray(active_velocities, dtype=float),
+                           self._slip if self.lateral_slip > 0 else None)
         q = q.copy()
         q[self.w_index] += dt * rate
         q[self.theta_index] = active_angles

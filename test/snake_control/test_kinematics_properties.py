@@ -165,3 +165,27 @@ def test_the_tracking_error_wraps_the_angles_only(robot, data):
     assert np.all(error[2:] > -math.pi) and np.all(error[2:] <= math.pi)
     assert np.allclose(np.cos(error[2:]), np.cos(raw[2:]), atol=1e-6)
     assert np.allclose(np.sin(error[2:]), np.sin(raw[2:]), atol=1e-6)
+
+
+@st.composite
+def robots_any_configurations(draw):
+    """``(robot, q, u)``: any valid robot, a configuration that may be singular, any ``u``."""
+    robot = draw(valid_robots())
+    head = [draw(st.floats(-2.0, 2.0)), draw(st.floats(-2.0, 2.0)),
+            draw(st.floats(-math.pi, math.pi))]
+    joints = draw(st.lists(st.floats(-math.pi, math.pi) | st.just(0.0),
+                           min_size=robot.links - 1, max_size=robot.links - 1))
+    return robot, np.array(head + joints), draw(vectors(robot.input_dim, 2.0))
+
+
+@given(robots_any_configurations())
+@example((RobotDescription(links=7, half_link_length=0.0335, wheeled_links=(2, 4, 5, 6, 7)),
+          np.zeros(9), np.full(6, 0.5)))     # straight body: A loses column rank (min norm)
+def test_plant_w_rate_is_bitwise_lstsq_of_the_constraint_matrices(drawn):
+    robot, q, u = drawn
+    A, B = constraint_matrices(robot, q)
+    expected = np.linalg.lstsq(A, B @ u, rcond=None)[0]
+    assert np.array_equal(plant_w_rate(robot, q, u), expected)
+    slip = np.linspace(0.9, 1.1, A.shape[0])
+    perturbed = np.linalg.lstsq(A, slip * (B @ u), rcond=None)[0]
+    assert np.array_equal(plant_w_rate(robot, q, u, lambda target: slip * target), perturbed)
