@@ -206,8 +206,7 @@ class PhysicsLoop:
         Returns the new ``q``.
         """
         self.emulator.step(dt)
-        angles = self.emulator.joint_positions()
-        velocities = self.emulator.actual_velocities()
+        angles, velocities = self.emulator.joint_state()
         before = self.plant.state.q
         q = self.plant.step(dt, angles[self.active_columns], velocities[self.active_columns])
         for joint in self.passive:

@@ -238,6 +238,8 @@ class MotorBoardEmulator:
                 return_delay_units=return_delay_units))
         self._by_id = {}
         self._reindex()
+        #: (joint number, direction, zero_offset) of every joint, joint order (joint_state)
+        self._joint_units = [(j.number, j.direction, j.zero_offset) for j in joint_table.joints]
         self._passive_set_time = {}
         self.sim_time = 0.0
         #: (``clock()`` time the write's last byte reached the servo, motor ID, Goal Velocity LSB)
@@ -394,6 +396,27 @@ class MotorBoardEmulator:
         """Actual joint velocities [rad/s] (after the servo lag), joint order."""
         return self._per_joint(lambda s, j: j.direction * s.velocity_lsb
                                * units.RAD_PER_S_PER_LSB)
+
+    def joint_state(self):
+        """
+        ``(joint_positions(), actual_velocities())`` in one look (the physics' per-step read).
+
+        The same numbers as the two calls, read under one hold of the lock, without their
+        per-joint function calls.
+        """
+        with self._lock:
+            servos = self._joint_servo
+            positions, velocities = [], []
+            for number, direction, zero_offset in self._joint_units:
+                servo = servos.get(number)
+                if servo is None:
+                    positions.append(math.nan)
+                    velocities.append(math.nan)
+                    continue
+                positions.append(units.ticks_to_joint_angle(servo.position_ticks, direction,
+                                                            zero_offset))
+                velocities.append(direction * servo.velocity_lsb * units.RAD_PER_S_PER_LSB)
+        return np.array(positions), np.array(velocities)
 
     def goal_velocities(self):
         """

@@ -31,6 +31,13 @@ from snake_driver import units
 from snake_sim.boards.errors import EmulatorError
 
 
+#: (size, signed) -> the register's little-endian layout, made once (a format string parsed per
+#: access was most of a register read's time; the physics reads several per servo and step)
+_STRUCTS = {(size, signed): struct.Struct(fmt) for (size, signed), fmt in {
+    (1, True): 'b', (1, False): 'B', (2, True): '<h', (2, False): '<H', (4, True): '<i',
+    (4, False): '<I'}.items()}
+
+
 class EmulatedServo:
     """One X-series servo: its control table and its physical state (ticks, LSB)."""
 
@@ -59,6 +66,7 @@ class EmulatedServo:
         self._put(ct.PRESENT_INPUT_VOLTAGE, 120)
         self._put(ct.PRESENT_TEMPERATURE, 30)
         self.time_constant = time_constant
+        self._alpha = self._alpha_dt = self._alpha_time_constant = None
         self.position_ticks = float(position_ticks)
         self.velocity_lsb = 0.0
         self.position_noise_ticks = position_noise_ticks
@@ -73,17 +81,14 @@ class EmulatedServo:
 
     # -- raw table access -----------------------------------------------------------------------
     def _put(self, register, value):
-        fmt = {1: 'b' if register.signed else 'B', 2: '<h' if register.signed else '<H',
-               4: '<i' if register.signed else '<I'}[register.size]
         if register.signed and register.size == 1 and value == ct.BUS_WATCHDOG_ERROR:
             value = -1
-        struct.pack_into(fmt, self.table, register.address, value)
+        _STRUCTS[register.size, register.signed].pack_into(self.table, register.address, value)
 
     def get(self, register):
         """Register value (signed where the register is)."""
-        fmt = {1: 'b' if register.signed else 'B', 2: '<h' if register.signed else '<H',
-               4: '<i' if register.signed else '<I'}[register.size]
-        return struct.unpack_from(fmt, self.table, register.address)[0]
+        return _STRUCTS[register.size, register.signed].unpack_from(self.table,
+                                                                    register.address)[0]
 
     # -- state ------------------------------------------------------------------------------------
     @property
@@ -172,8 +177,12 @@ class EmulatedServo:
             self.velocity_lsb = 0.0
             return
         previous = self.velocity_lsb
-        alpha = 1.0 - math.exp(-dt / self.time_constant) if self.time_constant > 0 else 1.0
-        self.velocity_lsb = previous + (target - previous) * alpha
+        if dt != self._alpha_dt or self.time_constant != self._alpha_time_constant:
+            # the lag's factor of this dt (the physics steps with one dt: computed once)
+            self._alpha = (1.0 - math.exp(-dt / self.time_constant) if self.time_constant > 0
+                           else 1.0)
+            self._alpha_dt, self._alpha_time_constant = dt, self.time_constant
+        self.velocity_lsb = previous + (target - previous) * self._alpha
         # trapezoid: the velocity changes within the step
         rad = 0.5 * (previous + self.velocity_lsb) * units.RAD_PER_S_PER_LSB * dt
         self.position_ticks += rad / units.RAD_PER_TICK

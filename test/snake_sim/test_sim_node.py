@@ -73,6 +73,9 @@ class _FakeBoards:
     def actual_velocities(self):
         return self.velocities.copy()
 
+    def joint_state(self):
+        return self.joint_positions(), self.actual_velocities()
+
     def set_passive_angle(self, joint, angle, velocity):
         self.passive[joint] = (angle, velocity)
         self.angles[joint - 1] = angle

@@ -8,10 +8,13 @@ from test.snake_sim.boards.support import PH
 from test.support import wait_for
 
 import dynamixel_sdk as sdk
+import numpy as np
 import pytest
+from snake_common.config import config_path
 from snake_driver import control_table as ct
 from snake_driver import protocol as proto
 from snake_driver.bus import DynamixelBus
+from snake_driver.joint_table import load_joint_table
 from snake_sim.boards.emulator import MotorBoardEmulator
 
 
@@ -106,3 +109,21 @@ def test_a_sync_write_feeds_the_watchdog_at_the_time_of_the_packet(
     clock.now = sent + 0.11                                                 # 110 ms of silence
     emulator.step(0.0)
     assert servo.watchdog_error
+
+
+def test_joint_state_is_joint_positions_and_actual_velocities_in_one_look():
+    table = load_joint_table(config_path('driver', 'eight_link_joints.yaml'))
+    emulator = MotorBoardEmulator(table, absent_ids=(3,))
+    try:
+        for index, servo in enumerate(emulator.servos):
+            servo._put(ct.OPERATING_MODE, ct.OPERATING_MODE_VELOCITY)
+            servo._put(ct.TORQUE_ENABLE, 1)
+            servo._put(ct.GOAL_VELOCITY, 10 * index - 25)
+        for _ in range(20):
+            emulator.step(0.001)
+        positions, velocities = emulator.joint_state()
+        np.testing.assert_array_equal(positions, emulator.joint_positions())
+        np.testing.assert_array_equal(velocities, emulator.actual_velocities())
+        assert np.isnan(positions).sum() == 1 and np.any(velocities != 0)
+    finally:
+        emulator.stop()
