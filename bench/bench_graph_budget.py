@@ -60,7 +60,7 @@ def _stat_fields(pid):
 
 
 def process_cpu_s(pid):
-    """User + system CPU [s] of process ``pid`` alone (0 if it is gone)."""
+    """Return the user + system CPU [s] of process ``pid`` alone (0 if it is gone)."""
     try:
         fields = _stat_fields(pid)
     except (OSError, ValueError):
@@ -69,7 +69,7 @@ def process_cpu_s(pid):
 
 
 def descendants(pid):
-    """``pid`` and every live descendant of it."""
+    """Return ``pid`` and every live descendant of it."""
     found, todo = [], [pid]
     while todo:
         current = todo.pop()
@@ -84,7 +84,7 @@ def descendants(pid):
 
 
 def tree_cpu_s(pid):
-    """CPU [s] of ``pid``'s whole tree: its live descendants and its reaped children."""
+    """Return the CPU [s] of ``pid``'s tree: its live descendants and its reaped children."""
     total = 0.0
     for member in descendants(pid):
         total += process_cpu_s(member)
@@ -97,7 +97,7 @@ def tree_cpu_s(pid):
 
 
 def machine_busy_s():
-    """Busy CPU time [s] of the whole machine, all cores (``/proc/stat``'s cpu line)."""
+    """Return the busy CPU time [s] of the machine, all cores (``/proc/stat``'s cpu line)."""
     with open('/proc/stat', encoding='ascii') as stream:
         fields = [int(v) for v in stream.readline().split()[1:]]
     user, nice, system, idle, iowait, irq, softirq, steal = fields[:8]
@@ -105,7 +105,7 @@ def machine_busy_s():
 
 
 def cpu_sample(graph):
-    """Key -> CPU [s] now, for every process of ``graph`` and the graph's own process."""
+    """Return key -> CPU [s] now of every process of ``graph`` and of the graph's own."""
     sample = {key: tree_cpu_s(process.pid) for key, process in graph.processes.items()}
     sample['observer'] = process_cpu_s(os.getpid())
     sample['machine_busy'] = machine_busy_s()
@@ -114,13 +114,13 @@ def cpu_sample(graph):
 
 # -- figures from the bag ----------------------------------------------------------------------
 def header_stamp(data):
-    """Header stamp [s] of a CDR message that begins with a std_msgs/Header."""
+    """Return the header stamp [s] of a CDR message that begins with a std_msgs/Header."""
     sec, nanosec = struct.unpack_from('<iI', data, 4)
     return sec + 1e-9 * nanosec
 
 
 def bag_figures(bag, window, activated_at):
-    """Figures of the recorded run between wall times ``window`` (from, to)."""
+    """Return the figures of the recorded run between wall times ``window`` (from, to)."""
     from snake_bag.bag_series import read_run
     from snake_bag.reader import BagReader, decode_cdr
     start, end = window
@@ -159,7 +159,7 @@ def _values(status):
 
 
 def diagnostic_figures(diagnostics, window):
-    """The driver's read error rate and the controller's zero ticks by cause over ``window``."""
+    """Return the driver's read error rate and the controller's zero ticks by cause."""
     start, end = window
     driver, controller = [], []
     for received, array in diagnostics:
@@ -187,7 +187,7 @@ def diagnostic_figures(diagnostics, window):
 
 
 def loop_figures(run, window, activated_at):
-    """Image-to-command latency and tracking RMS (after 5 s) of the recorded run."""
+    """Return the image-to-command latency and the tracking RMS (after 5 s) of the run."""
     from snake_control.trajectory import trajectory_from_config
     from snake_sim.experiment import load_experiment
     figures = {}
@@ -254,7 +254,7 @@ def run_graph(seconds, settle, images):
 
 
 # -- floors ------------------------------------------------------------------------------------
-FLOOR_CHILD = r'''
+FLOOR_CHILD = r"""
 import sys, time, rclpy
 from sensor_msgs.msg import Image, JointState
 from msg_schemas.contract import TOPICS
@@ -264,8 +264,10 @@ node = rclpy.create_node('floor_subscriber')
 spec = TOPICS['left_image' if kind == 'image' else 'joint_states']
 received = []
 def on_message(message):
-    received.append(time.time() - (message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec))
-node.create_subscription(spec.message_class(), spec.name, on_message, spec.subscription_qos_profile())
+    stamp = message.header.stamp
+    received.append(time.time() - (stamp.sec + 1e-9 * stamp.nanosec))
+node.create_subscription(spec.message_class(), spec.name, on_message,
+                         spec.subscription_qos_profile())
 from snake_common.node_runtime import make_executor
 executor = make_executor(); executor.add_node(node)       # as the nodes spin
 deadline = time.monotonic() + 60
@@ -276,11 +278,11 @@ while len(received) < count and time.monotonic() < deadline:
         cpu0, n0 = time.process_time(), len(received)
 cpu = (time.process_time() - cpu0) / max(len(received) - n0, 1)
 print(sorted(received)[len(received) // 2] if received else -1, cpu, flush=True)
-'''
+"""
 
 
 def floor_pubsub(kind, count, rate):
-    """One-way latency median [s] and CPU per message [s] of publisher and subscriber."""
+    """Return the one-way latency median [s] and the CPU per message [s] of both ends."""
     import rclpy
     from msg_schemas.contract import TOPICS
     spec = TOPICS['left_image' if kind == 'image' else 'joint_states']
@@ -325,7 +327,7 @@ def floor_pubsub(kind, count, rate):
 
 
 def floor_vision():
-    """Vision work per rendered stereo pair [s], window tracking (bench_vision's measure)."""
+    """Return the vision work per rendered stereo pair [s] (bench_vision's measure)."""
     sys.path.insert(0, os.path.join(HERE, 'bench'))
     import bench_vision
     renderer = bench_vision.renderer_at(640, 480)
@@ -335,7 +337,7 @@ def floor_vision():
 
 
 def floor_law():
-    """The controller core's time per tick [s] (the law and its checks)."""
+    """Return the controller core's time per tick [s] (the law and its checks)."""
     from snake_control.controller_params import controller_core
     from snake_sim.experiment import load_experiment
     experiment = load_experiment('case2')
@@ -430,9 +432,8 @@ def main():
             value = np.median(values)
             print(f'graph_budget_{images}_{name}{suffix}: {value:.4g} {unit}')
             if len(values) > 1:
-                print(f'graph_budget_{images}_{name}{suffix}_worst: '
-                      f'{max(values) if "rate" not in name and "share" not in name else min(values):.4g} '
-                      f'{unit}')
+                worst = min(values) if 'rate' in name or 'share' in name else max(values)
+                print(f'graph_budget_{images}_{name}{suffix}_worst: {worst:.4g} {unit}')
 
 
 if __name__ == '__main__':

@@ -62,9 +62,13 @@ def run(args):
         progress.line(f'experiment {robot.name}{where}: {robot.description}')
     progress.line(f'run folder {run_dir}')
     try:
+        # Recorded, the report reads the series from the bag: once the loop is closed the
+        # observer keeps only what the progress line and the supervision need.
         graph = ExperimentGraph(experiment, run_dir, record=not args.no_record,
                                 record_images=not args.no_images, domain_id=args.domain_id,
-                                robots=robots, view=args.view, supervision=args.supervision)
+                                robots=robots, view=args.view, supervision=args.supervision,
+                                observed_while_running=None if args.no_record else
+                                WHILE_RECORDING)
     except GraphError as error:
         print(f'snake experiment: {error}', file=sys.stderr)
         return 2
@@ -121,6 +125,8 @@ def run(args):
         if observer is not None else {}
     wall = time.time()            # rates up to now: the counts are taken now
     codes = graph.stop()
+    if observer is not None and graph.observed_while_running is not None:
+        code = code or read_recorded(graph, collected, wall)
     for namespace, robot in graph.robots.items():
         out_dir = run_dir if namespace == '/' else os.path.join(run_dir, namespace.strip('/'))
         os.makedirs(out_dir, exist_ok=True)
@@ -145,6 +151,30 @@ def run(args):
     if code:
         return code
     return 0 if all(code == 0 for code in codes.values()) else 1
+
+
+#: what the observer of a recorded run receives once the loop is closed (the rest: the bag)
+WHILE_RECORDING = ('sim_true_head_pose', 'diagnostics')
+
+
+def read_recorded(graph, collected, wall):
+    """
+    Replace the observer's series in ``collected`` by the bag's, up to ``wall``; return 0 or 1.
+
+    A bag that cannot be read leaves each robot without series (its report then says there is
+    no true head pose) and returns 1 after one line on stderr.
+    """
+    from snake_graph.errors import GraphError
+    from snake_graph.recorded import recorded_series
+    for namespace, values in collected.items():
+        try:
+            values.update(recorded_series(graph.bag_folders(), namespace, until=wall))
+        except GraphError as error:
+            print(f'snake experiment: {error}', file=sys.stderr)
+            for values in collected.values():
+                values['series'] = {key: [] for key in values['series']}
+            return 1
+    return 0
 
 
 def abort_record(graph, cause):
@@ -260,19 +290,30 @@ def progress_line(graph, experiment, elapsed, duration):
     Of the first robot.
     """
     from snake_control.trajectory import trajectory_from_config
+    from snake_graph.graph import CONTROLLER_NODE, NODE_NAMES
     observer = graph.observer
     truth = observer.latest('true_pose')
-    metrics = observer.latest('metrics')
     line = f'  t = {elapsed:5.1f} / {duration:.0f} s'
     if truth is not None and graph.activated_at is not None:
         desired = trajectory_from_config(experiment.trajectory_config).value(
             truth[0] - graph.activated_at)
         error = ((truth[1] - desired[0]) ** 2 + (truth[2] - desired[1]) ** 2) ** 0.5
         line += f'   head error {1e3 * error:6.2f} mm'
-    if metrics is not None:
-        line += f'   manipulability A {metrics[1]:6.2f}'
-    line += f'   poses {observer.count("head_pose")}  commands ' \
-            f'{observer.count("joint_velocity_command")}'
+    # Observed topics give these as they arrive; once dropped, the nodes' last diagnostics do.
+    law = observer.status_with_time(f'{CONTROLLER_NODE}: control law')[0] or {}
+    vision = observer.status_with_time(f'{NODE_NAMES["vision"]}: head pose')[0] or {}
+    if observer.observes('controller_metrics'):
+        metrics = observer.latest('metrics')
+        manipulability = None if metrics is None else metrics[1]
+    else:
+        manipulability = law.get('manipulability_a')
+    if manipulability is not None:
+        line += f'   manipulability A {float(manipulability):6.2f}'
+    poses = observer.count('head_pose') if observer.observes('head_pose') else \
+        vision.get('poses', 0)
+    commands = observer.count('joint_velocity_command') if observer.observes(
+        'joint_velocity_command') else law.get('ticks', 0)
+    line += f'   poses {poses}  commands {commands}'
     return line
 
 

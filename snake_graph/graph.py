@@ -240,6 +240,8 @@ class BackgroundNode:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
         self.spun_at = time.monotonic()
+        #: calls the spinning thread makes between two spin steps (see :meth:`call_soon`)
+        self._calls = []
 
     def _create(self, domain_id, name):
         import rclpy
@@ -257,9 +259,23 @@ class BackgroundNode:
         self.spun_at = time.monotonic()
         self._thread.start()
 
+    def call_soon(self, function):
+        """
+        Have the spinning thread call ``function()`` between two spin steps.
+
+        For changes to the node's entities (destroying a subscription), which must not race the
+        executor's own use of them.
+        """
+        with self.lock:
+            self._calls.append(function)
+
     def _spin(self):
         while not self._stop.is_set() and self.context.ok():
             self.spun_at = time.monotonic()     # the thread's own pulse (see silent_for)
+            with self.lock:
+                calls, self._calls = self._calls, []
+            for function in calls:
+                function()
             self.executor.spin_once(timeout_sec=0.05)
 
     def close(self):
@@ -268,6 +284,37 @@ class BackgroundNode:
         self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
+
+
+def observation_rows(key, message, received):
+    """
+    ``[(series, row), ...]`` that a message of topic ``key`` adds to a run's series.
+
+    ``received`` is when it arrived [s, wall clock].  The rows of a series (all times in s):
+    ``true_pose`` and ``measured_pose`` ``(stamp, x, y, yaw)``; ``pose_receive`` ``(stamp,
+    received)``; ``joint_states`` ``(stamp, names, positions, velocities)``; ``commands`` ``(stamp,
+    names, velocities)``; ``metrics`` ``(received, *data)``.  The observer and the bag
+    (:mod:`snake_graph.recorded`) build them alike.
+    """
+    if key == 'sim_true_head_pose':
+        return [('true_pose', planar_pose(message))]
+    if key == 'head_pose':
+        pose = planar_pose(message)
+        return [('pose_receive', (pose[0], received)), ('measured_pose', pose)]
+    if key == 'joint_states':
+        return [('joint_states', (stamp_seconds(message.header.stamp), list(message.name),
+                                  list(message.position), list(message.velocity)))]
+    if key == 'joint_velocity_command':
+        return [('commands', (stamp_seconds(message.header.stamp), list(message.name),
+                              list(message.velocity)))]
+    if key == 'controller_metrics':
+        return [('metrics', (received, *message.data))]
+    return []
+
+
+#: the topics whose messages make series rows (:func:`observation_rows`)
+SERIES_TOPICS = ('sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
+                 'controller_metrics')
 
 
 class GraphObserver(BackgroundNode):
@@ -292,16 +339,12 @@ class GraphObserver(BackgroundNode):
         self.first_received = {}              # (namespace, key) -> receive time
         self.heartbeats = {}                  # node part of a status name -> monotonic time
         self.diagnostics_received = {}        # status name -> monotonic receive time
-        callbacks = {
-            'sim_true_head_pose': self._on_true_pose, 'head_pose': self._on_pose,
-            'joint_states': self._on_joints, 'joint_velocity_command': self._on_command,
-            'controller_metrics': self._on_metrics,
-        }
+        self.subscriptions = {}               # (namespace, key) -> rclpy subscription
         for namespace in self.namespaces:
-            for key, callback in callbacks.items():
+            for key in SERIES_TOPICS:
                 if key in topics:
                     self._subscribe(key, spec_name=TOPICS[key].resolved_name(namespace),
-                                    namespace=namespace, callback=callback)
+                                    namespace=namespace, callback=self._on_series_message)
         if 'diagnostics' in topics:
             self._subscribe('diagnostics', TOPICS['diagnostics'].name, None,
                             self._on_diagnostics)
@@ -316,32 +359,38 @@ class GraphObserver(BackgroundNode):
                 for space in (self.namespaces if namespace is None else (namespace,)):
                     self.counts[space, key] += 1
                     self.first_received.setdefault((space, key), now)
-                callback(message, now, namespace)
-        self.node.create_subscription(spec.message_class(), spec_name, receive,
-                                      spec.subscription_qos_profile())
+                callback(key, message, now, namespace)
+        self.subscriptions[namespace, key] = self.node.create_subscription(
+            spec.message_class(), spec_name, receive, spec.subscription_qos_profile())
+
+    def stop_observing(self, keys):
+        """
+        Stop receiving the topics ``keys`` (contract keys) in every namespace.
+
+        What was received stays (counts, series).  Each subscription is destroyed by the spinning
+        thread, so the topic's publishers lose a reader: on a machine of two cores every reader of
+        a 200 Hz topic costs its publisher and this process CPU (docs/budget.md).
+        """
+        def destroy(doomed):
+            for subscription in doomed:
+                self.node.destroy_subscription(subscription)
+        with self.lock:
+            doomed = [self.subscriptions.pop(item) for item in list(self.subscriptions)
+                      if item[1] in keys]
+        if doomed:
+            self.call_soon(lambda: destroy(doomed))
+
+    def observes(self, key):
+        """Whether this observer still receives topic ``key`` (of some namespace)."""
+        with self.lock:
+            return any(item[1] == key for item in self.subscriptions)
 
     # -- callbacks (under self.lock) ---------------------------------------------------------
-    def _on_true_pose(self, message, now, namespace):
-        self.series[namespace, 'true_pose'].append(planar_pose(message))
+    def _on_series_message(self, key, message, now, namespace):
+        for name, row in observation_rows(key, message, now):
+            self.series[namespace, name].append(row)
 
-    def _on_pose(self, message, now, namespace):
-        pose = planar_pose(message)
-        self.series[namespace, 'pose_receive'].append((pose[0], now))
-        self.series[namespace, 'measured_pose'].append(pose)
-
-    def _on_joints(self, message, now, namespace):
-        self.series[namespace, 'joint_states'].append((
-            stamp_seconds(message.header.stamp), list(message.name), list(message.position),
-            list(message.velocity)))
-
-    def _on_command(self, message, now, namespace):
-        self.series[namespace, 'commands'].append((
-            stamp_seconds(message.header.stamp), list(message.name), list(message.velocity)))
-
-    def _on_metrics(self, message, now, namespace):
-        self.series[namespace, 'metrics'].append((now, *message.data))
-
-    def _on_diagnostics(self, message, now, namespace):
+    def _on_diagnostics(self, key, message, now, namespace):
         received = time.monotonic()        # the supervisor's clock
         # A node whose own worker is stuck says so in one of its statuses: then none of that
         # message's statuses is its heartbeat, so it counts as hung.
@@ -798,12 +847,17 @@ class ExperimentGraph(ProcessGraph):
     ``node_overrides`` (process name -> parameters, e.g. ``{'sim': {'camera_rate': 30.0}}``)
     are set on that process of every robot, on top of its params file.  ``supervision``: what to
     do when a process exits or hangs (:class:`ProcessGraph`; None: config/supervision.yaml).
+
+    The observer receives ``observed_topics`` while the graph starts (the start stages wait on
+    them) and, once every loop is closed, only ``observed_while_running`` of them (None: all):
+    ``snake experiment`` keeps the true head pose and the diagnostics and reads the rest from
+    the bag, since each reader of a topic costs CPU in its publisher and in the observer.
     """
 
     def __init__(self, experiment, run_dir, record=True, record_images=False, domain_id=None,
                  controller_overrides=None, observed_topics=GraphObserver.ALL_TOPICS,
                  namespace='/', robots=None, node_overrides=None, view=False, supervision=None,
-                 on_event=print_event):
+                 on_event=print_event, observed_while_running=None):
         robots = [(namespace, experiment)] if robots is None else list(robots)
         if not robots:
             raise GraphError('robots: a run needs at least one robot, got none')
@@ -830,6 +884,7 @@ class ExperimentGraph(ProcessGraph):
             raise GraphError(f'node_overrides: unknown process {unknown[0]!r} (known: '
                              f'{", ".join(sorted(NODE_MODULES))})')
         self.observed_topics = observed_topics
+        self.observed_while_running = observed_while_running
         self.port_links = {space: os.path.join(self.run_dir, 'motor_bus' if space == '/' else
                                                f'motor_bus_{space.strip("/").replace("/", "_")}')
                            for space in self.namespaces}
@@ -875,6 +930,15 @@ class ExperimentGraph(ProcessGraph):
     def recorder_output(self):
         """Return the recorder's bag folder (None: not recorded)."""
         return os.path.join(self.run_dir, 'bag') if self.record else None
+
+    def bag_folders(self):
+        """Return the bag folders the run's recorders wrote, in order (a respawn writes _n)."""
+        output = self.recorder_output()
+        if output is None:
+            return []
+        folders = [output] + [f'{output}_{number}' for number in
+                              range(1, self.recorder_bags + 1)]
+        return [folder for folder in folders if os.path.isdir(folder)]
 
     def parameters(self, namespace=None):
         """
@@ -948,6 +1012,8 @@ class ExperimentGraph(ProcessGraph):
                 for namespace in self.namespaces:
                     for name in ROBOT_PROCESSES[1:]:
                         self.start_process(process_key(namespace, name))
+        if self.observed_while_running is not None:
+            observer.stop_observing(set(self.observed_topics) - set(self.observed_while_running))
 
     def activate(self, active=True, timeout=20.0):
         """Call every controller's ``~/activate`` service (t = 0 of the trajectory)."""
