@@ -220,9 +220,13 @@ def run_graph(seconds, settle, images):
     """Run the demo's graph once; return name -> (value, unit)."""
     from snake_graph.graph import ExperimentGraph
     from snake_sim.experiment import load_experiment
+    # As snake experiment runs it (an older tree's observer reads everything all along).
+    from snake_graph import experiment_cli
+    light = {'observed_while_running': experiment_cli.WHILE_RECORDING} if hasattr(
+        experiment_cli, 'WHILE_RECORDING') else {}
     with tempfile.TemporaryDirectory(prefix='bench_budget_') as folder:
         graph = ExperimentGraph(load_experiment('case2'), folder, record=True,
-                                record_images=images)
+                                record_images=images, **light)
         with graph:
             graph.start()
             graph.activate(True)
