@@ -55,6 +55,9 @@ _SHIFT = 4                    # fixed-point bits for cv2 polygon vertices (1/16 
 _NOISE_MARGIN = 64            # pool is this much larger than the image in each direction
 _NOISE_POOL_SEED = 20240601
 _TILE = 64                    # largest patch [px] a floor polygon is supersampled in at once
+#: a disc's box of more pixels than this is supersampled at its rim only (_disc_pixel_classes);
+#: below it the classification costs more than it saves (measured: 11 x 11 markers)
+_CLASSIFY_PIXELS = 24 * 24
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,7 @@ class StereoRenderer:
         self._backgrounds = [self._floor_background() for _ in range(2)]
         self._noise = None
         self._gain = None
+        self._plane_homographies = {}     # (side, z) -> pixel to plane (_pixel_to_plane)
         s = self.scene.supersampling
         self._subsample = (np.arange(s) + 0.5) / s - 0.5
         self._ideal, self._maps = (None, None) if rig.lenses is None else self._raw_view()
@@ -410,7 +414,7 @@ class StereoRenderer:
 
         def inside(x, y):
             return (x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius * radius
-        self._blend(image, side, z, self._pixel_box(pixels), inside, bgr)
+        self._blend(image, side, z, self._pixel_box(pixels), inside, bgr, (centre, radius))
 
     def _pixel_box(self, pixels):
         """
@@ -424,29 +428,100 @@ class StereoRenderer:
         y1 = min(int(math.ceil(pixels[:, 1].max())) + 2, self.height)
         return x0, y0, x1, y1
 
-    def _blend(self, image, side, z, box, inside, bgr):
+    def _blend(self, image, side, z, box, inside, bgr, disc=None):
         """
         Blend ``bgr`` into the pixels of ``box`` by the covered fraction of each pixel.
 
         In proportion to the fraction of each pixel's ``supersampling x supersampling`` rays that
         meet the plane ``z`` where ``inside(x, y)`` (world coordinates on that plane) holds.
+
+        ``disc`` = ``(centre, radius)`` when the region is that disc: then in a box of more than
+        ``_CLASSIFY_PIXELS`` pixels only the pixels its rim may cross are supersampled
+        (:meth:`_disc_pixel_classes`); the others have coverage exactly 1 or 0, which is what
+        their rays would count, so the image is the same.
         """
         x0, y0, x1, y1 = box
         if x1 <= x0 or y1 <= y0:
             return
         s = self.scene.supersampling
-        p = self.world_projections[side]
-        # Homography of the plane z: (X, Y, 1) -> pixel; its inverse maps sample rays to the plane.
-        plane_to_pixel = np.column_stack([p[:, 0], p[:, 1], p[:, 2] * z + p[:, 3]])
-        h = np.linalg.inv(plane_to_pixel)
-        u = (np.arange(x0, x1)[:, None] + self._subsample[None, :]).reshape(-1)
-        v = (np.arange(y0, y1)[:, None] + self._subsample[None, :]).reshape(-1)
-        uu, vv = u[None, :], v[:, None]
-        w = h[2, 0] * uu + h[2, 1] * vv + h[2, 2]
-        x = (h[0, 0] * uu + h[0, 1] * vv + h[0, 2]) / w
-        y = (h[1, 0] * uu + h[1, 1] * vv + h[1, 2]) / w
-        covered = inside(x, y).astype(np.float32)
-        coverage = covered.reshape(y1 - y0, s, x1 - x0, s).mean(axis=(1, 3))[:, :, None]
+        h = self._pixel_to_plane(side, z)
+        if disc is not None and (x1 - x0) * (y1 - y0) > _CLASSIFY_PIXELS:
+            full, rim = self._disc_pixel_classes(h, box, *disc)
+            coverage = full.astype(np.float32)
+            rows, columns = np.nonzero(rim)
+            if rows.size:
+                # the rays of the rim pixels only, computed as below for the whole box
+                uu = (columns[:, None, None] + x0 + self._subsample[None, None, :])
+                vv = (rows[:, None, None] + y0 + self._subsample[None, :, None])
+                w = h[2, 0] * uu + h[2, 1] * vv + h[2, 2]
+                x = (h[0, 0] * uu + h[0, 1] * vv + h[0, 2]) / w
+                y = (h[1, 0] * uu + h[1, 1] * vv + h[1, 2]) / w
+                coverage[rows, columns] = inside(x, y).astype(np.float32).mean(axis=(1, 2))
+            coverage = coverage[:, :, None]
+        else:
+            u = (np.arange(x0, x1)[:, None] + self._subsample[None, :]).reshape(-1)
+            v = (np.arange(y0, y1)[:, None] + self._subsample[None, :]).reshape(-1)
+            uu, vv = u[None, :], v[:, None]
+            w = h[2, 0] * uu + h[2, 1] * vv + h[2, 2]
+            x = (h[0, 0] * uu + h[0, 1] * vv + h[0, 2]) / w
+            y = (h[1, 0] * uu + h[1, 1] * vv + h[1, 2]) / w
+            covered = inside(x, y).astype(np.float32)
+            coverage = covered.reshape(y1 - y0, s, x1 - x0, s).mean(axis=(1, 3))[:, :, None]
         patch = image[y0:y1, x0:x1].astype(np.float32)
         patch += coverage * (np.asarray(bgr, dtype=np.float32) - patch)
         image[y0:y1, x0:x1] = np.clip(np.rint(patch), 0, 255).astype(np.uint8)
+
+    def _pixel_to_plane(self, side, z):
+        """
+        Return the inverse of the homography of the plane ``z``: pixel -> ``(X, Y, 1)``.
+
+        It maps sample rays to the plane; the same for every frame, so computed once per side
+        and plane (the markers' plane, the floor).
+        """
+        key = (side, float(z))
+        h = self._plane_homographies.get(key)
+        if h is None:
+            p = self.world_projections[side]
+            # Homography of the plane z: (X, Y, 1) -> pixel.
+            plane_to_pixel = np.column_stack([p[:, 0], p[:, 1], p[:, 2] * z + p[:, 3]])
+            h = self._plane_homographies[key] = np.linalg.inv(plane_to_pixel)
+        return h
+
+    def _disc_pixel_classes(self, h, box, centre, radius):
+        """
+        Return ``(full, rim)``: which pixels of ``box`` see all of the disc, which part of it.
+
+        Boolean (rows, columns): ``full`` where every ray meets the disc, ``rim`` where some may;
+        the others' rays all miss it.
+
+        ``h`` maps pixels to the disc's plane.  A pixel's rays lie in the square of its four
+        extreme rays, whose image on the plane is the quadrilateral of those four points (a
+        homography maps segments to segments where the plane is in front of the camera, as
+        :meth:`_paint_disc` checked): all four inside the (convex) disc, every ray is inside;
+        the quadrilateral within the ball of radius ``rho`` (its farthest corner) about the
+        pixel centre's point at distance ``d`` from the centre, every ray misses when
+        ``d > radius + rho``.  Margins of 1e-9 of the radius keep rounding on the safe side
+        (a pixel in doubt is supersampled).
+        """
+        x0, y0, x1, y1 = box
+        extreme = self._subsample[-1]
+        u = np.arange(x0, x1, dtype=float)[None, :]
+        v = np.arange(y0, y1, dtype=float)[:, None]
+
+        def plane_distance(du, dv):
+            uu, vv = u + du, v + dv
+            w = h[2, 0] * uu + h[2, 1] * vv + h[2, 2]
+            return ((h[0, 0] * uu + h[0, 1] * vv + h[0, 2]) / w,
+                    (h[1, 0] * uu + h[1, 1] * vv + h[1, 2]) / w)
+
+        centre_x, centre_y = plane_distance(0.0, 0.0)
+        corners = [plane_distance(du, dv) for du in (-extreme, extreme)
+                   for dv in (-extreme, extreme)]
+        margin = 1e-9 * radius
+        full = np.ones(centre_x.shape, dtype=bool)
+        rho = np.zeros(centre_x.shape)
+        for x, y in corners:
+            full &= np.hypot(x - centre[0], y - centre[1]) <= radius - margin
+            rho = np.maximum(rho, np.hypot(x - centre_x, y - centre_y))
+        missed = np.hypot(centre_x - centre[0], centre_y - centre[1]) > radius + rho + margin
+        return full, ~(full | missed)

@@ -121,3 +121,28 @@ def test_raw_markers_are_where_the_lens_formula_puts_them():
                 centroid = np.array([(us * weight).sum(), (vs * weight).sum()]) / weight.sum()
                 assert weight.sum() > 20
                 assert np.linalg.norm(centroid - (u, v)) < 0.3
+
+
+@pytest.mark.parametrize('radius', [0.004, 0.02, 0.06])
+@pytest.mark.parametrize('side', [0, 1])
+def test_a_disc_supersampled_at_its_rim_only_is_the_disc_supersampled_everywhere(
+        renderer, side, radius):
+    centre, z, bgr = np.array([0.43, 0.71]), 0.0, (200.0, 90.0, 20.5)
+    pixels, _ = renderer._project(side, np.array([[centre[0] + dx, centre[1] + dy, z]
+                                                  for dx in (-radius, radius)
+                                                  for dy in (-radius, radius)]))
+    box = renderer._pixel_box(pixels)
+
+    def inside(x, y):
+        return (x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius * radius
+    background = renderer._backgrounds[side]
+    everywhere, rim_only = background.copy(), background.copy()
+    renderer._blend(everywhere, side, z, box, inside, bgr)
+    renderer._blend(rim_only, side, z, box, inside, bgr, (centre, radius))
+    np.testing.assert_array_equal(rim_only, everywhere)
+    assert np.count_nonzero(np.any(everywhere != background, axis=2)) > 0
+    h = renderer._pixel_to_plane(side, z)
+    full, rim = renderer._disc_pixel_classes(h, box, centre, radius)
+    assert not np.any(full & rim)
+    if radius >= 0.02:          # a disc many pixels wide: most of its box is not supersampled
+        assert np.count_nonzero(rim) < 0.5 * rim.size and np.any(full)
