@@ -28,3 +28,7 @@ class DefinitionError(MsgSchemaError, LookupError):
 
 class DefinitionNotFoundError(DefinitionError):
     """No definition file of the requested format exists for the type."""
+
+
+class JointStateCdrError(MsgSchemaError, ValueError):
+    """Bytes that are not a little-endian CDR JointState (the reason says where)."""

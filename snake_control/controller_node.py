@@ -43,6 +43,8 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped
 from msg_schemas.contract import TOPICS
+from msg_schemas.errors import JointStateCdrError
+from msg_schemas.joint_state_cdr import JointStateReader
 from msg_schemas.planar import fill_planar_pose, stamp_seconds
 from msg_schemas.qos_events import IncompatibleQosReporter
 import numpy as np
@@ -135,13 +137,17 @@ class ControllerNode(Node):
         # The contract's subscription QoS (joint states best effort: a sensor-data driver is
         # heard); a publisher whose QoS still does not match goes to the log and diagnostics.
         self.qos_events = IncompatibleQosReporter(self, status_name_prefix(self))
-        for key, callback in (('head_pose', self._on_pose), ('joint_states', self._on_joints)):
+        # Joint states (200 Hz) as CDR bytes, read by joint_state_cdr: rclpy's own conversion
+        # per message costs more than the use the controller makes of it (docs/budget.md).
+        self._joint_reader = JointStateReader()
+        for key, callback, raw in (('head_pose', self._on_pose, False),
+                                   ('joint_states', self._on_joint_state_bytes, True)):
             spec = TOPICS[key]
             profile = spec.subscription_qos_profile()
             self.create_subscription(
                 spec.message_class(), spec.relative_name, callback, profile,
                 event_callbacks=self.qos_events.subscription_callbacks(
-                    self.resolve_topic_name(spec.relative_name), profile))
+                    self.resolve_topic_name(spec.relative_name), profile), raw=raw)
         self.create_service(SetBool, '~/activate', self._on_activate)
         # A reason's text changes every tick (an age), so the throttle keys on its cause.
         self._throttle = WarningThrottle(2.0, unit='tick(s)')
@@ -183,9 +189,13 @@ class ControllerNode(Node):
             # (half a control period of latency on average).
             self._tick()
 
-    def _on_joints(self, message):
-        verdict = self.core.set_joint_state(message.name, message.position,
-                                            stamp_seconds(message.header.stamp))
+    def _on_joint_state_bytes(self, data):
+        try:
+            state = self._joint_reader.decode(data)
+        except JointStateCdrError as error:
+            self._warn('malformed_joint_state', f'joint state refused: {error}')
+            return
+        verdict = self.core.set_joint_state(state.names, state.positions, state.stamp)
         if not verdict.ok:
             self._warn(verdict.cause, f'joint state refused: {verdict.reason}')
 

@@ -168,19 +168,23 @@ class DriverCore:
             vector = validate_command(names, velocities, self._active_names, self._passive_names,
                                       positions, efforts)
         except CommandRejected as rejection:
-            with self._lock:
-                self._goal_version += 1
-                self._command = None
-                self._command_time = None
-                self._rejected += 1
-                self._last_rejection = rejection.reason
-            return rejection.reason
+            return self.reject_command(rejection.reason)
         with self._lock:
             self._goal_version += 1
             self._command = vector
             self._command_time = now
             self._accepted += 1
         return None
+
+    def reject_command(self, reason):
+        """Count a command refused for ``reason`` (e.g. bytes that do not decode): zero follows."""
+        with self._lock:
+            self._goal_version += 1
+            self._command = None
+            self._command_time = None
+            self._rejected += 1
+            self._last_rejection = reason
+        return reason
 
     def request_estop(self, reason='e-stop service'):
         """Latch the e-stop: zero and torque off at the next cycle, until :meth:`reset_estop`."""

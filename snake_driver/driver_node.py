@@ -30,6 +30,8 @@ import threading
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from msg_schemas.contract import TOPICS
+from msg_schemas.errors import JointStateCdrError
+from msg_schemas.joint_state_cdr import JointStateReader
 from msg_schemas.qos_events import IncompatibleQosReporter
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -120,10 +122,13 @@ class DriverNode(Node):
         self.qos_events = IncompatibleQosReporter(self, status_name_prefix(self))
         command = TOPICS['joint_velocity_command']
         command_qos = command.subscription_qos_profile()
+        # Commands (100 Hz and one per pose) as CDR bytes, read by joint_state_cdr: rclpy's own
+        # conversion per message costs more than the driver's use of it (docs/budget.md).
+        self._command_reader = JointStateReader()
         self._command_subscription = self.create_subscription(
-            command.message_class(), command.relative_name, self._on_command, command_qos,
-            event_callbacks=self.qos_events.subscription_callbacks(
-                self.resolve_topic_name(command.relative_name), command_qos))
+            command.message_class(), command.relative_name, self._on_command_bytes,
+            command_qos, event_callbacks=self.qos_events.subscription_callbacks(
+                self.resolve_topic_name(command.relative_name), command_qos), raw=True)
         self._estop_service = self.create_service(Trigger, '~/estop', self._on_estop)
         self._reset_service = self.create_service(Trigger, '~/reset_estop', self._on_reset)
         self._clear_service = self.create_service(Trigger, '~/clear_hardware_errors',
@@ -176,11 +181,15 @@ class DriverNode(Node):
         message.velocity = list(sample.velocities)
         self._state_publisher.publish(message)
 
-    def _on_command(self, message):
-        stamp = message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec
-        reason = self.core.submit_command(
-            message.name, message.velocity, message.position, message.effort,
-            stamp_age=(stamp, self.get_clock().now().nanoseconds * 1e-9))
+    def _on_command_bytes(self, data):
+        try:
+            command = self._command_reader.decode(data)
+        except JointStateCdrError as error:
+            reason = self.core.reject_command(str(error))      # zero, counted, as any refusal
+        else:
+            reason = self.core.submit_command(
+                command.names, command.velocities, command.positions, command.efforts,
+                stamp_age=(command.stamp, self.get_clock().now().nanoseconds * 1e-9))
         if reason is not None:
             self.get_logger().warning(
                 f'rejected joint velocity command on '

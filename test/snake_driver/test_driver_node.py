@@ -256,6 +256,19 @@ def test_a_stale_stamped_command_is_refused_and_a_fresh_one_obeyed(rig, driver):
                      publish=probe.command)
 
 
+def test_command_bytes_that_are_not_a_joint_state_are_refused_and_zero_follows(rig, driver):
+    """The driver reads commands as CDR bytes itself: what does not decode is a refusal."""
+    emulator, probe, _ = rig
+    _, log_path = driver
+    probe.spin_until(lambda: goals_are(emulator, EXPECTED_RAW), 10, 'goals', publish=probe.command)
+    # (the refusal's log line is throttled to one a second: it may follow the zero goals)
+    probe.spin_until(lambda: goals_are(emulator, [0] * 6) and 'JointState: truncated or '
+                     'malformed CDR' in read_log(log_path), 10, 'zero goals for bad bytes',
+                     publish=lambda: probe.command_publisher.publish(b'\x00\x01\x00\x00\x07'))
+    probe.spin_until(lambda: goals_are(emulator, EXPECTED_RAW), 10, 'goals again',
+                     publish=probe.command)
+
+
 def test_a_hardware_error_stops_all_motors_until_the_clear_service_reboots_it(rig, driver):
     from std_srvs.srv import Trigger
     emulator, probe, _ = rig
