@@ -41,6 +41,8 @@ from msg_schemas.planar import yaw_quaternion
 from msg_schemas.qos_events import IncompatibleQosReporter
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import CameraInfo
 from snake_common.config import ConfigError, resolve_config
 from snake_common.node_runtime import run_node
 from snake_common.parameters import diagnostic_level, parameter_descriptor, status_name_prefix
@@ -168,8 +170,11 @@ class VisionNode(Node):
         # costs more than measuring the pose (measured: docs/vision.md, section 3).
         subscribe(self._image_keys[0], lambda m: self._on_raw_image(LEFT, m), raw=True)
         subscribe(self._image_keys[1], lambda m: self._on_raw_image(RIGHT, m), raw=True)
-        subscribe('left_camera_info', lambda m: self._on_camera_info(LEFT, m))
-        subscribe('right_camera_info', lambda m: self._on_camera_info(RIGHT, m))
+        # CameraInfo as CDR bytes too: a camera sends the same calibration with every image,
+        # only the stamp (bytes 4-11) changes, and then nothing needs decoding.
+        self._camera_info_bytes = {LEFT: None, RIGHT: None}
+        subscribe('left_camera_info', lambda m: self._on_raw_camera_info(LEFT, m), raw=True)
+        subscribe('right_camera_info', lambda m: self._on_raw_camera_info(RIGHT, m), raw=True)
         self.create_timer(self.get_parameter('diagnostics_period').value,
                           self._publish_diagnostics)
         self.get_logger().info(
@@ -201,6 +206,19 @@ class VisionNode(Node):
         return SetParametersResult(successful=True)
 
     # -- input ---------------------------------------------------------------------------------
+    def _on_raw_camera_info(self, side, data):
+        calibration = data[12:]          # after the encapsulation and the stamp
+        if calibration != self._camera_info_bytes[side]:
+            try:
+                message = deserialize_message(data, CameraInfo)
+            except Exception as error:      # noqa: B902 - rclpy raises bare exceptions here
+                self._reject('undecodable camera_info', f'{side} CameraInfo dropped: {error}')
+                return
+            self._camera_info_bytes[side] = calibration
+            self._on_camera_info(side, message)
+        else:
+            self._drain()
+
     def _on_camera_info(self, side, message):
         self.processor.set_camera_info(side, message)
         if self.processor.configuration_warning and not self._configuration_warned:
