@@ -38,6 +38,16 @@ Threads: :meth:`MotorBoardEmulator.start` runs the serial service in a thread, s
 or call :meth:`~MotorBoardEmulator.start_physics` to step from a thread in real time (standalone
 use, tests).  Every public method is thread-safe.
 
+A host that advances the physics lazily sets :attr:`MotorBoardEmulator.advance_physics`: the
+serial thread calls it with the packet's ``clock()`` time before it executes received packets
+(reads see the motion integrated to their moment, writes act from it) and before it trips a Bus
+Watchdog; :meth:`~MotorBoardEmulator.set_hardware_error` calls it too.  LOCK ORDER: the host's
+physics lock, then this emulator's lock, never the reverse.  The host's advance takes its own
+lock and calls :meth:`step`, :meth:`joint_state` and :meth:`set_passive_angle`, which take the
+emulator's; so the emulator calls ``advance_physics`` only while it holds no lock of its own
+(otherwise the serial thread, holding the emulator's lock and waiting for the physics lock,
+and the physics, holding the physics lock and waiting for the emulator's, deadlock).
+
 Joints are addressed by 1-based joint number (joint j joins links j and j+1) or by name; arrays are
 in joint order (joint 1 first).  Joint-space values use the joint table's ``direction`` and
 ``zero_offset`` (:mod:`snake_driver.units`).
@@ -66,8 +76,15 @@ from snake_sim.boards.wire import FT232_BUFFER_BYTES, HostAdapter, Wire
 _PR_SET_TIMERSLACK = 29
 #: the serial thread's timer slack [ns]: wakeups for due status packets within about 1 us
 SERIAL_TIMER_SLACK_NS = 1000
-#: longest wait of the serial thread between two looks at its work [s]
-_POLL_S = 0.002
+#: longest wait of the serial thread with nothing due [s].  It wakes for the host's bytes, a
+#: status packet due, a partial packet's receive gap and a Bus Watchdog deadline, each computed
+#: (no periodic poll: a wake-up costs ~70 us of CPU on this machine, 500 a second were 0.035 of
+#: a core); this bound only catches a watchdog armed from outside the bus (a test writing a
+#: servo's table) or a ``clock`` that jumps (a test's fake clock): looked at within it
+IDLE_WAIT_S = 0.1
+#: a Bus Watchdog trips, and a partial packet is dropped, after *more* than its time of silence:
+#: the serial thread looks this long after the deadline [s] (the old 2 ms poll: up to 2 ms after)
+LOOK_AFTER_S = 0.0005
 #: the serial thread sleeps until this long before a status is due, then waits on the clock: a
 #: wake-up from sleep is often 50-100 us late on this machine, as much as a 4 Mbps cycle's 20 %
 #: (docs/bus_emulator.md); the busy wait is bounded by this per status packet [s]
@@ -258,6 +275,9 @@ class MotorBoardEmulator:
         self._thread = None
         self._physics_thread = None
         self._running = False
+        #: ``advance_physics(now)`` or ``None``: the host integrates the servos and its plant to
+        #: ``now`` [s, ``clock``]; called with no emulator lock held (lock order: module docstring)
+        self.advance_physics = None
 
     def _reindex(self):
         by_id = {}
@@ -371,11 +391,16 @@ class MotorBoardEmulator:
             raise KeyError(f'motor ID {config.motor_id} of {config.name!r} is absent from the '
                            f'bus') from None
 
-    def step(self, dt):
-        """Advance every servo by ``dt`` seconds (velocity lag, potentiometer integration)."""
+    def step(self, dt, now=None):
+        """
+        Advance every servo by ``dt`` seconds (velocity lag, potentiometer integration).
+
+        ``now`` [s, ``clock``]: the time at the step's end, at which the Bus Watchdogs are checked
+        (``None``: ``clock()``; a host catching up on several steps gives each its own time).
+        """
         with self._lock:
             self.sim_time += dt
-            now = self.clock()
+            now = self.clock() if now is None else now
             for servo in self._bus:
                 servo.check_watchdog(now)
             for servo in self._active_servos:
@@ -484,6 +509,7 @@ class MotorBoardEmulator:
         ``persistent``, until it is set to 0 here (the cause is gone) and the servo rebooted.
         """
         _check_int('bits', bits, 0, 255)
+        self._advance_physics(self.clock())   # a shutdown bit stops the motor from now
         with self._lock:
             self.servo(joint).set_hardware_error(bits, persistent)
 
@@ -514,17 +540,48 @@ class MotorBoardEmulator:
         return self._adapter.latency_timer
 
     # -- serial service --------------------------------------------------------------------------
+    def _advance_physics(self, now):
+        """Let the host integrate the motion to ``now`` (never call it holding ``_lock``)."""
+        advance = self.advance_physics
+        if advance is not None:
+            advance(now)
+
+    def _next_watchdog_deadline(self):
+        """Return the earliest Bus Watchdog deadline [s, ``clock``] or ``None`` (under lock)."""
+        deadlines = [deadline for deadline in (servo.watchdog_deadline() for servo in self._bus)
+                     if deadline is not None]
+        return min(deadlines) if deadlines else None
+
+    def _check_watchdogs(self, now):
+        """Trip the Bus Watchdogs expired at ``now``, the motion integrated to ``now`` first."""
+        with self._lock:
+            expired = any(servo.watchdog_expired(now) for servo in self._bus)
+        if expired:
+            self._advance_physics(now)      # outside the lock (lock order: module docstring)
+        with self._lock:
+            for servo in self._bus:
+                servo.check_watchdog(now)
+
     def _serve(self):
         # The receive gap, the wire and the boot time are properties of the line: measured on
         # the wall clock (time.monotonic); the Bus Watchdog and the packet times are on
         # self.clock.  A fine timer slack makes the waits for due status packets end on time.
+        # The wait ends at the first of: bytes from the host, a status due (SPIN_BEFORE_DUE_S
+        # early), a partial packet's receive gap, a Bus Watchdog's deadline, IDLE_WAIT_S.
         _set_timer_slack(SERIAL_TIMER_SLACK_NS)
         last_rx = time.monotonic()
         poll_until = -math.inf
         while self._running:
-            timeout = _POLL_S
+            timeout = IDLE_WAIT_S
             with self._lock:
                 due = self._adapter.next_due()
+                watchdog = self._next_watchdog_deadline()
+                pending = self._parser.pending
+            if watchdog is not None:
+                timeout = min(timeout, max(0.0, watchdog - self.clock()) + LOOK_AFTER_S)
+            if pending:
+                timeout = min(timeout, max(0.0, last_rx + self.rx_gap_timeout - time.monotonic())
+                              + LOOK_AFTER_S)
             if due is not None:
                 ahead = due - time.monotonic()
                 if ahead <= SPIN_BEFORE_DUE_S:
@@ -546,6 +603,9 @@ class MotorBoardEmulator:
             wire_now = time.monotonic()
             if data:
                 last_rx = wire_now
+                # the servos' motion up to the packet's time, before any is executed: outside
+                # the lock (lock order: module docstring)
+                self._advance_physics(now)
                 with self._lock:
                     if master != self.port.master:
                         continue   # bytes of a pty closed meanwhile
@@ -560,9 +620,7 @@ class MotorBoardEmulator:
                 with self._lock:
                     self._parser.reset()
             self._deliver(master)
-            with self._lock:
-                for servo in self._bus:
-                    servo.check_watchdog(now)
+            self._check_watchdogs(now)
 
     def _deliver(self, master):
         """Write the status bytes that have reached the host by now."""

@@ -191,14 +191,42 @@ class EmulatedServo:
         """Return an instruction packet for this servo arrived (feeds the bus watchdog)."""
         self.last_packet_time = now
 
-    def check_watchdog(self, now):
-        """Trip the bus watchdog if armed, torque on, and silent for longer than its time."""
+    def _watchdog_time(self):
+        """Return the armed Bus Watchdog's time [s]; ``None``: disarmed, torque off, tripped."""
         value = self.table[ct.BUS_WATCHDOG.address]
         if not self.torque_enabled or value == 0 or value == ct.BUS_WATCHDOG_ERROR:
+            return None
+        return value * ct.BUS_WATCHDOG_UNIT_S
+
+    def watchdog_deadline(self):
+        """
+        Return the time after which the armed watchdog trips if no packet comes, or ``None``.
+
+        ``None`` when it cannot trip (disarmed, torque off, tripped already); ``-inf`` when armed
+        without a packet time yet (the next :meth:`check_watchdog` starts its interval).  It
+        trips at a check *after* this time (more than its time of silence).
+        """
+        limit = self._watchdog_time()
+        if limit is None:
+            return None
+        if self.last_packet_time is None:
+            return -math.inf
+        return self.last_packet_time + limit
+
+    def watchdog_expired(self, now):
+        """Return whether :meth:`check_watchdog` at ``now`` would trip it (changing nothing)."""
+        limit = self._watchdog_time()
+        return (limit is not None and self.last_packet_time is not None
+                and now - self.last_packet_time > limit)
+
+    def check_watchdog(self, now):
+        """Trip the bus watchdog if armed, torque on, and silent for longer than its time."""
+        limit = self._watchdog_time()
+        if limit is None:
             return False
         if self.last_packet_time is None:
             self.last_packet_time = now
-        if now - self.last_packet_time > value * ct.BUS_WATCHDOG_UNIT_S:
+        if now - self.last_packet_time > limit:
             self._put(ct.BUS_WATCHDOG, ct.BUS_WATCHDOG_ERROR)
             return True
         return False
