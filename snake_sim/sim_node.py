@@ -6,9 +6,11 @@ One process with three parts:
 - the motor boards: :class:`snake_sim.boards.emulator.MotorBoardEmulator` serving Dynamixel
   Protocol 2.0 on a pseudo-terminal (``port_link`` is a stable symlink to it), so the real
   ``driver_node`` talks to it;
-- the floor: :class:`snake_sim.plant.KinematicPlant` integrated at ``physics_rate`` (1 kHz) in
-  real time from the servos' actual joint velocities; the passive joints move as the constraints
-  dictate and are fed back to their (torque-off) servos' potentiometers;
+- the floor: :class:`snake_sim.plant.KinematicPlant` integrated in steps of ``1 / physics_rate``
+  (1 kHz) in real time from the servos' actual joint velocities, up to each moment the state is
+  observed or changed (a bus packet, a camera frame, the true pose: :class:`PhysicsLoop`); the
+  passive joints move as the constraints dictate and are fed back to their (torque-off) servos'
+  potentiometers;
 - the stereo cameras: :class:`snake_sim.cameras.renderer.StereoRenderer` publishing left/right
   ``Image`` + ``CameraInfo`` at ``camera_rate`` (60 Hz) with identical stamps, so the real
   ``vision_node`` sees the robot.
@@ -171,41 +173,82 @@ got 1.5
     return float(value)
 
 
+#: wake period of the physics thread's background pass [s].  The plant and the servos are
+#: advanced when they are observed or changed (a bus packet, a camera frame, the true pose, the
+#: state file), so this pass only bounds how far they lag when nothing observes them (and keeps
+#: ``overruns`` meaningful).  A ``time.sleep`` wake-up costs ~70 us of CPU on this machine, about
+#: a physics step: waking at the 1 kHz step rate cost 0.07 core, 200 wakes a second cost 0.014.
+#: It also bounds the backlog a bus packet integrates before its reply: at most about 5 steps of
+#: ~63 us at 1 kHz, mostly within the reply's wire time (a status is due by the wire model)
+BACKGROUND_PERIOD_S = 0.005
+
+
 class PhysicsLoop:
     """
-    Steps the emulated servos and the plant in real time from a thread.
+    Steps the emulated servos and the plant in real time, on a fixed grid, when observed.
 
-    Pacing sleeps until the next period; each pass integrates the wall time elapsed since the
-    last one (:meth:`advance`), in steps of at most ``max_step`` [s], so that a host too busy to
-    keep the rate delays the plant's updates but does not slow its motion.  Of a stall longer
-    than ``max_catch_up`` [s] only that much is integrated; the rest is counted in
-    ``lost_time`` [s].
+    Time is cut in steps of exactly ``max_step`` [s] (default: ``period``, ``1 / rate_hz``) from
+    the moment of :meth:`start`; :meth:`catch_up` integrates every whole step that has ended by
+    now, and it is called before each observation or change of the state (the emulator's
+    :attr:`~snake_sim.boards.emulator.MotorBoardEmulator.advance_physics` before a bus packet
+    is executed or a Bus Watchdog trips; :class:`SimulatedRobot` before a camera render, the
+    true pose, the state file), and by a background pass every ``background_period`` [s]
+    (:data:`BACKGROUND_PERIOD_S`).  An observation so sees the state of the last step boundary,
+    at most one step (1 ms) before its moment whatever the host's load; a servo command acts
+    from that boundary on.  The steps, their lengths and the commands between them do not depend
+    on when the observations come: the same commands at the same times give the same ``q``.
+
+    Counters:
+
+    - ``steps``: steps integrated (by whichever thread caught up), each ``max_step`` long;
+    - ``overruns``: background passes that began after their deadline, because the previous one
+      ended more than ``background_period`` after its own (a host stall, a long catch-up); the
+      schedule then restarts from that moment;
+    - ``lost_time`` [s]: of a backlog (a host stall) longer than ``max_catch_up`` [s], only
+      ``max_catch_up`` is integrated by one catch-up (in whole steps); the rest is not integrated
+      but skipped, and counted here (whole steps, so a multiple of ``max_step``).
+
+    Thread safety and LOCK ORDER: a catch-up holds ``_lock`` (this loop's) and, inside each
+    :meth:`step`, takes the emulator's lock; whoever catches up must not hold the emulator's lock
+    (the emulator calls :attr:`advance_physics` holding none).  ``clock`` [s] is the time base of
+    the grid, the emulator's ``clock`` (its Bus Watchdogs are checked at each step's end time).
     """
 
-    def __init__(self, emulator, plant, robot, rate_hz, max_step=0.005, max_catch_up=0.1):
+    def __init__(self, emulator, plant, robot, rate_hz, max_step=None, max_catch_up=0.1,
+                 clock=time.monotonic, background_period=BACKGROUND_PERIOD_S):
         self.emulator = emulator
         self.plant = plant
         self.robot = robot
         self.period = 1.0 / rate_hz
-        self.max_step = max_step
+        self.max_step = self.period if max_step is None else max_step
         self.max_catch_up = max_catch_up
+        self.clock = clock
+        self.background_period = background_period
         #: wall time of host stalls beyond ``max_catch_up``, not integrated [s]
         self.lost_time = 0.0
         self.active_columns = np.array([j - 1 for j in robot.active_joints], dtype=int)
         self.passive = sorted(robot.passive_joints)
         self.steps = 0
         self.overruns = 0
+        # whole steps one catch-up integrates at most
+        self._catch_up_steps = max(1, math.floor(max_catch_up / self.max_step + 1e-9))
+        # the grid: step k ends at _origin + k * max_step; _index steps of it are behind us
+        # (integrated or lost); None until start() (nothing is integrated before)
+        self._origin = None
+        self._index = 0
+        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = None
 
-    def step(self, dt):
+    def step(self, dt, now=None):
         """
-        Advance the servos and the plant by ``dt`` [s].
+        Advance the servos and the plant by ``dt`` [s], to the time ``now`` (``clock``).
 
         The passive joints' new angles and velocities go back to their servos' potentiometers.
-        Returns the new ``q``.
+        Returns the new ``q``.  (No lock of its own: :meth:`catch_up` and :meth:`advance` hold
+        it.)
         """
-        self.emulator.step(dt)
+        self.emulator.step(dt, now)
         angles, velocities = self.emulator.joint_state()
         before = self.plant.state.q
         q = self.plant.step(dt, angles[self.active_columns], velocities[self.active_columns])
@@ -218,21 +261,62 @@ class PhysicsLoop:
 
     def advance(self, elapsed):
         """
-        Integrate ``elapsed`` [s] of wall time in equal steps of at most ``max_step``.
+        Integrate ``elapsed`` [s] in equal steps of at most ``max_step``, off the grid.
 
-        Beyond ``max_catch_up`` the rest is not integrated but added to ``lost_time``.  Returns
-        the new ``q``.
+        For a host that paces the physics itself (not started).  Beyond ``max_catch_up`` the
+        rest is not integrated but added to ``lost_time``.  Returns the new ``q``.
         """
-        integrated = min(elapsed, self.max_catch_up)
-        self.lost_time += elapsed - integrated
-        count = max(1, math.ceil(integrated / self.max_step - 1e-9))
-        for _ in range(count):
-            q = self.step(integrated / count)
-        return q
+        with self._lock:
+            integrated = min(elapsed, self.max_catch_up)
+            self.lost_time += elapsed - integrated
+            count = max(1, math.ceil(integrated / self.max_step - 1e-9))
+            for _ in range(count):
+                q = self.step(integrated / count)
+            return q
 
-    def start(self):
-        self._thread = threading.Thread(target=self._run, name='sim-physics', daemon=True)
-        self._thread.start()
+    def _grid_time(self, index):
+        return self._origin + index * self.max_step
+
+    def catch_up(self, now=None):
+        """
+        Integrate every step of the grid that has ended by ``now`` (default ``clock()``).
+
+        Of more than ``max_catch_up`` of backlog, the oldest steps are skipped (``lost_time``).
+        Returns the new ``q``.  Before :meth:`start` it integrates nothing.
+        """
+        with self._lock:
+            if self._origin is None:
+                return self.plant.state.q
+            now = self.clock() if now is None else now
+            # the last grid index whose end is <= now (the float quotient corrected both ways)
+            target = math.floor((now - self._origin) / self.max_step)
+            while self._grid_time(target + 1) <= now:
+                target += 1
+            while target > self._index and self._grid_time(target) > now:
+                target -= 1
+            behind = target - self._index
+            if behind > self._catch_up_steps:
+                lost = behind - self._catch_up_steps
+                self.lost_time += lost * self.max_step
+                self._index += lost
+            q = self.plant.state.q
+            while self._index < target:
+                self._index += 1
+                q = self.step(self.max_step, self._grid_time(self._index))
+            return q
+
+    def start(self, background=True):
+        """
+        Start the grid now and (``background``) the background pass's thread.
+
+        Without the thread the state moves only when :meth:`catch_up` is called.
+        """
+        with self._lock:
+            self._origin = self.clock()
+            self._index = 0
+        if background:
+            self._thread = threading.Thread(target=self._run, name='sim-physics', daemon=True)
+            self._thread.start()
 
     def stop(self):
         self._stop.set()
@@ -240,19 +324,17 @@ class PhysicsLoop:
             self._thread.join(timeout=2.0)
 
     def _run(self):
-        last = time.monotonic()
-        deadline = last
+        deadline = time.monotonic()
         while not self._stop.is_set():
-            deadline += self.period
+            deadline += self.background_period
             pause = deadline - time.monotonic()
             if pause > 0:
-                time.sleep(pause)      # pacing to real time, not synchronization
+                if self._stop.wait(pause):      # pacing to real time; stop() ends it at once
+                    break
             else:
                 self.overruns += 1
                 deadline = time.monotonic()
-            now = time.monotonic()
-            self.advance(now - last)
-            last = now
+            self.catch_up()
 
 
 class SimulatedRobot:
@@ -262,10 +344,15 @@ class SimulatedRobot:
     ``vision_files``: {name: YAML path} for each of :data:`VISION_FILES`.  Nothing runs until
     :meth:`start` (the pty opens and the physics thread starts); :meth:`stop` ends both.
     ``initial_q`` (default: the experiment's) is where the plant and the servos start.
+    The physics is advanced (:meth:`PhysicsLoop.catch_up`) before every bus packet is executed
+    (the emulator's ``advance_physics``), before :attr:`q` is read (a render, the true pose, the
+    state file) and by its background pass.  ``clock``: the time base of the servos and the
+    physics' grid (tests give a fake one); ``background`` (default true): run the background pass.
     """
 
     def __init__(self, experiment, vision_files, *, seed=0, servo_time_constant=0.02,
-                 physics_rate=1000.0, port_link=None, initial_q=None):
+                 physics_rate=1000.0, port_link=None, initial_q=None, clock=time.monotonic,
+                 background=True):
         simulation = experiment.simulation
         self.experiment = experiment
         self.robot = experiment.robot
@@ -282,7 +369,7 @@ class SimulatedRobot:
         self.emulator = MotorBoardEmulator(
             table, time_constant=servo_time_constant,
             position_noise_ticks=simulation['potentiometer_noise_ticks'], seed=seed,
-            link_path=port_link)
+            link_path=port_link, clock=clock)
         # a respawn resumes from the last saved state (SimNode's state_file)
         q0 = experiment.initial_q if initial_q is None else np.asarray(initial_q, dtype=float)
         for joint in range(1, self.robot.links):
@@ -291,20 +378,29 @@ class SimulatedRobot:
             else:
                 self.emulator.set_position(joint, q0[2 + joint])
         self.plant = KinematicPlant(self.robot, q0, simulation['lateral_slip'], self.rng)
-        self.physics = PhysicsLoop(self.emulator, self.plant, self.robot, physics_rate)
+        self.physics = PhysicsLoop(self.emulator, self.plant, self.robot, physics_rate,
+                                   clock=clock)
+        self.background = background
+        # the serial thread integrates the motion up to each packet before executing it; it
+        # calls this holding no emulator lock (lock order: PhysicsLoop)
+        self.emulator.advance_physics = self.physics.catch_up
 
     @property
     def q(self):
-        """Return the plant's current generalized coordinates (conventions section 1)."""
-        return self.plant.state.q
+        """
+        Return the plant's generalized coordinates now (conventions section 1).
+
+        The physics caught up first: the state at the last step boundary (at most one step old).
+        """
+        return self.physics.catch_up()
 
     def render(self):
         """``(left_bgr, right_bgr)``: the stereo pair of the robot as it is now (:attr:`q`)."""
         return self.renderer.render(self.q, self.rng)
 
     def start(self):
+        self.physics.start(self.background)     # the grid first: packets may come at once
         self.emulator.start()
-        self.physics.start()
 
     def stop(self):
         self.physics.stop()

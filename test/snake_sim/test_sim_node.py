@@ -64,7 +64,7 @@ class _FakeBoards:
         self.velocities = np.array(velocities, dtype=float)
         self.passive = {}
 
-    def step(self, dt):
+    def step(self, dt, now=None):
         self.angles += dt * self.velocities
 
     def joint_positions(self):
