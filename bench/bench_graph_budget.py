@@ -259,19 +259,22 @@ def run_graph(seconds, settle, images):
 
 # -- floors ------------------------------------------------------------------------------------
 FLOOR_CHILD = r"""
-import sys, time, rclpy
+import struct, sys, time, rclpy
 from sensor_msgs.msg import Image, JointState
 from msg_schemas.contract import TOPICS
+from snake_common.node_runtime import keep_large_buffers_in_the_heap
 kind, count = sys.argv[1], int(sys.argv[2])
+keep_large_buffers_in_the_heap()          # as every node does (docs/runtime.md)
 rclpy.init()
 node = rclpy.create_node('floor_subscriber')
 spec = TOPICS['left_image' if kind == 'image' else 'joint_states']
 received = []
-def on_message(message):
-    stamp = message.header.stamp
-    received.append(time.time() - (stamp.sec + 1e-9 * stamp.nanosec))
+def on_message(data):
+    # CDR bytes, as the vision node and the recorder take images (the stamp at bytes 4-11)
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    received.append(time.time() - (sec + 1e-9 * nanosec))
 node.create_subscription(spec.message_class(), spec.name, on_message,
-                         spec.subscription_qos_profile())
+                         spec.subscription_qos_profile(), raw=True)
 from snake_common.node_runtime import make_executor
 executor = make_executor(); executor.add_node(node)       # as the nodes spin
 deadline = time.monotonic() + 60
@@ -286,9 +289,18 @@ print(sorted(received)[len(received) // 2] if received else -1, cpu, flush=True)
 
 
 def floor_pubsub(kind, count, rate):
-    """Return the one-way latency median [s] and the CPU per message [s] of both ends."""
+    """
+    Return the one-way latency median [s] and the CPU per message [s] of both ends.
+
+    The publisher's is its process CPU per message less that of the same paced loop without
+    publishing; the subscriber's all of its process's CPU per message received (its wake-ups
+    and middleware threads included: what a node pays to receive).
+    """
     import rclpy
     from msg_schemas.contract import TOPICS
+    from snake_common.node_runtime import keep_large_buffers_in_the_heap
+    from snake_vision.image_cdr import encode_image
+    keep_large_buffers_in_the_heap()
     spec = TOPICS['left_image' if kind == 'image' else 'joint_states']
     child = subprocess.Popen([sys.executable, '-c', FLOOR_CHILD, kind, str(count)],
                              stdout=subprocess.PIPE, text=True, env=dict(os.environ,
@@ -302,24 +314,32 @@ def floor_pubsub(kind, count, rate):
         while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
             time.sleep(0.01)      # polling the match, bounded
         message = spec.message_class()()
-        if kind == 'image':
-            message.height, message.width, message.encoding, message.step = 480, 640, 'bgr8', 1920
-            message.data = bytes(921600)
-        else:
+        pixels = np.zeros((480, 640, 3), dtype=np.uint8)
+        if kind != 'image':
             message.name = [f'joint_{i}' for i in range(1, 7)]
             message.position = message.velocity = [0.0] * 6
-        cpu0 = time.process_time()
-        sent = 0
-        next_at = time.monotonic()
-        while child.poll() is None and sent < 3 * count:
-            now = time.time()
-            message.header.stamp.sec, message.header.stamp.nanosec = int(now), \
-                int((now % 1) * 1e9)
-            publisher.publish(message)
-            sent += 1
-            next_at += 1.0 / rate
-            time.sleep(max(0.0, next_at - time.monotonic()))   # pacing, not synchronization
-        publisher_cpu = (time.process_time() - cpu0) / max(sent, 1)
+        def paced(publish, limit):
+            """CPU [s] per pass of the paced loop, ``publish`` or not (its own cost apart)."""
+            cpu0 = time.process_time()
+            passes = 0
+            next_at = time.monotonic()
+            while child.poll() is None and passes < limit:
+                now = time.time()
+                sec, nanosec = int(now), int((now % 1) * 1e9)
+                if kind == 'image':       # CDR bytes, as the simulated cameras publish them
+                    data = encode_image(pixels, 'bgr8', sec, nanosec, 'left')
+                    if publish:
+                        publisher.publish(data)
+                else:
+                    message.header.stamp.sec, message.header.stamp.nanosec = sec, nanosec
+                    if publish:
+                        publisher.publish(message)
+                passes += 1
+                next_at += 1.0 / rate
+                time.sleep(max(0.0, next_at - time.monotonic()))   # pacing, not a wait
+            return (time.process_time() - cpu0) / max(passes, 1)
+        loop_cpu = paced(False, min(count, 300))
+        publisher_cpu = paced(True, 3 * count) - loop_cpu
         out, _ = child.communicate(timeout=30)
         latency, subscriber_cpu = (float(v) for v in out.split())
         node.destroy_node()
