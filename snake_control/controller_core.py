@@ -115,6 +115,8 @@ class ControllerCore:
                                                     'singular': 0})
     #: refused inputs per cause (plausibility's stable keys)
     rejections: dict = field(default_factory=dict)
+    #: zero ticks per cause (TickResult.cause: 'stale_head_pose', 'not_activated', ...)
+    zero_causes: dict = field(default_factory=dict)
     _last_rejection: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -194,6 +196,7 @@ class ControllerCore:
     # -- decisions -----------------------------------------------------------------------------
     def _zero(self, cause, reason, t=0.0):
         self.counters['zero_ticks'] += 1
+        self.zero_causes[cause] = self.zero_causes.get(cause, 0) + 1
         return TickResult(np.zeros(self.robot.input_dim), False, reason, t, cause=cause)
 
     def _stale(self, what, stamped, now):

@@ -348,6 +348,9 @@ class ControllerNode(Node):
         values['rejected_inputs'] = str(sum(rejections.values()))
         values.update({f'rejected_{cause}': str(count)
                        for cause, count in sorted(rejections.items())})
+        # Zero ticks by cause (zero_stale_head_pose, ...): a stall of an input is told apart.
+        values.update({f'zero_{cause}': str(count)
+                       for cause, count in sorted(self.core.zero_causes.items())})
         # The graph continues the trajectory from here when it respawns this controller.
         values['trajectory_start_time'] = '' if self.core.activated_at is None else \
             f'{self.core.activated_at:.6f}'

@@ -162,6 +162,7 @@ def test_counters_count_every_tick_and_every_zero_tick():
     core.tick(0.0)                                   # saturated (limit 0.05 rad/s)
     core.tick(0.5)                                   # inputs 0.5 s old: zero
     assert core.counters == {'ticks': 3, 'zero_ticks': 2, 'saturated': 1, 'singular': 0}
+    assert core.zero_causes == {'not_activated': 1, 'stale_head_pose': 1}
 
 
 def test_not_activated_is_a_plain_false_with_its_cause_and_t_zero():
