@@ -298,6 +298,11 @@ def main():
         print(f'driver_cycles_per_s_8_motors_{name}: {rate:.0f} cycles/s')
         print(f'driver_wire_limit_8_motors_{name}: {limit:.0f} cycles/s')
         print(f'driver_share_of_wire_limit_{name}: {100 * rate / limit:.1f} %')
+        # The pty's floor: a cycle cannot take less than its wire time plus one bare pty round
+        # trip with its bytes (a real serial line has no such cost; docs/driver.md).
+        floor = 1.0 / (1.0 / limit + round_trip)
+        print(f'driver_pty_floor_8_motors_{name}: {floor:.0f} cycles/s')
+        print(f'driver_share_of_pty_floor_{name}: {100 * rate / floor:.1f} %')
     print(f'pty_round_trip_76_then_104_bytes: {round_trip * 1e6:.0f} us (median; no wire)')
     print(f'driver_command_to_goal_latency_median: {median:.2f} ms')
     print(f'driver_command_to_goal_latency_p99: {p99:.2f} ms')
