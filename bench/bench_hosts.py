@@ -10,13 +10,23 @@ that used it (the controller's ``controller_metrics``: ``head_pose_stamp``, ``he
 read from the recorded bag.  Beside it, the floor: a 640x480 bgr8 image's one-way latency from a
 publisher to a subscriber, in two namespaces (UDP) and in one (shared memory).
 
+The datagrams an image costs between two namespaces (:func:`datagrams_per_image`): the
+``Udp:`` and ``Tcp:`` counters of ``/proc/net/snmp`` in each namespace, read after the publisher
+matched and again when the subscriber has every image of a bounded burst (60 Hz), against the RTPS
+fragments an image needs.  Run for the shipped hosts profile and, beside it, for the candidate
+that takes rmw's own UDP transport out (:data:`CANDIDATE_PROFILE`, docs/hosts.md).
+
 Needs root (network namespaces).  Prints ``name: value unit`` lines.
-Usage: ``python bench/bench_hosts.py [seconds per run] [rounds]``.
+Usage: ``python bench/bench_hosts.py [seconds per run] [rounds]``;
+``python bench/bench_hosts.py --datagrams [images]`` runs only the datagram count.
 """
+import math
 import os
+import queue
 import subprocess
 import sys
 import tempfile
+import threading
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -67,6 +77,206 @@ else:
 node.destroy_node()
 rclpy.shutdown()
 """
+
+
+# The datagram count's probe: the publisher waits for its subscriber (count_subscribers, with a
+# timeout), says "matched" and waits for "go" on stdin; it then publishes COUNT images at 60 Hz and
+# says "sent"; the subscriber says "got N" when it has every image (or after its timeout).  Both
+# wait for "stop" before they leave, so the counters are read while nothing else starts or ends.
+DATAGRAM_PROBE = r"""
+import sys, time
+import numpy as np, rclpy
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+from msg_schemas.contract import TOPICS
+role, count = sys.argv[1], int(sys.argv[2])
+rclpy.init()
+node = Node('datagram_probe_' + role)
+spec = TOPICS['left_image']
+def wait_for(word):
+    line = sys.stdin.readline().strip()
+    if line != word:
+        sys.exit(f'expected {word!r}, got {line!r}')
+if role == 'pub':
+    publisher = node.create_publisher(Image, '/probe/image', spec.qos_profile())
+    image = Image(height=480, width=640, encoding='bgr8', step=1920)
+    image.data = bytes(np.random.default_rng(0).integers(0, 255, 921600, dtype=np.uint8))
+    deadline = time.monotonic() + 30.0
+    while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    from rclpy.serialization import serialize_message
+    print('matched', publisher.get_subscription_count(), len(serialize_message(image)), flush=True)
+    wait_for('go')
+    next_time = time.monotonic()
+    for number in range(count):
+        image.header.frame_id = str(number)
+        image.header.stamp = node.get_clock().now().to_msg()
+        publisher.publish(image)
+        next_time += 1 / 60.0
+        rclpy.spin_once(node, timeout_sec=max(0.0, next_time - time.monotonic()))
+    print('sent', count, flush=True)
+else:
+    numbers = set()
+    node.create_subscription(Image, '/probe/image',
+                             lambda message: numbers.add(message.header.frame_id),
+                             spec.qos_profile())
+    print('ready', flush=True)
+    wait_for('go')
+    deadline = time.monotonic() + count / 60.0 + 20.0
+    while len(numbers) < count and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print('got', len(numbers), flush=True)
+wait_for('stop')
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+#: The candidate hosts profile that leaves one UDP transport (docs/hosts.md, "Every datagram goes
+#: out twice"): Fast DDS's LARGE_DATA builtin transports with a maximum message size under 65500,
+#: which makes the UDP transport rmw adds under LOCALHOST (maxMessageSize 65500) fail to register;
+#: data between hosts then goes over TCP, discovery over the one UDP transport.
+CANDIDATE_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="snake_participant" is_default_profile="true">
+    <rtps>
+      <builtinTransports max_msg_size="65000" sockets_size="8388608"
+                         non_blocking="true">LARGE_DATA</builtinTransports>
+    </rtps>
+  </participant>
+  <data_writer profile_name="snake_writer" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
+"""
+
+#: an RTPS fragment carries at most this many bytes of an image (a 65500-byte datagram less the
+#: RTPS headers; 65000 for the candidate): both give 15 fragments for a 921 KB image
+FRAGMENT_BYTES = 65000 - 100
+
+
+def snmp_counters(namespace):
+    """Return the ``Udp:`` and ``Tcp:`` counters of /proc/net/snmp in ``namespace`` (Tcp*)."""
+    text = subprocess.run(['ip', 'netns', 'exec', namespace, 'cat', '/proc/net/snmp'],
+                          capture_output=True, text=True, check=True, timeout=20).stdout
+    counters = {}
+    for protocol in ('Udp', 'Tcp'):
+        names, values = [line.split()[1:] for line in text.splitlines()
+                         if line.startswith(protocol + ':')]
+        prefix = '' if protocol == 'Udp' else 'Tcp'
+        counters.update({prefix + name: int(value) for name, value in zip(names, values)})
+    return counters
+
+
+class LineReader:
+    """The lines a child process prints, waited for with a timeout (Fast DDS logs there too)."""
+
+    def __init__(self, process):
+        self.lines = queue.Queue()
+        self.seen = []
+        threading.Thread(target=self._read, args=(process.stdout,), daemon=True).start()
+
+    def _read(self, stream):
+        for line in stream:
+            self.lines.put(line)
+        self.lines.put(None)
+
+    def expect(self, word, timeout):
+        """Return the first line starting with ``word``; raise after ``timeout`` [s] or at EOF."""
+        while True:
+            try:
+                line = self.lines.get(timeout=timeout)
+            except queue.Empty:
+                raise RuntimeError(
+                    f'no {word!r} within {timeout} s: {"".join(self.seen)[-2000:]}') from None
+            if line is None:
+                raise RuntimeError(f'ended before {word!r}: {"".join(self.seen)[-2000:]}')
+            self.seen.append(line)
+            if line.startswith(word):
+                return line.split()
+
+
+def datagrams_per_image(profile, count, domain, hosts=None, inspect=None):
+    """
+    Count what ``count`` images (640x480 bgr8, 60 Hz) cost between two namespaces.
+
+    ``inspect``, if given, is called with ``{'pub': namespace, 'sub': namespace}`` after the burst,
+    while both probes still run.  Returns ``{'fragments': RTPS fragments an image needs,
+    'received': images the subscriber got, 'pub': counter deltas in the publisher's namespace,
+    'sub': in the subscriber's}``.
+    """
+    from snake_graph.netns import HostNetwork, in_namespace
+    hosts = hosts or {'a': '10.77.5.1', 'b': '10.77.5.2'}
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               AMENT_PREFIX_PATH=os.path.dirname(os.path.dirname(sys.executable)),
+               PYTHONPATH=REPO, FASTRTPS_DEFAULT_PROFILES_FILE=profile)
+    env.pop('ROS_LOCALHOST_ONLY', None)
+    probe = [sys.executable, '-c', DATAGRAM_PROBE]
+    with HostNetwork(hosts, f'snd{os.getpid() % 10**5}') as network:
+        places = {'pub': network.namespace('a'), 'sub': network.namespace('b')}
+        processes = {
+            role: subprocess.Popen(
+                in_namespace(places[role], probe + [role, str(count)]),
+                env=dict(env, ROS_STATIC_PEERS=hosts['b' if role == 'pub' else 'a']),
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+            for role in ('sub', 'pub')}
+        readers = {role: LineReader(process) for role, process in processes.items()}
+        try:
+            readers['sub'].expect('ready', 60.0)
+            matched = readers['pub'].expect('matched', 60.0)
+            if int(matched[1]) < 1:
+                raise RuntimeError('the probe publisher never matched its subscriber')
+            before = {role: snmp_counters(place) for role, place in places.items()}
+            for process in processes.values():
+                process.stdin.write('go\n')
+                process.stdin.flush()
+            readers['pub'].expect('sent', count / 60.0 + 60.0)
+            received = int(readers['sub'].expect('got', count / 60.0 + 60.0)[1])
+            after = {role: snmp_counters(place) for role, place in places.items()}
+            if inspect is not None:
+                inspect(places)
+        finally:
+            for process in processes.values():
+                try:
+                    process.stdin.write('stop\n')
+                    process.stdin.close()
+                except OSError:
+                    pass
+            for process in processes.values():
+                try:
+                    process.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait(timeout=30)
+    return {'fragments': math.ceil(int(matched[2]) / FRAGMENT_BYTES), 'received': received,
+            **{role: {name: after[role][name] - before[role][name] for name in after[role]}
+               for role in places}}
+
+
+def print_datagrams(count, domain):
+    """Print datagrams per image for the shipped hosts profile and the candidate."""
+    with tempfile.TemporaryDirectory() as folder:
+        candidate = os.path.join(folder, 'candidate.xml')
+        with open(candidate, 'w') as stream:
+            stream.write(CANDIDATE_PROFILE)
+        profiles = {'hosts_profile': os.path.join(REPO, 'config', 'fastdds_profile_hosts.xml'),
+                    'candidate_large_data': candidate}
+        for name, profile in profiles.items():
+            counted = datagrams_per_image(profile, count, domain)
+            pub, sub = counted['pub'], counted['sub']
+            print(f'datagrams_{name}_fragments_per_image: {counted["fragments"]}', flush=True)
+            print(f'datagrams_{name}_images_received: {counted["received"]} of {count}',
+                  flush=True)
+            print(f'datagrams_{name}_publisher_out_per_image: '
+                  f'{pub["OutDatagrams"] / count:.2f} datagrams', flush=True)
+            print(f'datagrams_{name}_subscriber_in_per_image: '
+                  f'{sub["InDatagrams"] / count:.2f} datagrams', flush=True)
+            print(f'datagrams_{name}_tcp_segments_out_per_image: '
+                  f'{pub["TcpOutSegs"] / count:.1f} segments '
+                  f'({pub["TcpRetransSegs"]} resent)', flush=True)
+            print(f'datagrams_{name}_buffer_drops: {sub["RcvbufErrors"] + pub["RcvbufErrors"]} '
+                  f'receive, {sub["SndbufErrors"] + pub["SndbufErrors"]} send', flush=True)
 
 
 def graph_yaml(folder, name):
@@ -137,9 +347,12 @@ def main():
     if not available:
         print(f'bench_hosts: not run: {why}', file=sys.stderr)
         return
+    domain = 60 + os.getpid() % 40
+    if len(sys.argv) > 1 and sys.argv[1] == '--datagrams':
+        print_datagrams(int(sys.argv[2]) if len(sys.argv) > 2 else 600, domain + 2)
+        return
     seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 20.0
     rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 2
-    domain = 60 + os.getpid() % 40
     results = {'one_host': [], 'three_hosts': []}
     with tempfile.TemporaryDirectory() as folder:
         configs = {'one_host': graph_yaml(folder, 'sim'),
@@ -164,6 +377,7 @@ def main():
         print(f'image_one_way_{name}_median: {np.median(floor):.2f} ms', flush=True)
         print(f'image_one_way_{name}_p99: {np.percentile(floor, 99):.2f} ms', flush=True)
         print(f'image_one_way_{name}_lost: {lost} images', flush=True)
+    print_datagrams(int(min(seconds, 10.0) * 60), domain + 2)
 
 
 if __name__ == '__main__':

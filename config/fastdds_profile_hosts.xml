@@ -10,7 +10,11 @@
     whitelisted to 127.0.0.1 here would take the ports first and the participant would announce
     addresses it does not listen on.  Socket buffers of 8 MiB (Linux caps them at twice
     net.core.rmem_max / wmem_max: raise those on the hosts, docs/hosts.md), so that a burst of
-    images (921 KB each, 15 datagrams of 64 KB) does not overflow a receiver.
+    images (921 KB each, 15 datagrams of 64 KB) does not overflow a receiver.  rmw's UDP
+    transport is there as well and Fast DDS sends every unicast datagram through both (one
+    output socket each): 32 datagrams per image for 15 fragments, measured 2026-12-25.  Without
+    this transport rmw's receives with 208 KiB buffers and drops; docs/hosts.md has the causes and
+    the one candidate that removes rmw's (LARGE_DATA, not shipped).
   - reliable writers send a heartbeat every 50 ms, as on one host.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
