@@ -260,27 +260,34 @@ def run_graph(seconds, settle, images):
 # -- floors ------------------------------------------------------------------------------------
 FLOOR_CHILD = r"""
 import struct, sys, time, rclpy
-from sensor_msgs.msg import Image, JointState
 from msg_schemas.contract import TOPICS
-from snake_common.node_runtime import keep_large_buffers_in_the_heap
-kind, count = sys.argv[1], int(sys.argv[2])
+from snake_common.manual_take import take_all
+from snake_common.node_runtime import keep_large_buffers_in_the_heap, make_executor
+kind, mode, count = sys.argv[1], sys.argv[2], int(sys.argv[3])
 keep_large_buffers_in_the_heap()          # as every node does (docs/runtime.md)
 rclpy.init()
 node = rclpy.create_node('floor_subscriber')
 spec = TOPICS['left_image' if kind == 'image' else 'joint_states']
 received = []
-def on_message(data):
-    # CDR bytes, as the vision node and the recorder take images (the stamp at bytes 4-11)
+def on_message(data, *info):
+    # CDR bytes, as the nodes take images and joint states (the stamp at bytes 4-11)
     sec, nanosec = struct.unpack_from('<iI', data, 4)
     received.append(time.time() - (sec + 1e-9 * nanosec))
-node.create_subscription(spec.message_class(), spec.name, on_message,
-                         spec.subscription_qos_profile(), raw=True)
-from snake_common.node_runtime import make_executor
-executor = make_executor(); executor.add_node(node)       # as the nodes spin
+subscription = node.create_subscription(spec.message_class(), spec.name, on_message,
+                                        spec.subscription_qos_profile(), raw=True)
+if mode == 'callback':                   # the executor runs each message's callback
+    executor = make_executor()
+    executor.add_node(node)
+    def step():
+        executor.spin_once(timeout_sec=0.1)
+else:                                    # taken in batches every 10 ms, as the recorder does
+    def step():
+        time.sleep(0.01)
+        take_all(subscription, spec.message_class(), on_message)
 deadline = time.monotonic() + 60
 cpu0 = None
 while len(received) < count and time.monotonic() < deadline:
-    executor.spin_once(timeout_sec=0.1)
+    step()
     if cpu0 is None and received:
         cpu0, n0 = time.process_time(), len(received)
 cpu = (time.process_time() - cpu0) / max(len(received) - n0, 1)
@@ -288,7 +295,7 @@ print(sorted(received)[len(received) // 2] if received else -1, cpu, flush=True)
 """
 
 
-def floor_pubsub(kind, count, rate):
+def floor_pubsub(kind, count, rate, mode='callback'):
     """
     Return the one-way latency median [s] and the CPU per message [s] of both ends.
 
@@ -302,7 +309,7 @@ def floor_pubsub(kind, count, rate):
     from snake_vision.image_cdr import encode_image
     keep_large_buffers_in_the_heap()
     spec = TOPICS['left_image' if kind == 'image' else 'joint_states']
-    child = subprocess.Popen([sys.executable, '-c', FLOOR_CHILD, kind, str(count)],
+    child = subprocess.Popen([sys.executable, '-c', FLOOR_CHILD, kind, mode, str(count)],
                              stdout=subprocess.PIPE, text=True, env=dict(os.environ,
                                                                          PYTHONPATH=HERE))
     context = rclpy.Context()
@@ -382,18 +389,91 @@ def floor_law():
 
 
 def floors():
+    """
+    Return the floors: per message (publish, receive by callback or in batches), per pair, tick.
+
+    A publish's cost is the sender's CPU less its loop's; a receive's all of the receiving
+    process's CPU per message: the middleware's threads and wake-ups included.
+    """
     figures = {}
     latency, publisher_cpu, subscriber_cpu = floor_pubsub('image', 300, 60.0)
     figures['floor_image_one_way_dds_median'] = (latency * 1e3, 'ms')
     figures['floor_image_publish_cpu'] = (publisher_cpu * 1e6, 'us/message')
     figures['floor_image_take_cpu'] = (subscriber_cpu * 1e6, 'us/message')
+    figures['floor_image_batch_take_cpu'] = (floor_pubsub('image', 300, 60.0, 'batch')[2] * 1e6,
+                                             'us/message')
     latency, publisher_cpu, subscriber_cpu = floor_pubsub('joint_states', 2000, 200.0)
     figures['floor_joint_state_one_way_dds_median'] = (latency * 1e3, 'ms')
     figures['floor_rclpy_publish_cpu'] = (publisher_cpu * 1e6, 'us/message')
     figures['floor_rclpy_subscribe_cpu'] = (subscriber_cpu * 1e6, 'us/message')
+    figures['floor_rclpy_batch_take_cpu'] = (
+        floor_pubsub('joint_states', 2000, 200.0, 'batch')[2] * 1e6, 'us/message')
     figures['floor_vision_work_per_pair'] = (floor_vision() * 1e3, 'ms')
     figures['floor_law_per_tick'] = (floor_law() * 1e3, 'ms')
+    figures['floor_physics_step'] = (floor_physics_step() * 1e6, 'us')
+    figures['floor_render_pair'] = (floor_render_pair() * 1e3, 'ms')
     return figures
+
+
+def floor_physics_step():
+    """Return the simulator's CPU [s] per 1 ms physics step (servos and plant, no pacing)."""
+    from snake_common.config import resolve_config
+    from snake_sim.experiment import load_experiment
+    from snake_sim.sim_node import SimulatedRobot, VISION_FILES
+    robot = SimulatedRobot(load_experiment('case2'),
+                           {name: resolve_config(name, 'vision') for name in VISION_FILES})
+    started = time.process_time()
+    for _ in range(3000):
+        robot.physics.step(0.001)
+    return (time.process_time() - started) / 3000
+
+
+def floor_render_pair():
+    """Return the simulator's CPU [s] to render one stereo pair of the demo's robot."""
+    from snake_common.config import resolve_config
+    from snake_sim.experiment import load_experiment
+    from snake_sim.sim_node import SimulatedRobot, VISION_FILES
+    robot = SimulatedRobot(load_experiment('case2'),
+                           {name: resolve_config(name, 'vision') for name in VISION_FILES})
+    robot.render()
+    started = time.process_time()
+    for _ in range(100):
+        robot.render()
+    return (time.process_time() - started) / 100
+
+
+def node_floors(figures):
+    """
+    Add each node's floor [cores]: its messages at the run's rates times the per-message floors.
+
+    Plus its measured work (law, vision, render, physics).  Messages of a node: what it
+    publishes and what it receives at the rates this run delivered (the controller: five topics
+    a tick, its joint states and poses by callback; the recorder every message in batches).
+    """
+    if 'floor_rclpy_publish_cpu' not in figures:
+        return {}
+    publish = figures['floor_rclpy_publish_cpu'][0] * 1e-6
+    receive = figures['floor_rclpy_subscribe_cpu'][0] * 1e-6
+    batch = figures['floor_rclpy_batch_take_cpu'][0] * 1e-6
+    image_publish = figures['floor_image_publish_cpu'][0] * 1e-6
+    image_take = figures['floor_image_take_cpu'][0] * 1e-6
+    image_batch = figures['floor_image_batch_take_cpu'][0] * 1e-6
+    rate = {name: figures[f'rate_{name}'][0] for name in SHORT.values()
+            if f'rate_{name}' in figures}
+    ticks, pairs = rate.get('controller_commands', 0.0), rate.get('left_image', 0.0)
+    joints, poses = rate.get('joint_states', 0.0), rate.get('head_pose', 0.0)
+    small = ticks * 5 + joints + poses * 2 + 50.0 + pairs * 2     # + truth, camera infos
+    floors = {
+        'controller': ticks * (5 * publish + figures['floor_law_per_tick'][0] * 1e-3)
+        + (joints + poses) * receive,
+        'driver': joints * publish + ticks * receive,
+        'vision': pairs * (2 * image_take + 2 * receive + 2 * publish
+                           + figures['floor_vision_work_per_pair'][0] * 1e-3),
+        'recorder': small * batch + 2 * pairs * image_batch,
+        'sim': pairs * (2 * image_publish + 2 * publish + figures['floor_render_pair'][0] * 1e-3)
+        + 50.0 * publish + 1000.0 * figures['floor_physics_step'][0] * 1e-6,
+    }
+    return {f'floor_node_{name}': (value, 'cores') for name, value in floors.items()}
 
 
 # -- driver ------------------------------------------------------------------------------------
@@ -401,6 +481,7 @@ def child_main(args):
     figures = run_graph(args.seconds, args.settle, not args.no_images)
     if args.floors:
         figures.update(floors())
+        figures.update(node_floors(figures))
     print('FIGURES ' + json.dumps(figures), flush=True)
 
 
