@@ -4,6 +4,11 @@
 Each subcommand lives beside the code it drives and exposes ``add_parser(subparsers)``, which
 registers its arguments and sets ``func`` (called with the parsed namespace, returning an exit
 code). Subcommands are imported lazily so that ``snake paper`` does not pay for OpenCV or rclpy.
+
+Every subcommand runs with its stop signals installed (:mod:`snake_common.stop_signals`): SIGINT
+raises KeyboardInterrupt and SIGTERM or SIGHUP raise ``Terminated`` even where the parent left
+SIGINT ignored (a background job of a script); one that reaches this level exits 128 + the
+signal's number.  SIGQUIT or SIGUSR1 write every thread's stack to stderr.
 """
 import argparse
 import importlib
@@ -34,11 +39,16 @@ def build_parser():
 
 
 def main(argv=None):
-    args = build_parser().parse_args(argv)
+    from snake_common.stop_signals import interruption, StopSignals
     try:
-        return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        return 130
+        with StopSignals('snake') as signals:
+            args = build_parser().parse_args(argv)
+            signals.name = f'snake {args.command}'
+            return int(args.func(args) or 0)
+    except KeyboardInterrupt as error:      # Ctrl-C, SIGTERM or SIGHUP no command handled
+        cause, code = interruption(error)
+        print(f'snake: {cause}', file=sys.stderr)
+        return code
 
 
 if __name__ == '__main__':

@@ -2,14 +2,14 @@
 The errors of the process graph; every one derives from :class:`GraphError`.
 
 :class:`Terminated` is not an error but a signal (SIGTERM, SIGHUP) turned into the exception
-Ctrl-C gives, so that the graph's commands stop the graph the same way for all three.
+Ctrl-C gives, so that the graph's commands stop the graph the same way for all three; it is
+:class:`snake_common.stop_signals.Terminated` (every ``snake`` command raises it), named here too.
 
     >>> issubclass(ProfileError, GraphError) and issubclass(ProfileError, ValueError)
     True
 """
 
-
-import signal
+from snake_common.stop_signals import Terminated  # noqa: F401 (part of this module's interface)
 
 
 class GraphError(RuntimeError):
@@ -22,11 +22,3 @@ class ProfileError(GraphError, ValueError):
 
 class SupervisionConfigError(GraphError, ValueError):
     """A supervision policy that cannot be read (bad input: also a ``ValueError``)."""
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM or SIGHUP, raised where the graph's command runs, handled as Ctrl-C is."""
-
-    def __init__(self, signum):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
