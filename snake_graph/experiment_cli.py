@@ -34,11 +34,11 @@ from snake_graph.progress import Progress
 
 
 def run(args):
+    from snake_common import stop_signals
+    from snake_common.stop_signals import interruption
     from snake_control.errors import ScenarioError
     from snake_graph.errors import GraphError
-    from snake_graph.graph import (
-        ExperimentGraph, ignore_stop_signals, interruption, process_key, ROBOT_PROCESSES,
-        stop_on_termination)
+    from snake_graph.graph import ExperimentGraph, process_key, ROBOT_PROCESSES
     from snake_graph.report import write_summary
     from snake_sim.experiment import load_experiment
 
@@ -68,14 +68,7 @@ def run(args):
     except GraphError as error:
         print(f'snake experiment: {error}', file=sys.stderr)
         return 2
-    stop_on_termination()
     started = time.monotonic()
-    if args.view:
-        values = graph.parameters()['viewer']
-        progress.line(f'live view: http://{values["host"]}:{values["http_port"]}/'
-                      + (f' and Foxglove ws://{values["host"]}:{values["foxglove_port"]}'
-                         if values['foxglove_port'] >= 0 else '')
-                      + f' (log: {run_dir}/logs/viewer.log)')
 
     def on_stage(what, reached):
         if reached:
@@ -83,39 +76,59 @@ def run(args):
         else:
             progress.status(f'starting the node graph: waiting for {what} ...', force=True)
 
-    aborted = None              # {'cause', 'time'} of a run that did not reach its end
-    code = 0
-    try:
-        graph.start(on_stage=on_stage)
-        graph.activate(True)
-        progress.line('loop closed and controller activated: running')
-        start = time.monotonic()
-        next_report = 0.0
-        while (elapsed := time.monotonic() - start) < duration:
-            if elapsed >= next_report:
-                progress.status(progress_line(graph, experiment, elapsed, duration))
-                next_report += 0.5      # Progress prints a plain line every 2 s only
-            graph.wait_for(lambda: time.monotonic() - start >= min(next_report, duration),
-                           duration + 10.0, 'the run to progress')
-        graph.activate(False)
-        progress.line(f'run done ({duration:.0f} s): stopping the graph')
-    except GraphError as error:
-        progress.close()
-        print(f'snake experiment: {error}', file=sys.stderr)
-        aborted, code = abort_record(graph, str(error)), 1
-    except KeyboardInterrupt as error:      # Ctrl-C, or SIGTERM / SIGHUP (Terminated)
+    def interrupted(error):
+        stop_signals.stopping()
         progress.close()
         cause, code = interruption(error)
         print(f'snake experiment: {cause}: stopping the graph; run folder kept: {run_dir}',
-              file=sys.stderr)
-        aborted = abort_record(graph, cause)
-    except Exception as error:     # noqa: B902 - a bug must not leave the nodes running
-        progress.close()
-        traceback.print_exc()
-        cause = f'{type(error).__name__}: {error}'
-        print(f'snake experiment: {cause}: stopping the graph', file=sys.stderr)
-        aborted, code = abort_record(graph, cause), 1
-    ignore_stop_signals()         # however the run ended: the stop must not be broken off
+              file=sys.stderr, flush=True)
+        return abort_record(graph, cause), code
+
+    aborted = None              # {'cause', 'time'} of a run that did not reach its end
+    code = 0
+    try:
+        try:
+            if args.view:
+                values = graph.parameters()['viewer']
+                progress.line(f'live view: http://{values["host"]}:{values["http_port"]}/'
+                              + (f' and Foxglove ws://{values["host"]}:'
+                                 f'{values["foxglove_port"]}' if values['foxglove_port'] >= 0
+                                 else '')
+                              + f' (log: {run_dir}/logs/viewer.log)')
+            graph.start(on_stage=on_stage)
+            graph.activate(True)
+            progress.line('loop closed and controller activated: running')
+            start = time.monotonic()
+            next_report = 0.0
+            while (elapsed := time.monotonic() - start) < duration:
+                if elapsed >= next_report:
+                    progress.status(progress_line(graph, experiment, elapsed, duration))
+                    next_report += 0.5      # Progress prints a plain line every 2 s only
+                graph.wait_for(lambda: time.monotonic() - start >= min(next_report, duration),
+                               duration + 10.0, 'the run to progress')
+            graph.activate(False)
+            stop_signals.stopping()
+            progress.line(f'run done ({duration:.0f} s): stopping the graph')
+        except GraphError as error:
+            code = 1
+            stop_signals.stopping()
+            progress.close()
+            print(f'snake experiment: {error}', file=sys.stderr)
+            aborted = abort_record(graph, str(error))
+        except KeyboardInterrupt as error:      # Ctrl-C, or SIGTERM / SIGHUP (Terminated)
+            aborted, code = interrupted(error)
+        except Exception as error:     # noqa: B902 - a bug must not leave the nodes running
+            code = 1
+            stop_signals.stopping()
+            progress.close()
+            traceback.print_exc()
+            cause = f'{type(error).__name__}: {error}'
+            print(f'snake experiment: {cause}: stopping the graph', file=sys.stderr)
+            aborted = abort_record(graph, cause)
+    except KeyboardInterrupt as error:          # the first stop signal, during an except above
+        record, signal_code = interrupted(error)
+        aborted, code = aborted or record, code or signal_code
+    # however the run ended, the stop is not broken off (stop_signals.stopping() above)
     observer = graph.observer
     collected = {namespace: collect(observer, namespace) for namespace in graph.namespaces} \
         if observer is not None else {}

@@ -36,10 +36,11 @@ from msg_schemas.contract import checked_namespace, resolve_in_namespace, TOPICS
 from msg_schemas.errors import NamespaceError
 from msg_schemas.planar import planar_pose, stamp_seconds
 import numpy as np
+from snake_common import stop_signals
 from snake_common.config import config_path
 from snake_common.yaml_values import read_yaml_section
 from snake_graph.dds_profile import RESTART_PARTICIPANT_IDS, write_profile_with_participant_id
-from snake_graph.errors import GraphError, Terminated
+from snake_graph.errors import GraphError
 from snake_graph.supervision import Supervisor
 import yaml
 
@@ -207,6 +208,16 @@ def without_images(exclude_regex):
     return f'(?:{exclude_regex})|(?:{IMAGE_TOPICS_REGEX})'
 
 
+#: a node stopped on purpose gets SIGKILL this long after its SIGINT [s]
+STOP_TIMEOUT_S = 10.0
+#: longest wait for a node's exit after its SIGKILL [s] (then the stop goes on without it)
+KILL_TIMEOUT_S = 5.0
+#: longest wait for an in-process node's participant to be made in a network namespace [s]
+CREATE_TIMEOUT_S = 30.0
+#: longest wait for an in-process node's spin thread, and then its executor, to end [s]
+CLOSE_TIMEOUT_S = 2.0
+
+
 class BackgroundNode:
     """
     An in-process rclpy node in a context of its own, spun in its own thread (an observer).
@@ -230,9 +241,13 @@ class BackgroundNode:
                     self._create(domain_id, name)
                 except BaseException as error:       # noqa: B902 - handed to the caller
                     failure.append(error)
-            creator = threading.Thread(target=create_in_namespace, name=f'{name}-netns')
+            creator = threading.Thread(target=create_in_namespace, name=f'{name}-netns',
+                                       daemon=True)
             creator.start()
-            creator.join()
+            creator.join(CREATE_TIMEOUT_S)
+            if creator.is_alive():
+                raise GraphError(f'{name} in network namespace {network_namespace}: not made '
+                                 f'after {CREATE_TIMEOUT_S} s')
             if failure:
                 raise GraphError(f'{name} in network namespace {network_namespace}: '
                                  f'{failure[0]}') from None
@@ -263,9 +278,20 @@ class BackgroundNode:
             self.executor.spin_once(timeout_sec=0.05)
 
     def close(self):
+        """
+        Stop spinning and destroy the node, within about :data:`CLOSE_TIMEOUT_S` [s].
+
+        A spin thread that does not end in time (stuck in the middleware) is left to the
+        process's exit (a daemon thread): destroying the node under it could block for ever.
+        """
         self._stop.set()
-        self._thread.join(timeout=2.0)
-        self.executor.shutdown()
+        if self._thread.ident is not None:          # it was started
+            self._thread.join(timeout=CLOSE_TIMEOUT_S)
+            if self._thread.is_alive():
+                print(f'warning: {self.node.get_name()}: its spin thread did not end within '
+                      f'{CLOSE_TIMEOUT_S} s; left to the end of the process', file=sys.stderr)
+                return
+        self.executor.shutdown(timeout_sec=CLOSE_TIMEOUT_S)
         self.node.destroy_node()
         self.context.try_shutdown()
 
@@ -447,7 +473,12 @@ def interrupt_when_parent_dies(parent, prctl):
     signal, even SIGKILL, leaves no node running unsupervised; SIGINT lets each stop cleanly
     (zero command, torque off).  A parent that died
     before the request was made is caught by the ``getppid`` check after it.
+
+    SIGINT is reset to its default first: a graph whose own parent left it ignored (a test
+    suite run as a script's background job) would pass that on, and the node would miss the
+    graph's SIGINT (and this one) until its own handler is installed.
     """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     if prctl is None:                      # not Linux: the graph's own stop is all there is
         return
     prctl(PR_SET_PDEATHSIG, signal.SIGINT)
@@ -471,43 +502,6 @@ def libc_prctl():
 
 #: prctl(2) option: the signal a child gets when its parent dies
 PR_SET_PDEATHSIG = 1
-
-
-def stop_on_termination():
-    """
-    Make SIGTERM and SIGHUP raise :class:`Terminated` in the main thread (as SIGINT raises).
-
-    A process manager's ``kill`` (or a closed terminal) then stops the graph the way Ctrl-C does,
-    controller first, instead of ending the command and leaving its nodes to run on.
-    """
-    def raise_terminated(signum, frame):
-        raise Terminated(signum)
-    for signum in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(signum, raise_terminated)
-
-
-def ignore_stop_signals():
-    """
-    Ignore SIGINT, SIGTERM and SIGHUP from now on: the graph is being stopped.
-
-    A second signal must not break off the stop half-way (controller first, then the rest, each
-    with its own time-out and SIGKILL).
-    """
-    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(signum, signal.SIG_IGN)
-
-
-def interruption(error):
-    """
-    Return ``(cause, exit code)`` of a KeyboardInterrupt or :class:`Terminated`.
-
-    >>> interruption(KeyboardInterrupt())
-    ('interrupted (SIGINT)', 130)
-    >>> interruption(Terminated(signal.SIGTERM))
-    ('interrupted (SIGTERM)', 143)
-    """
-    signum = getattr(error, 'signum', signal.SIGINT)
-    return f'interrupted ({signal.Signals(signum).name})', 128 + int(signum)
 
 
 def print_event(event):
@@ -652,17 +646,20 @@ class ProcessGraph:
         env = dict(self.env, **env_changes) if env_changes else self.env
         if key in self.processes:
             env = dict(env, FASTRTPS_DEFAULT_PROFILES_FILE=self._restart_profile(key))
+        # A stop signal now waits until the process is started and recorded (then stopped
+        # with the others), never started and forgotten.
+        with stop_signals.deferred():
             if key in self.log_files:
                 self.log_files[key].close()
-        log_file = open(self.log_path(key), 'a', encoding='utf-8')
-        self.log_files[key] = log_file
-        self.stopped.discard(key)
-        self.processes[key] = subprocess.Popen(arguments, env=env, stdout=log_file,
-                                               stderr=subprocess.STDOUT, text=True,
-                                               preexec_fn=functools.partial(
-                                                   interrupt_when_parent_dies, os.getpid(),
-                                                   libc_prctl()))
-        self.supervisor.started(key, time.monotonic())
+            log_file = open(self.log_path(key), 'a', encoding='utf-8')
+            self.log_files[key] = log_file
+            self.stopped.discard(key)
+            self.processes[key] = subprocess.Popen(arguments, env=env, stdout=log_file,
+                                                   stderr=subprocess.STDOUT, text=True,
+                                                   preexec_fn=functools.partial(
+                                                       interrupt_when_parent_dies, os.getpid(),
+                                                       libc_prctl()))
+            self.supervisor.started(key, time.monotonic())
         return self.processes[key]
 
     def _restart_profile(self, key):
@@ -687,8 +684,12 @@ class ProcessGraph:
             os.path.join(self.run_dir, 'params',
                          f'{key.replace("/", "_")}-fastdds-{participant_id}.xml'))
 
-    def stop_process(self, key, timeout=10.0, kill=False):
-        """Stop process ``key`` on purpose (SIGINT, or SIGKILL if ``kill``); return its code."""
+    def stop_process(self, key, timeout=STOP_TIMEOUT_S, kill=False):
+        """
+        Stop process ``key`` on purpose (SIGINT, or SIGKILL if ``kill``); return its code.
+
+        Within ``timeout`` + :data:`KILL_TIMEOUT_S`: SIGKILL after ``timeout``.
+        """
         process = self.processes.get(key)
         if process is None:
             return None
@@ -701,10 +702,10 @@ class ProcessGraph:
             except subprocess.TimeoutExpired:
                 process.kill()
                 try:
-                    process.wait(5.0)
+                    process.wait(KILL_TIMEOUT_S)
                 except subprocess.TimeoutExpired:     # uninterruptible sleep: go on stopping
-                    print(f'warning: {key} (pid {process.pid}) outlived SIGKILL by 5 s',
-                          file=sys.stderr)
+                    print(f'warning: {key} (pid {process.pid}) outlived SIGKILL by '
+                          f'{KILL_TIMEOUT_S:g} s', file=sys.stderr)
         self.log_files[key].close()
         return process.returncode
 
@@ -742,10 +743,10 @@ class ProcessGraph:
                 # A process hung in Fast DDS publish() ignores SIGINT.
                 process.kill()
                 try:
-                    process.wait(5.0)
+                    process.wait(KILL_TIMEOUT_S)
                 except subprocess.TimeoutExpired:
-                    print(f'warning: {decision.key} (pid {process.pid}) outlived SIGKILL by 5 s',
-                          file=sys.stderr)
+                    print(f'warning: {decision.key} (pid {process.pid}) outlived SIGKILL by '
+                          f'{KILL_TIMEOUT_S:g} s', file=sys.stderr)
         # A stop before any respawn: a controller must not be started only to be stopped.
         for decision in decisions:
             if decision.action == 'stop':
@@ -921,7 +922,8 @@ class ExperimentGraph(ProcessGraph):
         self.clean_shared_memory()
         # The in-process observer discovers as the nodes do (loopback only, the same transports):
         # the graph's settings, for the moment its participant is made.
-        with graph_environment(self.env):
+        # (a stop signal waits until it is made: a half-made one would be left unclosed)
+        with stop_signals.deferred(), graph_environment(self.env):
             self.observer = GraphObserver(self.env['ROS_DOMAIN_ID'], self.observed_topics,
                                           self.namespaces)
         if self.record:
@@ -974,6 +976,7 @@ class ExperimentGraph(ProcessGraph):
 
     def stop(self):
         """Stop all processes (controllers first); returns key -> exit code."""
+        stop_signals.stopping()              # a signal from now on does not break the stop off
         codes = {}
         for name in STOP_ORDER:
             for namespace in self.namespaces:

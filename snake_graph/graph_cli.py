@@ -221,6 +221,7 @@ def with_run_dir(values, run_dir):
 
 def hardware_graph_class():
     """Return the :class:`~snake_graph.graph.ProcessGraph` of ``snake graph`` (rclpy lazily)."""
+    from snake_common import stop_signals
     import yaml
     from snake_graph.graph import (graph_environment, GraphObserver, print_event, process_key,
                                    ProcessGraph, ros_environment, STOP_ORDER)
@@ -282,7 +283,8 @@ def hardware_graph_class():
             self.clean_shared_memory()
             # The observer's participant takes its settings from the environment when it is
             # made: the graph's, for that moment only (this process may run other code after).
-            with graph_environment(self.env):
+            # A stop signal waits until it is made (a half-made one would be left unclosed).
+            with stop_signals.deferred(), graph_environment(self.env):
                 self.observer = GraphObserver(
                     self.env['ROS_DOMAIN_ID'],
                     ('head_pose', 'joint_states', 'joint_velocity_command', 'diagnostics'),
@@ -306,6 +308,7 @@ def hardware_graph_class():
 
         def stop(self):
             """Stop every node, controller first; return key -> exit code."""
+            stop_signals.stopping()          # a signal from now on does not break the stop off
             codes = {}
             for name in (*STOP_ORDER, 'recorder'):
                 key = self.keys.get(name)
@@ -355,8 +358,18 @@ def host_network(config, args):
 
 
 def run(args):
+    from snake_common.stop_signals import interruption
+    try:
+        return run_command(args)
+    except KeyboardInterrupt as error:  # Ctrl-C, SIGTERM or SIGHUP before any node was started
+        print(f'snake graph: {interruption(error)[0]} before any node started: nothing to stop',
+              file=sys.stderr)
+        return 0
+
+
+def run_command(args):
+    from snake_common import stop_signals
     from snake_graph.errors import GraphError
-    from snake_graph.graph import stop_on_termination
     try:
         config = load_graph_config(args.config)
         network = host_network(config, args)
@@ -366,8 +379,7 @@ def run(args):
         return 2
     if network is None:
         return run_graph(config, args, host, None)
-    # SIGTERM and SIGHUP from here on end in the finally below (the namespaces are removed)
-    stop_on_termination()
+    # A stop signal from here on ends in the finally below (the namespaces are removed)
     try:
         try:
             network.create()
@@ -379,15 +391,23 @@ def run(args):
             for name in config.hosts), flush=True)
         return run_graph(config, args, host, network)
     finally:
+        stop_signals.stopping()         # the namespaces go, whatever arrives meanwhile
         errors = network.remove()
         for error in errors:
             print(f'snake graph: removing a network namespace: {error}', file=sys.stderr)
 
 
 def run_graph(config, args, host, network):
-    """Run the graph of ``config`` on ``host`` (or every host in ``network``); exit code."""
+    """
+    Run the graph of ``config`` on ``host`` (or every host in ``network``); exit code.
+
+    Whatever ends the run (a stop signal, ``--duration``, a policy's stop, a bug), the graph is
+    stopped, controller first, and a stop signal meanwhile does not break that off.  The first
+    stop signal may also arrive while an error is being handled: the outer ``try`` catches it.
+    """
+    from snake_common import stop_signals
+    from snake_common.stop_signals import interruption
     from snake_graph.errors import GraphError
-    from snake_graph.graph import ignore_stop_signals, interruption, stop_on_termination
     try:
         graph = hardware_graph_class()(config, run_dir=args.out, domain_id=args.domain_id,
                                        host=host, network=network)
@@ -398,34 +418,40 @@ def run_graph(config, args, host, network):
                                      f' on every host, watched from {host}')
     print(f'snake graph: {", ".join(graph.keys.values())} in {config.namespace}{where}; run '
           f'folder {graph.run_dir}', flush=True)
-    stop_on_termination()
+    code = None
     try:
-        graph.start()
-        print('snake graph: started; supervising (Ctrl-C stops, controller first)', flush=True)
-        graph.run(args.duration)
-    except GraphError as error:
-        print(f'snake graph: {error}', file=sys.stderr)
-        ignore_stop_signals()
-        graph.stop()
-        return 1
-    except KeyboardInterrupt as error:      # Ctrl-C, or SIGTERM / SIGHUP (Terminated)
-        cause, _ = interruption(error)
-        print(f'snake graph: {cause}: stopping the graph, controller first', file=sys.stderr)
-        ignore_stop_signals()
-        codes = graph.stop()
-        print(f'snake graph: stopped: exit codes {codes}', flush=True)
-        return 0
-    except Exception:     # noqa: B902 - a bug must not leave the robot's nodes running
-        traceback.print_exc()
-        print('snake graph: unexpected error: stopping the graph, controller first',
-              file=sys.stderr)
-        ignore_stop_signals()
-        graph.stop()
-        return 1
-    ignore_stop_signals()
+        try:
+            graph.start()
+            print('snake graph: started; supervising (Ctrl-C stops, controller first)',
+                  flush=True)
+            graph.run(args.duration)
+            code = 0
+            stop_signals.stopping()
+            print(f'snake graph: --duration {args.duration:g} s reached: stopping the graph, '
+                  'controller first', flush=True)
+        except GraphError as error:
+            code = 1
+            stop_signals.stopping()
+            print(f'snake graph: {error}', file=sys.stderr)
+        except KeyboardInterrupt as error:      # Ctrl-C, or SIGTERM / SIGHUP (Terminated)
+            code = 0
+            stop_signals.stopping()
+            print(f'snake graph: {interruption(error)[0]}: stopping the graph, controller first',
+                  file=sys.stderr, flush=True)
+        except Exception:     # noqa: B902 - a bug must not leave the robot's nodes running
+            code = 1
+            stop_signals.stopping()
+            traceback.print_exc()
+            print('snake graph: unexpected error: stopping the graph, controller first',
+                  file=sys.stderr)
+    except KeyboardInterrupt as error:          # the first stop signal, during an except above
+        stop_signals.stopping()
+        print(f'snake graph: {interruption(error)[0]}: stopping the graph, controller first',
+              file=sys.stderr, flush=True)
+        code = 0 if code is None else code
     codes = graph.stop()
     print(f'snake graph: stopped: exit codes {codes}', flush=True)
-    return 0
+    return code
 
 
 def add_parser(subparsers):

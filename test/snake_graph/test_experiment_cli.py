@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+from test.commands import processes_holding, SIGINT_AT_START
 from test.support import wait_for
 import threading
 import time
@@ -15,15 +16,18 @@ from snake_graph.graph import ros_environment, START_STAGES
 FIGURES = ('time_responses.png', 'movement.png', 'head_pose_true_vs_measured.png')
 
 
-def snake_experiment(run_dir, *options):
+def snake_experiment(run_dir, *options, sigint='default'):
+    """
+    Start ``snake experiment`` with SIGINT ``'default'`` (a terminal's) or ``'ignored'``.
+
+    Ignored is what a script's background job (``cmd &``) gets; the command handles it itself.
+    """
     env = ros_environment(int(os.environ['ROS_DOMAIN_ID']))
     return subprocess.Popen(
         [sys.executable, '-m', 'snake_cli.main', 'experiment', '--scenario', 'case2',
          '--no-record', '--out', str(run_dir), *options],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        # A suite started in the background (``cmd &`` in a script) inherits SIGINT ignored,
-        # and Python then installs no KeyboardInterrupt: the command gets a terminal's default.
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        preexec_fn=SIGINT_AT_START[sigint])
 
 
 class RunningExperiment:
@@ -38,9 +42,10 @@ class RunningExperiment:
     machine, after the test).  ``nodes`` are the command's children once it is running.
     """
 
-    def __init__(self, run_dir, *options, progress_lines=1, min_elapsed=2.0):
-        self.process = snake_experiment(run_dir, *options)
+    def __init__(self, run_dir, *options, progress_lines=1, min_elapsed=2.0, sigint='default'):
+        self.process = snake_experiment(run_dir, *options, sigint=sigint)
         self.reader = OutputReader(self.process.stdout)
+        self.error_reader = OutputReader(self.process.stderr)
         self.nodes = []
         self.progress_lines = progress_lines
         self.min_elapsed = min_elapsed
@@ -67,22 +72,32 @@ class RunningExperiment:
             if alive(pid):
                 os.kill(pid, signal.SIGKILL)
         self.reader.join()
+        self.error_reader.join()
 
     def errors(self):
-        return self.process.stderr.read()
+        """Return the command's stderr (all of it once it has exited)."""
+        return '\n'.join(self.error_reader.join() if self.process.poll() is not None
+                         else list(self.error_reader.lines))
 
 
 class OutputReader:
-    """Collects a process's stdout lines in a thread (so a test can wait on one)."""
+    """Collects a process's lines in a thread (so a test can wait on one), and when each came."""
 
     def __init__(self, stream):
         self.lines = []
+        self.times = []          # time.monotonic() of each line's arrival
         self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
         self._thread.start()
 
     def _read(self, stream):
         for line in stream:
+            self.times.append(time.monotonic())
             self.lines.append(line.rstrip('\n'))
+
+    def arrival(self, text):
+        """Return the arrival time of the first line containing ``text`` (None if none)."""
+        return next((at for at, line in zip(list(self.times), list(self.lines))
+                     if text in line), None)
 
     def join(self):
         self._thread.join(timeout=10.0)
@@ -146,20 +161,31 @@ def test_piped_output_names_each_start_up_stage_in_order_then_the_run(tmp_path):
     assert all((tmp_path / 'run' / name).is_file() for name in FIGURES)
 
 
-@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
-def test_sigint_or_sigterm_mid_run_stops_every_node_keeps_the_run_folder(tmp_path, signum):
-    # SIGTERM (a process manager's stop) is handled as Ctrl-C, with its own cause and code 143.
+@pytest.mark.parametrize('signum, sigint', [
+    (signal.SIGINT, 'default'), (signal.SIGINT, 'ignored'), (signal.SIGTERM, 'default')],
+    ids=['SIGINT', 'SIGINT-ignored-at-start', 'SIGTERM'])
+def test_sigint_or_sigterm_mid_run_stops_every_node_keeps_the_run_folder(tmp_path, signum,
+                                                                         sigint):
+    # SIGTERM (a process manager's stop) is handled as Ctrl-C, with its own cause and code 143;
+    # SIGINT also when the command was started with it ignored (a script's background job).
     name = signal.Signals(signum).name
     run_dir = tmp_path / 'run'
-    with RunningExperiment(run_dir, '--duration', '120') as run:
+    with RunningExperiment(run_dir, '--duration', '120', sigint=sigint) as run:
         nodes = run.nodes
         assert len(nodes) == 4, nodes               # sim, driver, vision, controller
         interrupted_at = time.time()
+        sent = time.monotonic()
         run.process.send_signal(signum)
         assert run.process.wait(timeout=60) == 128 + signum
+        exited = time.monotonic()
         errors = run.errors()
+        said = run.error_reader.arrival(f'interrupted ({name}): stopping the graph')
+    print(f'snake experiment, SIGINT {sigint} at start: {name} mid-run: the line after '
+          f'{said - sent:.3f} s, exit after {exited - sent:.2f} s (with the figures)')
     assert f'interrupted ({name})' in errors and str(run_dir) in errors
+    assert said - sent <= 1.0, errors
     assert not [pid for pid in nodes if alive(pid)]
+    assert processes_holding(str(run_dir)) == []
     logs = sorted(os.listdir(run_dir / 'logs'))
     assert logs == ['controller.log', 'driver.log', 'sim.log', 'vision.log']
     assert all((run_dir / 'logs' / name).stat().st_size > 0 for name in logs)
