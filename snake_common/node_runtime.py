@@ -7,10 +7,14 @@
 
 - ``--help`` (before ``--ros-args``) prints the node's usage from its module docstring and exits 0
   without initializing ROS (the colcon-install test runs every executable that way);
-- rclpy's own signal handlers are off: SIGINT and SIGTERM both end the spin loop, then the node's
-  ``on_shutdown()`` runs (command zero, torque off, close the bag...) before the node is
-  destroyed, so a stop never leaves a traceback or a moving robot; a second signal during
-  ``on_shutdown()`` changes nothing;
+- rclpy's own signal handlers are off: SIGINT, SIGTERM and SIGHUP
+  (:mod:`snake_common.stop_signals`, installed whatever the parent left, SIGHUP unless ``nohup``
+  ignores it) end the spin loop,
+  then the node's ``on_shutdown()`` runs (command zero, torque off, close the bag...) before the
+  node is destroyed, so a stop never leaves a traceback or a moving robot; a second signal during
+  ``on_shutdown()`` changes nothing; a signal during start-up ends the node once it is built (it
+  is not built when the signal came before ``rclpy.init``); SIGQUIT or SIGUSR1 write every
+  thread's stack to stderr (the node's log in a graph) and the node goes on;
 - a configuration error raised while building the node (``startup_errors``, and always rclpy's
   ``ParameterException``, e.g. a ``-p`` override outside a descriptor's range or of the wrong
   type) is printed as one line ``<name>: error: <message>`` and gives exit code 2;
@@ -22,9 +26,10 @@ The hooks a node may define (all optional) are listed in :func:`run_node`.
 """
 import argparse
 import os
-import signal
 import sys
 import threading
+
+from snake_common.stop_signals import cause_of, StopSignals
 
 #: How long one default spin step waits for work [s]; bounds how late a signal is noticed.
 SPIN_TIMEOUT = 0.05
@@ -83,11 +88,12 @@ def make_executor(context=None, kind=None):
 
 
 def stop_on_signals(stop):
-    """SIGINT and SIGTERM set the event ``stop`` (and do nothing else)."""
-    def request_stop(signum, frame):
-        stop.set()
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    """
+    Return the :class:`~snake_common.stop_signals.StopSignals` that set the event ``stop``.
+
+    For a ``with`` block: SIGINT, SIGTERM and SIGHUP set ``stop`` (and do nothing else).
+    """
+    return StopSignals(on_stop=lambda signum: stop.set())
 
 
 def spin_until_stopped(node, executor, stop, context_ok=lambda: True):
@@ -152,18 +158,25 @@ def run_node(build_node, name, description, argv=None, startup_errors=(ValueErro
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     parse_help(name, description, argv)
+    stop = threading.Event()
+    with stop_on_signals(stop) as signals:
+        return _run_node(build_node, name, argv, startup_errors, executor_kind, stop, signals)
+
+
+def _run_node(build_node, name, argv, startup_errors, executor_kind, stop, signals):
+    """:func:`run_node` once the stop ``signals`` set ``stop``."""
     keep_large_buffers_in_the_heap()
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.signals import SignalHandlerOptions
 
+    if stop.is_set():                   # a signal while Python and rclpy were loaded
+        return 0
     try:
         rclpy.init(args=[name] + argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as error:  # rclpy raises RCLError for malformed --ros-args
         print(f'{name}: error: cannot start ROS: {error}', file=sys.stderr)
         return 2
-    stop = threading.Event()
-    stop_on_signals(stop)
     try:
         node = build_node()
     except (ParameterException,) + tuple(startup_errors) as error:
@@ -180,6 +193,8 @@ def run_node(build_node, name, description, argv=None, startup_errors=(ValueErro
     try:
         spin_until_stopped(node, executor, stop, rclpy.ok)
     finally:
+        if signals.first is not None:
+            print(f'{name}: {cause_of(signals.first)}: stopping', file=sys.stderr, flush=True)
         if hasattr(node, 'on_shutdown'):
             node.on_shutdown()
         executor.remove_node(node)

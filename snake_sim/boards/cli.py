@@ -2,7 +2,8 @@ r"""
 ``snake emulator``: run the emulated motor boards of a robot on a pseudo-terminal.
 
 Prints ``port: <path>`` (the stable link a driver opens) and ``pty: <path>`` on stdout, then
-serves until SIGINT/SIGTERM, stepping the servos in real time.  Example::
+serves until SIGINT, SIGTERM or SIGHUP (whatever the parent left), stepping the servos in real
+time.  Example::
 
     snake emulator --robot config/robots/seven_link.yaml --link /tmp/snake_motor_bus
     python -m snake_driver.driver_node --ros-args --params-file config/driver/driver_params.yaml \
@@ -19,11 +20,11 @@ raises Hardware Error Status bits of joint 3 at start.
 import argparse
 import os
 import re
-import signal
 import sys
 import tempfile
 import threading
 
+from snake_common.stop_signals import cause_of, StopSignals
 from snake_sim.boards.errors import EmulatorError
 
 
@@ -190,18 +191,26 @@ def run(args):
         print(f'snake emulator: {option_names(str(error))}', file=sys.stderr)
         return 2
     stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    emulator.start().start_physics(args.rate)
-    print(f'port: {emulator.port_path}', flush=True)
-    print(f'pty: {emulator.pts_path}', flush=True)
-    motors = ', '.join(f'{j.name}=ID{j.motor_id} ({"active" if j.active else "passive"})'
-                       for j in table.joints)
-    print(f'motors: {motors}', file=sys.stderr, flush=True)
-    try:
-        stop.wait()
-    finally:
-        emulator.stop()
+    # SIGINT, SIGTERM and SIGHUP (whatever the parent left) only set the event: the emulator
+    # is always stopped (its pty link removed), however early the signal came.
+    with StopSignals('snake emulator', on_stop=lambda signum: stop.set()) as signals:
+        try:
+            emulator.start().start_physics(args.rate)
+            print(f'port: {emulator.port_path}', flush=True)
+            print(f'pty: {emulator.pts_path}', flush=True)
+            motors = ', '.join(f'{j.name}=ID{j.motor_id} ({"active" if j.active else "passive"})'
+                               for j in table.joints)
+            print(f'motors: {motors}', file=sys.stderr, flush=True)
+            stop.wait()
+            print(f'snake emulator: {cause_of(signals.first)}: stopping',
+                  file=sys.stderr, flush=True)
+        finally:
+            emulator.stop()
+            if not args.link:               # the temporary folder this command made
+                try:
+                    os.rmdir(os.path.dirname(link))
+                except OSError:
+                    pass
     return 0
 
 

@@ -1,13 +1,15 @@
 """
 The player: same messages and order, none ahead of its own /clock (at --rate 1 and 2).
 
-Topic filters and remapping, /clock for use_sim_time nodes; clear errors of every tool on bad
-files; the timeline (fake clock) and the remap syntax.  How closely it keeps the recorded intervals
-in wall time is a benchmark (bench/bench_player.py), not a test.
+Topic filters and remapping, /clock for use_sim_time nodes, SIGINT also when started with it
+ignored; clear errors of every tool on bad files; the timeline (fake clock) and the remap
+syntax.  How closely it keeps the recorded intervals in wall time is a benchmark
+(bench/bench_player.py), not a test.
 """
 import signal
 import subprocess
 import sys
+from test.commands import launch, seconds
 from test.snake_bag.support import write_sample_bag
 from test.support import RosTestNode
 
@@ -196,6 +198,23 @@ def test_pause_freezes_the_bag_clock_and_resume_moves_it_on(sample_bag, ros_env,
         _, err = process.communicate(timeout=60)
     assert process.returncode == 0, err
     assert 'Traceback' not in err, err
+
+
+@pytest.mark.parametrize('sigint', ['ignored', 'default'])
+def test_sigint_stops_the_player_whatever_the_parent_left(sample_bag, ros_env, subscriber, sigint):
+    """Started as a script's ``&`` starts it (SIGINT ignored) or from a terminal (default)."""
+    from sensor_msgs.msg import JointState
+    folder, _ = sample_bag
+    received = collect(subscriber.node, '/js', JointState)
+    with launch([sys.executable, '-m', 'snake_cli.main', 'bag', 'play', folder, '--loop'], sigint,
+                env=ros_env) as command:
+        subscriber.spin_until(lambda: len(received) > 20, 30, what='the bag being played')
+        stop = command.stop(signal.SIGINT, 'snake bag play: interrupted (SIGINT): stopping', 30.0)
+    print(f'snake bag play, SIGINT {sigint} at start: SIGINT: the line after '
+          f'{seconds(stop.line_after)}, exit {stop.code} after {stop.exit_after:.3f} s')
+    assert stop.code == 0, command.text()
+    assert stop.line_after is not None and stop.line_after <= 1.0, command.text()
+    assert 'snake bag play: published' in command.text() and 'Traceback' not in command.text()
 
 
 @pytest.mark.parametrize('tool', [

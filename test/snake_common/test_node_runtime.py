@@ -2,12 +2,14 @@
 Every ROS executable runs through ``snake_common.node_runtime.run_node``.
 
 Started as a child process with minimal valid parameters and stopped with SIGINT or SIGTERM once
-its node is in the ROS graph, it exits 0 and prints no traceback.  Also the runner's loop and
+its node is in the ROS graph, it exits 0 and prints no traceback; also started with SIGINT
+ignored (a script's background job), and stopped with SIGHUP.  Also the runner's loop and
 executor choice.
 """
 import signal
 import subprocess
 import sys
+from test.commands import launch, seconds
 from test.support import RosTestNode, wait_for
 import threading
 
@@ -95,6 +97,24 @@ def test_a_signal_ends_the_node_cleanly(executable, signum, graph, motor_bus, sa
     assert 'Traceback' not in output, output
     for text in shutdown_text:
         assert text.format(**values) in output, output
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGHUP], ids=['SIGINT', 'SIGHUP'])
+def test_a_node_started_with_sigint_ignored_still_stops_on_sigint_or_sighup(signum, graph,
+                                                                            ros_env):
+    """As a script's ``cmd &`` starts it; SIGHUP (a closed terminal) as SIGINT, cleanly."""
+    arguments, node_name = EXECUTABLES['controller_node']
+    wait_for(lambda: node_name not in graph.get_node_names(), 30,
+             what=f'the previous {node_name} to leave the ROS graph')
+    with launch([sys.executable, '-m', *arguments], 'ignored', env=ros_env) as command:
+        wait_for(lambda: node_name in graph.get_node_names() or command.process.poll() is not None,
+                 60, what=f'{node_name} in the ROS graph')
+        name = signal.Signals(signum).name
+        stop = command.stop(signum, f'{node_name}: interrupted ({name}): stopping', 30.0)
+    print(f'{node_name}, SIGINT ignored at start: {name}: the line after '
+          f'{seconds(stop.line_after)}, exit {stop.code} after {stop.exit_after:.3f} s')
+    assert stop.code == 0, command.text()
+    assert stop.line_after is not None and 'Traceback' not in command.text(), command.text()
 
 
 #: node executable (python -m module) -> a -p override outside its parameter's range

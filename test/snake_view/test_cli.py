@@ -1,9 +1,15 @@
-"""``snake view``: its options reach the node; bad ones exit 2 naming the field, nothing served."""
+"""
+``snake view``: its options reach the node; bad ones exit 2 naming the field, nothing served.
+
+SIGINT and SIGHUP stop it, also when it was started with SIGINT ignored (a script's ``&``).
+"""
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
+from test.commands import launch, seconds
 from test.snake_view.test_event_stream import EventReader
 from test.support import stop_process, wait_for
 
@@ -79,3 +85,20 @@ def test_the_shipped_params_file_names_declared_parameters_at_their_defaults():
     assert {name: defaults[name] for name in values} == values
     assert all(isinstance(values[name], type(defaults[name]))      # 1 is not 1.0 for rcl
                and isinstance(defaults[name], type(values[name])) for name in values)
+
+
+@pytest.mark.parametrize('signum, sigint', [
+    (signal.SIGINT, 'ignored'), (signal.SIGINT, 'default'), (signal.SIGHUP, 'ignored')],
+    ids=['SIGINT-ignored-at-start', 'SIGINT', 'SIGHUP'])
+def test_a_stop_signal_stops_the_viewer_whatever_the_parent_left(signum, sigint):
+    """Started as a script's ``&`` starts it (SIGINT ignored) or from a terminal (default)."""
+    name = signal.Signals(signum).name
+    with launch([sys.executable, '-m', 'snake_cli.main', 'view', '--port', '0',
+                 '--no-foxglove'], sigint) as command:
+        command.wait_for_line('page http://', 60.0)
+        stop = command.stop(signum, f'viewer_node: interrupted ({name}): stopping', 30.0)
+    print(f'snake view, SIGINT {sigint} at start: {name}: the line after '
+          f'{seconds(stop.line_after)}, exit {stop.code} after {stop.exit_after:.3f} s')
+    assert stop.code == 0, command.text()
+    assert stop.line_after is not None and stop.line_after <= 1.0, command.text()
+    assert 'Traceback' not in command.text()

@@ -2,8 +2,12 @@
 The ``snake emulator`` command line (snake_sim.boards.cli): the bus options.
 
 Options map to the emulator's keywords; bad values are refused naming the option or field.
+SIGINT, SIGTERM and SIGHUP stop it, also when it was started with SIGINT ignored.
 """
 import argparse
+import signal
+import sys
+from test.commands import launch, seconds
 
 import pytest
 from snake_sim.boards import cli
@@ -73,3 +77,22 @@ def test_a_bad_rate_is_reported_on_stderr_with_status_2(capsys):
 def test_a_value_out_of_range_is_reported_under_its_option(capsys, argv, message):
     assert cli.run(parse(*argv)) == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('signum, sigint', [
+    (signal.SIGINT, 'ignored'), (signal.SIGINT, 'default'), (signal.SIGTERM, 'ignored'),
+    (signal.SIGHUP, 'ignored')], ids=['SIGINT-ignored-at-start', 'SIGINT', 'SIGTERM', 'SIGHUP'])
+def test_a_stop_signal_stops_the_emulator_whatever_the_parent_left(tmp_path, signum, sigint):
+    """Started as a script's ``&`` starts it (SIGINT ignored) or from a terminal (default)."""
+    name = signal.Signals(signum).name
+    link = tmp_path / 'motor_bus'
+    with launch([sys.executable, '-m', 'snake_cli.main', 'emulator', '--robot', 'seven_link',
+                 '--link', link], sigint) as command:
+        command.wait_for_line('motors: ', 60.0)
+        assert link.is_symlink()
+        stop = command.stop(signum, f'snake emulator: interrupted ({name}): stopping', 30.0)
+    print(f'snake emulator, SIGINT {sigint} at start: {name}: the line after '
+          f'{seconds(stop.line_after)}, exit {stop.code} after {stop.exit_after:.3f} s')
+    assert stop.code == 0, command.text()
+    assert stop.line_after is not None and stop.line_after <= 1.0, command.text()
+    assert not link.exists() and not link.is_symlink()          # the emulator was stopped
