@@ -41,6 +41,7 @@ sys.path.insert(0, REPO)
 
 from msg_schemas.contract import TOPICS  # noqa: E402 (after the path set-up above)
 from msg_schemas.planar import planar_pose, stamp_seconds  # noqa: E402
+from snake_common import stop_signals  # noqa: E402
 from snake_graph.graph import BackgroundNode, ExperimentGraph, graph_environment  # noqa: E402
 from snake_sim.experiment import load_experiment  # noqa: E402
 
@@ -498,44 +499,58 @@ class Soak:
         graph = self.graph
         print(f'soak: run folder {self.run_dir}, seed {args.seed}, {args.duration:g} s, '
               'supervised by the graph', flush=True)
-        with graph:
-            graph.start()
-            with graph_environment(graph.env):      # discovers as the graph's nodes do
-                self.node = SoakNode(graph.env['ROS_DOMAIN_ID'])
-            graph.activate(True)
-            self.activated_at = time.time()
-            # A respawned controller continues the trajectory by itself (the graph gives it
-            # autostart and its predecessor's trajectory_start_time): nothing to do here.
-            started = time.time()
-            self.wait(lambda: self.node.first_nonzero_command_after(started) is not None, 30.0,
-                      'the robot to move')
-            # the soak's node must hear everything before the first fault (its subscriptions
-            # match a few seconds after it starts), and the loop run a while
-            node = self.node
-            self.wait(lambda: len(node.true_poses) > 100 and len(node.poses) > 60 and
-                      len(node.joints) > 200 and len(node.controller_status) > 2, 30.0,
-                      "the soak node's inputs")
-            self.pause(3.0, 'the loop to settle')
-            end = time.monotonic() + args.duration
-            while time.monotonic() < end and len(self.faults) < args.max_faults:
-                gap = min(3 * args.mean_interval, max(1.0, self.rng.expovariate(
-                    1.0 / args.mean_interval)))
-                if time.monotonic() + gap >= end:
-                    break
-                self.pause(gap)
-                kind = self.rng.choice(FAULT_KINDS)
-                print(f'{time.time() - started:7.1f} s: {kind}', flush=True)
-                self.inject(kind)
-                if not self.recovered(self.faults[-1]):
-                    print(f'warning: not recovered from {kind}; the soak goes on',
-                          file=sys.stderr)
-                if getattr(graph, 'aborted', None):
-                    print(f'the graph stopped the run: {graph.aborted}', file=sys.stderr)
-                    break
-            self.pause(3.0, 'the last recovery')
-            hung = self.still_hung()
-            self.node.close()
-            codes = graph.stop()
+        with graph:             # however the soak ends, the graph is stopped (controller first)
+            try:
+                return self._soak(graph, args)
+            except KeyboardInterrupt as error:      # Ctrl-C, SIGTERM or SIGHUP
+                stop_signals.stopping()
+                print(f'soak: {stop_signals.interruption(error)[0]}: stopping the graph, '
+                      f'controller first; run folder kept: {self.run_dir}', file=sys.stderr,
+                      flush=True)
+                if self.node is not None:
+                    self.node.close()
+                raise
+
+    def _soak(self, graph, args):
+        """Run the soak on the created ``graph``; return the figures."""
+        graph.start()
+        # discovers as the graph's nodes do; a stop signal waits until it is made
+        with stop_signals.deferred(), graph_environment(graph.env):
+            self.node = SoakNode(graph.env['ROS_DOMAIN_ID'])
+        graph.activate(True)
+        self.activated_at = time.time()
+        # A respawned controller continues the trajectory by itself (the graph gives it
+        # autostart and its predecessor's trajectory_start_time): nothing to do here.
+        started = time.time()
+        self.wait(lambda: self.node.first_nonzero_command_after(started) is not None, 30.0,
+                  'the robot to move')
+        # the soak's node must hear everything before the first fault (its subscriptions
+        # match a few seconds after it starts), and the loop run a while
+        node = self.node
+        self.wait(lambda: len(node.true_poses) > 100 and len(node.poses) > 60 and
+                  len(node.joints) > 200 and len(node.controller_status) > 2, 30.0,
+                  "the soak node's inputs")
+        self.pause(3.0, 'the loop to settle')
+        end = time.monotonic() + args.duration
+        while time.monotonic() < end and len(self.faults) < args.max_faults:
+            gap = min(3 * args.mean_interval, max(1.0, self.rng.expovariate(
+                1.0 / args.mean_interval)))
+            if time.monotonic() + gap >= end:
+                break
+            self.pause(gap)
+            kind = self.rng.choice(FAULT_KINDS)
+            print(f'{time.time() - started:7.1f} s: {kind}', flush=True)
+            self.inject(kind)
+            if not self.recovered(self.faults[-1]):
+                print(f'warning: not recovered from {kind}; the soak goes on',
+                      file=sys.stderr)
+            if getattr(graph, 'aborted', None):
+                print(f'the graph stopped the run: {graph.aborted}', file=sys.stderr)
+                break
+        self.pause(3.0, 'the last recovery')
+        hung = self.still_hung()
+        self.node.close()
+        codes = graph.stop()
         self.save_series()
         return self.figures(hung, codes)
 
@@ -935,7 +950,13 @@ def main(argv=None):
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
             parser.error(f'--{name.replace("_", "-")}: must be a number > 0, got {value!r}')
-    figures = Soak(args).run()
+    # SIGINT, SIGTERM and SIGHUP stop the soak whatever the parent left (a script's `&`);
+    # SIGQUIT or SIGUSR1 print every thread's stack
+    with stop_signals.StopSignals('soak'):
+        try:
+            figures = Soak(args).run()
+        except KeyboardInterrupt as error:
+            return stop_signals.interruption(error)[1]
     print_figures(figures)
     path = os.path.join(os.path.abspath(args.out), 'figures.json')
     with open(path, 'w', encoding='utf-8') as stream:

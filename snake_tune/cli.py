@@ -46,6 +46,13 @@ def run_tune(args):
         progress.close()
         print(f'snake tune: error: {error}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt as error:      # Ctrl-C, SIGTERM or SIGHUP: the workers are stopped
+        from snake_common.stop_signals import interruption
+        progress.close()
+        cause, code = interruption(error)
+        print(f'snake tune: {cause}: stopped before the sweep finished', file=sys.stderr,
+              flush=True)
+        return code
     progress.line(f'snake tune: {len(rows)} sets done; best: '
                   + ('none within the requirements' if best is None else f'set {best}'))
     print(out)

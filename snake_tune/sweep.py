@@ -225,9 +225,14 @@ def parameter_sets(sweep, base):
 _WORKER_SCENARIO = None
 
 
-def _init_worker(scenario):
+def _init_worker(scenario, ignore_sigint=False):
     global _WORKER_SCENARIO
     _WORKER_SCENARIO = scenario
+    if ignore_sigint:
+        # A terminal's Ctrl-C reaches every process of its group: the sweep's own process
+        # stops the workers (without a KeyboardInterrupt traceback from each).
+        import signal
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run_set(job):
@@ -269,7 +274,7 @@ def run_sweep(sweep, out_dir, jobs=None, progress=None, warn=None):
         # spawn: a worker starts clean (no inherited threads or open plots)
         executor = ProcessPoolExecutor(max_workers=min(jobs, len(sets)),
                                        mp_context=multiprocessing.get_context('spawn'),
-                                       initializer=_init_worker, initargs=(scenario,))
+                                       initializer=_init_worker, initargs=(scenario, True))
         results = executor.map(_run_set, enumerate(sets))
     try:
         for index, summary in results:
@@ -280,6 +285,10 @@ def run_sweep(sweep, out_dir, jobs=None, progress=None, warn=None):
     except BrokenProcessPool as error:
         raise TuneError(f'a worker process died ({error}); {done} of {len(sets)} sets done') \
             from None
+    except KeyboardInterrupt:           # Ctrl-C, SIGTERM or SIGHUP: the running sets end now
+        if executor is not None:
+            stop_workers(executor)
+        raise
     finally:
         if executor is not None:
             executor.shutdown(cancel_futures=True)
@@ -288,6 +297,23 @@ def run_sweep(sweep, out_dir, jobs=None, progress=None, warn=None):
     best = select_best(rows, sweep.minimize, sweep.require)
     write_outputs(out_dir, sweep, scenario, sets, rows, summaries, best)
     return rows, best
+
+
+def stop_workers(executor):
+    """
+    SIGTERM the worker processes of the ProcessPoolExecutor ``executor`` (a stop: no wait).
+
+    Its shutdown would otherwise wait for the sets that are running (seconds each).  The pool
+    has no public way to do this before Python 3.14 (``terminate_workers``): its ``_processes``.
+    """
+    terminate = getattr(executor, 'terminate_workers', None)
+    if terminate is not None:
+        terminate()
+        return
+    processes = getattr(executor, '_processes', None) or {}
+    for process in list(processes.values()):
+        if process.is_alive():
+            process.terminate()
 
 
 def _bar(done, total, width=30):

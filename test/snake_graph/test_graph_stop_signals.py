@@ -6,7 +6,7 @@ never stopped).  The command installs its own handlers: SIGINT at a seeded set o
 start-up and supervision, with SIGINT ignored or at its default at start, with and without a
 busy core, always ends in exit 0, a line saying so within 1 s, and no process of its run folder
 left.  A SIGINT while the graph stops (at the end of ``--duration``, or a second Ctrl-C after a
-respawn) does not break the stop off.
+respawn) does not break the stop off.  The soak (bench/soak_faults.py) stops on SIGINT too.
 """
 import ast
 import os
@@ -137,3 +137,22 @@ def test_sigint_while_respawning_then_a_second_sigint_while_stopping_leave_no_no
     assert list(exit_codes(command)) == STOP_ORDER, command.text()
     assert left == []
 
+
+def test_the_soak_started_with_sigint_ignored_stops_on_sigint(tmp_path, repo_root):
+    """bench/soak_faults.py, a long run of the graph, as a script's background job."""
+    out = tmp_path / 'soak'
+    arguments = [sys.executable, os.path.join(repo_root, 'bench', 'soak_faults.py'),
+                 '--duration', '120', '--out', out]
+    with launch(arguments, 'ignored', leftovers=str(out)) as command:
+        command.wait_for_line('soak: run folder', 60.0)
+        wait_for(lambda: processes_holding(f'snake_control.controller_node --ros-args '
+                                           f'--params-file {out}/'), 120.0,
+                 what="the soak's controller")
+        stop = command.stop(signal.SIGINT, 'soak: interrupted (SIGINT): stopping the graph',
+                            STOP_BOUND_S)
+        left = processes_holding(str(out))
+    print(f'soak, SIGINT ignored at start: SIGINT: the line after {seconds(stop.line_after)}, '
+          f'exit {stop.code} after {stop.exit_after:.2f} s')
+    assert stop.code == 130, command.text()
+    assert stop.line_after is not None and stop.line_after <= LINE_BOUND_S, command.text()
+    assert left == []

@@ -1,10 +1,17 @@
-"""``snake tune SWEEP.yaml``: sets in parallel, the table, the trade-off, the best params file."""
+"""
+``snake tune SWEEP.yaml``: sets in parallel, the table, the trade-off, the best params file.
+
+SIGINT stops the sweep and its workers at once, also when it was started with SIGINT ignored.
+"""
 import csv
 import json
+import signal
 import subprocess
 import sys
+from test.commands import children, cmdline, launch, seconds
 from test.snake_control.support import controller_node_in_process
 from test.snake_tune.support import write_recorded_run
+from test.support import wait_for
 
 import pytest
 from snake_tune.errors import SweepConfigError
@@ -133,3 +140,29 @@ def test_bad_input_exits_2_before_anything_runs(tmp_path, ros_env, repo_root):
     done = snake_tune(ros_env, repo_root, str(no_joints))
     assert done.returncode == 2 and '/snake/joint_states' in done.stderr
     assert 'Traceback' not in done.stderr
+
+
+@pytest.mark.parametrize('sigint', ['ignored', 'default'])
+def test_sigint_stops_the_sweep_and_its_workers_whatever_the_parent_left(tmp_path, sigint):
+    """Started as a script's ``&`` starts it (SIGINT ignored) or from a terminal (default)."""
+    path = write_sweep(tmp_path / 'long.yaml', experiment='case2', duration=30.0,
+                       grid={'alpha': [0.0, 0.001, 0.005, 0.01]},
+                       select={'minimize': 'tracking_rms_position_mm'})
+    out = tmp_path / 'out'
+    with launch([sys.executable, '-m', 'snake_cli.main', 'tune', path, '--jobs', '2', '--out',
+                 out], sigint) as command:
+        command.wait_for_line('snake tune: 4 sets of case2', 60.0)
+
+        def workers():
+            return [pid for pid in children(command.process.pid)
+                    if '--multiprocessing-fork' in cmdline(pid)]
+        running = wait_for(lambda: len(workers()) >= 2 and workers(), 60.0, what='both workers')
+        stop = command.stop(signal.SIGINT, 'snake tune: interrupted (SIGINT): stopped', 30.0)
+        left = [pid for pid in running if cmdline(pid)]
+    print(f'snake tune, SIGINT {sigint} at start: SIGINT: the line after '
+          f'{seconds(stop.line_after)}, exit {stop.code} after {stop.exit_after:.3f} s')
+    assert stop.code == 130, command.text()
+    assert stop.line_after is not None and stop.line_after <= 1.0, command.text()
+    assert 'Traceback' not in command.text()
+    assert left == []                       # the workers were not left to finish their sets
+    assert not (out / 'table.md').exists()
