@@ -20,23 +20,13 @@ import os
 import signal
 import subprocess
 import sys
-from test.support import wait_for
+from test.support import sigint_default, sigint_ignored, wait_for
 import threading
 import time
 
 #: a bounded busy loop for one core, in a process of its own (its argument: seconds)
 BUSY_LOOP = 'import sys, time\nend = time.monotonic() + float(sys.argv[1])\n' \
             'while time.monotonic() < end:\n    pass\n'
-
-
-def sigint_ignored():
-    """``preexec_fn``: the child starts with SIGINT ignored, as a script's ``cmd &`` leaves it."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def sigint_default():
-    """``preexec_fn``: the child starts with SIGINT at its default, whatever this process has."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 #: ``sigint=`` of :func:`launch` -> its ``preexec_fn``

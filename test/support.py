@@ -75,9 +75,31 @@ class RosTestNode(SpinsExecutor):
         self.context.try_shutdown()
 
 
+def sigint_default():
+    """
+    ``preexec_fn``: the child starts with SIGINT at its default, whatever this process has.
+
+    A suite run as a script's background job (``bash .ci/run &``) inherits SIGINT ignored, and
+    so would every child it starts: a test that stops a child with SIGINT starts it with this.
+    """
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def sigint_ignored():
+    """``preexec_fn``: the child starts with SIGINT ignored, as a script's ``cmd &`` leaves it."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def start_process(arguments, env, **kwargs):
-    """Start a child process with its output captured to a pipe (read on failure)."""
+    """
+    Start a child process with its output captured to a pipe (read on failure).
+
+    SIGINT at its default in the child (:func:`sigint_default`): :func:`stop_process` sends it.
+    """
     import subprocess
+    kwargs.setdefault('preexec_fn', sigint_default)
     return subprocess.Popen(arguments, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, **kwargs)
 

@@ -11,7 +11,7 @@ import subprocess
 import sys
 from test.commands import launch, seconds
 from test.snake_bag.support import write_sample_bag
-from test.support import RosTestNode
+from test.support import RosTestNode, sigint_default
 
 from msg_schemas.contract import TOPICS
 import pytest
@@ -180,7 +180,7 @@ def test_pause_freezes_the_bag_clock_and_resume_moves_it_on(sample_bag, ros_env,
     process = subprocess.Popen([sys.executable, '-m', 'snake_cli.main', 'bag', 'play',
                                 str(folder), '--loop', '--clock', '100'],
                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
+                               text=True, preexec_fn=sigint_default)
     try:
         subscriber.spin_until(lambda: len(ticks) > 5, 30, what='the bag clock')
         assert call('pause').message == 'paused'

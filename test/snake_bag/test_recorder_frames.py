@@ -13,7 +13,7 @@ import re
 import signal
 import subprocess
 import sys
-from test.support import RosTestNode, wait_for
+from test.support import RosTestNode, sigint_default, wait_for
 import threading
 
 from mcap.reader import make_reader
@@ -41,7 +41,8 @@ class Recorder:
         for parameter in parameters:
             command += ['-p', parameter]
         self.process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE,
-                                        stderr=subprocess.STDOUT, text=True)
+                                        stderr=subprocess.STDOUT, text=True,
+                                        preexec_fn=sigint_default)
         self.lines = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()

@@ -9,7 +9,7 @@ import signal
 import subprocess
 import sys
 from test.snake_bag.support import messages_of_complete_chunks
-from test.support import RosTestNode, wait_for
+from test.support import RosTestNode, sigint_default, wait_for
 import threading
 import time
 
@@ -41,7 +41,7 @@ def start_recorder(bag, ros_env, *parameters):
     for parameter in parameters:
         command += ['-p', parameter]
     return subprocess.Popen(command, env=ros_env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
 
 
 def stop_recorder(process, sig=signal.SIGINT):

@@ -10,7 +10,7 @@ import signal
 import subprocess
 import sys
 from test.commands import launch, seconds
-from test.support import RosTestNode, wait_for
+from test.support import RosTestNode, sigint_default, wait_for
 import threading
 
 import pytest
@@ -77,7 +77,7 @@ def test_a_signal_ends_the_node_cleanly(executable, signum, graph, motor_bus, sa
              what=f'the previous {node_name} to leave the ROS graph')
     command = [sys.executable, '-m'] + [a.format(**values) for a in arguments]
     process = subprocess.Popen(command, env=ros_env, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
     stderr = []
     reader = threading.Thread(target=lambda: stderr.append(process.stderr.read()), daemon=True)
     reader.start()

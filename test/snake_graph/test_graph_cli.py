@@ -6,6 +6,7 @@ SIGKILLed vision node is respawned and the loop closes again.
 """
 import os
 import signal
+from test.support import sigint_default
 import time
 
 import numpy as np
@@ -178,7 +179,8 @@ def test_ctrl_c_stops_the_graph_controller_first_and_exits_0(tmp_path, ros_env):
     import sys
     command = subprocess.Popen(
         [sys.executable, '-m', 'snake_cli.main', 'graph', 'sim', '--out', str(tmp_path / 'run')],
-        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        preexec_fn=sigint_default)      # as from a terminal (test_graph_stop_signals: ignored)
     lines = []
     try:
         for line in command.stdout:       # bounded: the command ends, or the wait below fails

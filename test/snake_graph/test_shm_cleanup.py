@@ -12,6 +12,7 @@ import os
 import signal
 import subprocess
 import sys
+from test.support import sigint_default
 import time
 
 import pytest
@@ -273,7 +274,8 @@ def is_segment_lock(name):
 
 def start_node(env):
     return subprocess.Popen([sys.executable, '-c', ROS_NODE], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default)
 
 
 def wait_for_segments(process, timeout=60.0):

@@ -15,7 +15,7 @@ import subprocess
 import sys
 from test.snake_view import foxglove_client
 from test.snake_view.test_event_stream import EventReader
-from test.support import RosTestNode, stop_process, wait_for
+from test.support import RosTestNode, sigint_default, stop_process, wait_for
 
 from msg_schemas.contract import TOPICS
 from msg_schemas.planar import fill_planar_pose
@@ -76,7 +76,8 @@ def viewer(tmp_path_factory):
     process = subprocess.Popen(
         [sys.executable, '-m', 'snake_view.viewer_node', '--ros-args', '-p', 'http_port:=0',
          '-p', 'foxglove_port:=0', '-p', 'discovery_period:=0.2', '-p', 'stale_after:=1.5'],
-        env=dict(os.environ), stdout=log, stderr=subprocess.STDOUT, text=True)
+        env=dict(os.environ), stdout=log, stderr=subprocess.STDOUT, text=True,
+        preexec_fn=sigint_default)
 
     def ports():
         found = re.search(r'page http://127\.0\.0\.1:(\d+)/.*Foxglove ws://127\.0\.0\.1:(\d+)',
@@ -271,7 +272,7 @@ def test_the_page_shows_a_bag_being_replayed(viewer, tmp_path):
     player = subprocess.Popen([sys.executable, '-m', 'snake_cli.main', 'bag', 'play',
                                str(tmp_path / 'bag'), '--clock', '--loop'],
                               env=dict(os.environ), stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True)
+                              stderr=subprocess.STDOUT, text=True, preexec_fn=sigint_default)
     recorded = {round(q[0], 6): q for q in result.q}
     reader = EventReader(page_port)
     try:
