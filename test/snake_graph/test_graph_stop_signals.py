@@ -138,12 +138,13 @@ def test_sigint_while_respawning_then_a_second_sigint_while_stopping_leave_no_no
     assert left == []
 
 
-def test_the_soak_started_with_sigint_ignored_stops_on_sigint(tmp_path, repo_root):
-    """bench/soak_faults.py, a long run of the graph, as a script's background job."""
+@pytest.mark.parametrize('sigint', ['ignored', 'default'])
+def test_the_soak_stops_on_sigint_whatever_the_parent_left(tmp_path, repo_root, sigint):
+    """bench/soak_faults.py, a long run of the graph, also as a script's background job."""
     out = tmp_path / 'soak'
     arguments = [sys.executable, os.path.join(repo_root, 'bench', 'soak_faults.py'),
                  '--duration', '120', '--out', out]
-    with launch(arguments, 'ignored', leftovers=str(out)) as command:
+    with launch(arguments, sigint, leftovers=str(out)) as command:
         command.wait_for_line('soak: run folder', 60.0)
         wait_for(lambda: processes_holding(f'snake_control.controller_node --ros-args '
                                            f'--params-file {out}/'), 120.0,
@@ -151,7 +152,7 @@ def test_the_soak_started_with_sigint_ignored_stops_on_sigint(tmp_path, repo_roo
         stop = command.stop(signal.SIGINT, 'soak: interrupted (SIGINT): stopping the graph',
                             STOP_BOUND_S)
         left = processes_holding(str(out))
-    print(f'soak, SIGINT ignored at start: SIGINT: the line after {seconds(stop.line_after)}, '
+    print(f'soak, SIGINT {sigint} at start: SIGINT: the line after {seconds(stop.line_after)}, '
           f'exit {stop.code} after {stop.exit_after:.2f} s')
     assert stop.code == 130, command.text()
     assert stop.line_after is not None and stop.line_after <= LINE_BOUND_S, command.text()
