@@ -7,8 +7,9 @@ code). Subcommands are imported lazily so that ``snake paper`` does not pay for 
 
 Every subcommand runs with its stop signals installed (:mod:`snake_common.stop_signals`): SIGINT
 raises KeyboardInterrupt and SIGTERM or SIGHUP raise ``Terminated`` even where the parent left
-SIGINT ignored (a background job of a script); one that reaches this level exits 128 + the
-signal's number.  SIGQUIT or SIGUSR1 write every thread's stack to stderr.
+SIGINT ignored (a background job of a script); one that reaches this level (also one while the
+command is still being loaded, before it runs) exits 128 + the signal's number.  SIGQUIT or
+SIGUSR1 write every thread's stack to stderr.
 """
 import argparse
 import importlib
@@ -40,14 +41,17 @@ def build_parser():
 
 def main(argv=None):
     from snake_common.stop_signals import interruption, StopSignals
+    started = False
     try:
         with StopSignals('snake') as signals:
             args = build_parser().parse_args(argv)
             signals.name = f'snake {args.command}'
+            started = True
             return int(args.func(args) or 0)
     except KeyboardInterrupt as error:      # Ctrl-C, SIGTERM or SIGHUP no command handled
         cause, code = interruption(error)
-        print(f'snake: {cause}', file=sys.stderr)
+        print(f'snake: {cause}' + ('' if started else ' before the command started'),
+              file=sys.stderr)
         return code
 
 

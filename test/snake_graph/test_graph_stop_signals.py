@@ -86,7 +86,10 @@ def test_sigint_at_any_moment_stops_the_graph_and_leaves_no_process(tmp_path, mo
     print(f'snake graph, SIGINT {sigint} at start, {"a busy core" if busy else "idle"}: SIGINT '
           f'{moment:.2f} s after its handlers: the line after {seconds(stop.line_after)}, exit '
           f'{stop.code} after {stop.exit_after:.2f} s; {last}')
-    assert stop.code == 0, command.text()
+    # 0; or, for a signal while Python still loads the command (its first 0.3 s or so), 130
+    # and the line of the snake command itself
+    loading = command.line_with('snake: interrupted (SIGINT) before the command started')
+    assert stop.code == (130 if loading else 0), command.text()
     assert stop.line_after is not None and stop.line_after <= LINE_BOUND_S, command.text()
     assert stop.exit_after <= STOP_BOUND_S
     assert left == [], [(pid, open(f'/proc/{pid}/cmdline').read()) for pid in left]
