@@ -4,7 +4,7 @@ import os
 import signal
 import subprocess
 import sys
-from test.commands import processes_holding, SIGINT_AT_START
+from test.commands import children, cmdline, processes_holding, SIGINT_AT_START
 from test.support import wait_for
 import threading
 import time
@@ -104,35 +104,10 @@ class OutputReader:
         return self.lines
 
 
-def children(pid):
-    """Process ids whose parent is ``pid`` (from /proc)."""
-    found = []
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                with open(f'/proc/{entry}/stat', encoding='utf-8') as stream:
-                    # pid (comm) state ppid ...: comm may hold spaces, so split after ')'
-                    ppid = int(stream.read().rsplit(')', 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            if ppid == pid:
-                found.append(int(entry))
-    return found
-
-
 def run_dir_logs(run_dir):
     """Return log file name -> its text, of a run folder's logs/."""
     return {path.name: path.read_text(errors='replace')
             for path in sorted((run_dir / 'logs').iterdir())}
-
-
-def cmdline(pid):
-    """Return the command line of process ``pid`` as one string ('' once it is gone)."""
-    try:
-        with open(f'/proc/{pid}/cmdline', 'rb') as stream:
-            return stream.read().replace(b'\0', b' ').decode('utf-8', 'replace')
-    except OSError:
-        return ''
 
 
 def alive(pid):
