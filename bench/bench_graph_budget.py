@@ -325,8 +325,9 @@ def floor_pubsub(kind, count, rate, mode='callback'):
         if kind != 'image':
             message.name = [f'joint_{i}' for i in range(1, 7)]
             message.position = message.velocity = [0.0] * 6
+
         def paced(publish, limit):
-            """CPU [s] per pass of the paced loop, ``publish`` or not (its own cost apart)."""
+            """Return the CPU [s] per pass of the paced loop, ``publish`` or not."""
             cpu0 = time.process_time()
             passes = 0
             next_at = time.monotonic()

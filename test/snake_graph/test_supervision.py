@@ -261,7 +261,7 @@ def test_a_status_saying_stalled_is_no_heartbeat():
     message = SimpleNamespace(status=[status('driver_node: motor bus', stalled='true'),
                                       status('vision_node: detection'),
                                       status('snake_b/driver_node: motor bus', stalled='false')])
-    GraphObserver._on_diagnostics(observer, message, 0.0, None)
+    GraphObserver._on_diagnostics(observer, 'diagnostics', message, 0.0, None)
     assert set(observer.heartbeats) == {'vision_node', 'snake_b/driver_node'}
     assert set(observer.diagnostics_received) == {
         'driver_node: motor bus', 'vision_node: detection', 'snake_b/driver_node: motor bus'}
@@ -290,7 +290,7 @@ def test_a_driver_message_with_a_stalled_bus_gives_no_heartbeat_whatever_its_oth
     observer = SimpleNamespace(heartbeats={}, diagnostics={}, diagnostics_received={})
     stalled = message(LOOP_STALL_S + 1.0)
     assert len(stalled.status) > 1          # the bus and every motor
-    GraphObserver._on_diagnostics(observer, stalled, 0.0, None)
+    GraphObserver._on_diagnostics(observer, 'diagnostics', stalled, 0.0, None)
     assert 'driver_node' not in observer.heartbeats
-    GraphObserver._on_diagnostics(observer, message(0.01), 0.0, None)
+    GraphObserver._on_diagnostics(observer, 'diagnostics', message(0.01), 0.0, None)
     assert 'driver_node' in observer.heartbeats
