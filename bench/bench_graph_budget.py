@@ -38,7 +38,9 @@ import time
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, HERE)
+#: whose code a run measures: this tree's, or (a round of --against) the other tree's
+TREE = os.environ.get('BENCH_GRAPH_BUDGET_TREE', HERE)
+sys.path.insert(0, TREE)
 
 import numpy as np  # noqa: E402
 
@@ -493,7 +495,7 @@ def run_child(tree, args, floors_too):
         command.append('--no-images')
     if floors_too:
         command.append('--floors')
-    env = dict(os.environ, PYTHONPATH=tree)
+    env = dict(os.environ, PYTHONPATH=tree, BENCH_GRAPH_BUDGET_TREE=tree)
     result = subprocess.run(command, cwd=tree, env=env, stdout=subprocess.PIPE, text=True,
                             timeout=args.seconds + args.settle + 300)
     for line in result.stdout.splitlines():
