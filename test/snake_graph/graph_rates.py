@@ -3,17 +3,17 @@ Rates for graph tests that assert how well the loop tracks, and why not the demo
 
 The demo's rates (1 kHz physics, 60 Hz cameras, 200 Hz bus cycle) are what ``bench/`` measures
 (``bench/bench_graph_budget.py``, docs/budget.md).  Measured 2026-12-25 on this 2-core machine,
-alone, five runs: the graph takes 1.57 (worst 1.75) of its 2 cores, the poses come at 99.6 %
-(worst 97.9 %) of 60 Hz but the joint states at 93 % (worst 85 %) of 200 Hz, with bus read
-errors of 0.6 %; in a busier sitting 92 % and 76 %, and stalled joint states then zeroed up to
-34 commands of a run.  A test asserts bounds that need the loop to keep up with its own rates
-whatever else the CI machine runs, with a margin of three times the benchmark's worst run; at
-the demo's rates there is no such margin yet, so every graph test stays at half rates (30 Hz
-cameras, 500 Hz physics, a 100 Hz bus cycle: the loop keeps up with room to spare):
+alone, with the images recorded: the graph takes 1.59 of its 2 cores, the poses come at 99.8 %
+of 60 Hz and the joint states at 95.5 % (worst 94 %) of 200 Hz with 0.36 % of the bus reads
+lost; in a slower state of the machine that day 93 % (worst 85 %).  A test asserts bounds that
+need the loop to keep up with its own rates whatever else the CI machine runs, with a margin of
+three times the benchmark's worst run; at the demo's rates there is no such margin yet, so every
+graph test stays at half rates (30 Hz cameras, 500 Hz physics, a 100 Hz bus cycle: the loop
+keeps up with room to spare):
 
 - test_graph.py: tracking under 10 mm (the benchmark's worst 0.6 mm: margin enough) but also
-  more than half the nominal pose and joint-state rates, against a worst of 76 % of 200 Hz for
-  the joint states: a margin of 1.5x, not 3x;
+  more than half the nominal pose and joint-state rates, against a worst of 85 % of 200 Hz for
+  the joint states: a margin of 1.7x, not 3x;
 - test_graph_cli.py, test_supervision_graph.py, test_graph_stop_signals.py: a respawn's return
   within its bound, which DDS matching on loaded cores already stretches at half rates
   (docs/supervision.md);
