@@ -68,7 +68,7 @@ from snake_common.parameters import parameter_descriptor, status_name_prefix
 from snake_control.errors import RobotDescriptionError, ScenarioError
 from snake_driver.joint_table import JointTableError, load_joint_table
 from snake_sim.boards.emulator import MotorBoardEmulator
-from snake_sim.cameras.renderer import StereoRenderer
+from snake_sim.cameras.renderer import render_on_one_thread, StereoRenderer
 from snake_sim.cameras.stereo_publisher import StereoPairPublisher
 from snake_sim.errors import SimulationConfigError
 from snake_sim.experiment import load_experiment
@@ -357,6 +357,7 @@ class SimulatedRobot:
         self.experiment = experiment
         self.robot = experiment.robot
         self.rng = np.random.default_rng(seed)
+        render_on_one_thread()
         renderer = StereoRenderer.from_files(
             vision_files['cameras'], vision_files['extrinsics'], vision_files['markers'],
             experiment.robot_path, vision_files['scene'])

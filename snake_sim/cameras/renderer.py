@@ -105,6 +105,18 @@ def load_scene(path):
         raise SceneConfigError(f'scene {path!r}: {error}') from None
 
 
+def render_on_one_thread():
+    """
+    Have OpenCV run this process's drawing on its calling thread only.
+
+    The simulated cameras call it: for 640x480 frames OpenCV's thread pool costs more in
+    wake-ups than it saves (measured: a pair 3.6-3.9 ms of CPU with its two threads, 2.3-2.7 ms
+    with one, the same wall time and bitwise the same images; docs/budget.md).  A process-wide
+    setting, so a node calls it, not a library.
+    """
+    cv2.setNumThreads(1)
+
+
 class StereoRenderer:
     """
     Renderer of both cameras of a stereo rig looking at the robot and its markers.

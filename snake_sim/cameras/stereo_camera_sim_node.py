@@ -34,7 +34,7 @@ from snake_common.node_runtime import run_node
 from snake_common.parameters import parameter_descriptor
 from snake_control.errors import RobotDescriptionError
 from snake_control.robot import load_robot
-from snake_sim.cameras.renderer import load_scene, StereoRenderer
+from snake_sim.cameras.renderer import load_scene, render_on_one_thread, StereoRenderer
 from snake_sim.cameras.stereo_publisher import COMPRESSED_FORMATS, StereoPairPublisher
 from snake_sim.errors import SceneConfigError, ScriptedMotionError
 from snake_vision.camera_model import load_stereo_rig
@@ -141,6 +141,7 @@ class StereoCameraSimNode(Node):
         self._configuration = checked_configuration(self.get_parameter('configuration').value,
                                                     robot.links)
         self._motion = checked_motion(self.get_parameter('motion').value)
+        render_on_one_thread()
         self.renderer = StereoRenderer(rig, layout, robot, scene).with_scene(
             noise_sigma=self.get_parameter('noise_sigma').value,
             blur_sigma=self.get_parameter('blur_sigma').value,

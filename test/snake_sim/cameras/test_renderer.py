@@ -146,3 +146,20 @@ def test_a_disc_supersampled_at_its_rim_only_is_the_disc_supersampled_everywhere
     assert not np.any(full & rim)
     if radius >= 0.02:          # a disc many pixels wide: most of its box is not supersampled
         assert np.count_nonzero(rim) < 0.5 * rim.size and np.any(full)
+
+
+def test_one_opencv_thread_draws_the_same_images_as_its_pool(renderer):
+    """What render_on_one_thread's docstring promises: the simulator's images do not change."""
+    import cv2
+    from snake_sim.cameras.renderer import render_on_one_thread
+    threads = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(max(2, threads))
+        pooled = [renderer.render(Q + 0.002 * k, np.random.default_rng(k)) for k in range(5)]
+        render_on_one_thread()
+        assert cv2.getNumThreads() == 1
+        alone = [renderer.render(Q + 0.002 * k, np.random.default_rng(k)) for k in range(5)]
+    finally:
+        cv2.setNumThreads(threads)
+    for (left, right), (left_alone, right_alone) in zip(pooled, alone):
+        assert np.array_equal(left, left_alone) and np.array_equal(right, right_alone)
