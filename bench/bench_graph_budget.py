@@ -540,7 +540,8 @@ def main():
             value = np.median(values)
             print(f'graph_budget_{images}_{name}{suffix}: {value:.4g} {unit}')
             if len(values) > 1:
-                worst = min(values) if 'rate' in name or 'share' in name else max(values)
+                delivered = name.startswith(('rate_', 'share_of_nominal_'))    # more is better
+                worst = min(values) if delivered else max(values)
                 print(f'graph_budget_{images}_{name}{suffix}_worst: {worst:.4g} {unit}')
 
 
