@@ -71,6 +71,14 @@ def exit_codes(command):
     return None if found is None else ast.literal_eval(found[1].split('exit codes ', 1)[1])
 
 
+def assert_stopped_whole(command, stop, left):
+    """Assert a stop said so in time, exited 0, stopped every node controller first, left none."""
+    assert stop.code == 0, command.text()
+    assert stop.line_after is not None and stop.line_after <= LINE_BOUND_S, command.text()
+    assert list(exit_codes(command)) == STOP_ORDER, command.text()
+    assert left == []
+
+
 @pytest.mark.parametrize('moment, sigint, busy', MOMENTS,
                          ids=[f'{m}s-{s}-{"busy" if b else "idle"}' for m, s, b in MOMENTS])
 def test_sigint_at_any_moment_stops_the_graph_and_leaves_no_process(tmp_path, moment, sigint,
@@ -108,10 +116,7 @@ def test_sigint_while_the_graph_stops_at_the_end_of_its_duration_does_not_break_
         left = processes_holding(str(run_dir))
     print(f'snake graph: SIGINT while stopping: the line after {seconds(stop.line_after)}, exit '
           f'{stop.code} after {stop.exit_after:.2f} s')
-    assert stop.code == 0, command.text()
-    assert stop.line_after is not None and stop.line_after <= LINE_BOUND_S, command.text()
-    assert list(exit_codes(command)) == STOP_ORDER, command.text()
-    assert left == []
+    assert_stopped_whole(command, stop, left)
 
 
 def test_sigint_while_respawning_then_a_second_sigint_while_stopping_leave_no_node(tmp_path):
@@ -135,10 +140,7 @@ def test_sigint_while_respawning_then_a_second_sigint_while_stopping_leave_no_no
           f'SIGINT: its line after {seconds(stop.line_after)}, exit {stop.code} after '
           f'{stop.exit_after:.2f} s')
     assert stopping <= LINE_BOUND_S, command.text()
-    assert stop.code == 0, command.text()
-    assert stop.line_after is not None and stop.line_after <= LINE_BOUND_S, command.text()
-    assert list(exit_codes(command)) == STOP_ORDER, command.text()
-    assert left == []
+    assert_stopped_whole(command, stop, left)
 
 
 @pytest.mark.parametrize('sigint', ['ignored', 'default'])
