@@ -34,7 +34,8 @@ class RecorderConfig:
     """
 
     output: str = ''
-    compression: str = WriterOptions.compression
+    # images gain almost nothing from lz4, which costs 0.27 core at 110 MB/s (docs/recording.md)
+    compression: str = 'none'
     chunk_size: int = WriterOptions.chunk_size
     max_bag_size: int = WriterOptions.max_bag_size
     max_bag_duration: float = WriterOptions.max_bag_duration
