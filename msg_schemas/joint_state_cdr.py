@@ -4,7 +4,7 @@ r"""
 rclpy turns every received message into Python objects (a list of str, three ``array.array``)
 before the callback runs; a node that takes the bytes (``raw=True``) and reads only what it
 needs spends a fraction of that (measured: docs/budget.md).  Plain CDR, little endian
-(encapsulation ``00 01 00 00``), alignment counted from the end of the 4-byte encapsulation
+(encapsulation ``00 01``, then two option bytes), alignment counted from the end of the 4-byte encapsulation
 header; the body: ``header.stamp`` (int32 sec, uint32 nanosec), ``header.frame_id`` string,
 ``name`` sequence<string>, ``position``, ``velocity``, ``effort`` sequence<float64>.  A string is
 a uint32 length (the terminating NUL included), the bytes, the NUL; a sequence a uint32 count
@@ -60,7 +60,8 @@ class JointStateReader:
         """Return the :class:`JointStateFields` of ``data``; :class:`JointStateCdrError` if bad."""
         data = memoryview(data)
         try:
-            if bytes(data[:4]) != _ENCAPSULATION_LE:
+            # bytes 2-3 are options (some middlewares put the padding count there)
+            if bytes(data[:2]) != _ENCAPSULATION_LE[:2]:
                 raise JointStateCdrError(f'JointState: not little-endian plain CDR (encapsulation '
                                          f'{bytes(data[:4]).hex()})')
             sec, nanosec = _STAMP.unpack_from(data, 4)

@@ -290,7 +290,11 @@ class BackgroundNode:
             with self.lock:
                 calls, self._calls = self._calls, []
             for function in calls:
-                function()
+                try:
+                    function()
+                except Exception as error:   # noqa: B902 - the observer's thread must go on
+                    print(f'{self.node.get_name()}: {type(error).__name__}: {error}',
+                          file=sys.stderr)
             self.executor.spin_once(timeout_sec=0.05)
 
     def close(self):

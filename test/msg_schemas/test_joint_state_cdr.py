@@ -2,6 +2,7 @@
 from hypothesis import given, strategies as st
 from msg_schemas.errors import JointStateCdrError, MsgSchemaError
 from msg_schemas.joint_state_cdr import JointStateReader
+from msg_schemas.planar import stamp_seconds
 import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -28,7 +29,7 @@ def test_every_field_reads_back_as_rclpy_wrote_it(frame_id, joint_names, positio
     assert state.positions == tuple(positions)
     assert state.velocities == tuple(velocities)
     assert state.efforts == tuple(efforts)
-    assert state.stamp == sec + 1e-9 * nanosec
+    assert state.stamp == stamp_seconds(message.header.stamp)
 
 
 def test_names_change_between_messages_of_one_reader():
@@ -52,3 +53,9 @@ def test_big_endian_cdr_is_refused_with_what_it_is():
     data = serialize_message(joint_state('', ['a'], [0.5], [], []))
     with pytest.raises(JointStateCdrError, match='encapsulation 00000000'):
         JointStateReader().decode(b'\x00\x00\x00\x00' + data[4:])
+
+
+def test_the_encapsulation_s_option_bytes_do_not_matter():
+    """Bytes 2-3 are options: a middleware may put its padding count there."""
+    data = serialize_message(joint_state('', ['a'], [0.5], [], []))
+    assert JointStateReader().decode(data[:2] + b'\x00\x03' + data[4:]).positions == (0.5,)
