@@ -41,6 +41,7 @@ from snake_control.plausibility import (
     JointLimits,
     planar_yaw,
     PoseLimits,
+    Verdict,
 )
 
 
@@ -132,6 +133,14 @@ class ControllerCore:
         self.gains.gain_vector(self.robot)
 
     # -- inputs --------------------------------------------------------------------------------
+    def refuse_undecodable(self, what, reason):
+        """
+        Count an input ``what`` ('joint state', 'head pose') whose bytes did not decode.
+
+        As a refused input: cause ``malformed_<what>``, nothing stored; returns the verdict.
+        """
+        return self._refuse(what, Verdict(False, f'malformed_{what.replace(" ", "_")}', reason))
+
     def _refuse(self, what, verdict):
         self.rejections[verdict.cause] = self.rejections.get(verdict.cause, 0) + 1
         self._last_rejection[what] = verdict.cause

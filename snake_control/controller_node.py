@@ -193,7 +193,8 @@ class ControllerNode(Node):
         try:
             state = self._joint_reader.decode(data)
         except JointStateCdrError as error:
-            self._warn('malformed_joint_state', f'joint state refused: {error}')
+            verdict = self.core.refuse_undecodable('joint state', str(error))
+            self._warn(verdict.cause, f'joint state refused: {verdict.reason}')
             return
         verdict = self.core.set_joint_state(state.names, state.positions, state.stamp)
         if not verdict.ok:

@@ -277,3 +277,15 @@ def test_a_future_stamp_is_reported_by_how_far_ahead_it_is():
 def test_an_empty_vector_is_never_scaled():
     empty, factor = scale_to_limit(np.array([]), 0.5)
     assert empty.size == 0 and factor == 1.0
+
+
+def test_an_input_whose_bytes_do_not_decode_is_counted_as_refused_and_not_stored():
+    core = make_core()
+    feed(core, Q0, 0.0)
+    core.activate(0.0)
+    verdict = core.refuse_undecodable('joint state', 'JointState: truncated')
+    assert (verdict.ok, verdict.cause) == (False, 'malformed_joint_state')
+    assert core.rejections == {'malformed_joint_state': 1}
+    assert core.tick(0.01).ok                    # the last good joint state still holds
+    core.set_head_pose(Q0[0], Q0[1], Q0[2], 0.5)
+    assert 'malformed_joint_state' in core.tick(0.5).reason     # and ages as any refusal says
