@@ -138,8 +138,12 @@ def run(args):
         if observer is not None else {}
     wall = time.time()            # rates up to now: the counts are taken now
     codes = graph.stop()
+    unreadable = None
     if observer is not None and graph.observed_while_running is not None:
-        code = code or read_recorded(graph, collected, wall)
+        unreadable = read_recorded(graph, collected, wall)
+        if unreadable:
+            print(f'snake experiment: {unreadable}', file=sys.stderr)
+            code = code or 1
     for namespace, robot in graph.robots.items():
         out_dir = run_dir if namespace == '/' else os.path.join(run_dir, namespace.strip('/'))
         os.makedirs(out_dir, exist_ok=True)
@@ -151,15 +155,18 @@ def run(args):
                   f'activation; summary in {out_dir}', file=sys.stderr)
             continue
         try:
+            if unreadable:
+                raise GraphError(unreadable)
             print(report_robot(robot, collected[namespace], graph.activation_times[namespace],
                                wall, robot_codes, out_dir, aborted))
         except GraphError as error:        # e.g. no true head pose after activation
-            # the summary still says how the run ended
+            # the summary still says how the run ended; the other robots get theirs
             write_summary(out_dir, {'aborted': aborted, 'exit_codes': robot_codes,
                                     'no_report': str(error)})
             print(f'snake experiment: no report for {namespace}: {error}; logs in '
                   f'{run_dir}/logs', file=sys.stderr)
-            return code or 1
+            code = code or 1
+            continue
         print(f'results in {out_dir}')
     if code:
         return code
@@ -172,22 +179,20 @@ WHILE_RECORDING = ('sim_true_head_pose', 'diagnostics')
 
 def read_recorded(graph, collected, wall):
     """
-    Replace the observer's series in ``collected`` by the bag's, up to ``wall``; return 0 or 1.
+    Replace the observer's series in ``collected`` by the bag's, up to ``wall``.
 
-    A bag that cannot be read leaves each robot without series (its report then says there is
-    no true head pose) and returns 1 after one line on stderr.
+    Returns None, or why the bag could not be read (then no robot gets a report: the observer
+    kept only the start of the run).
     """
     from snake_graph.errors import GraphError
     from snake_graph.recorded import recorded_series
+    try:
+        recorded = recorded_series(graph.bag_folders(), tuple(collected), until=wall)
+    except GraphError as error:
+        return str(error)
     for namespace, values in collected.items():
-        try:
-            values.update(recorded_series(graph.bag_folders(), namespace, until=wall))
-        except GraphError as error:
-            print(f'snake experiment: {error}', file=sys.stderr)
-            for values in collected.values():
-                values['series'] = {key: [] for key in values['series']}
-            return 1
-    return 0
+        values.update(recorded[namespace])
+    return None
 
 
 def abort_record(graph, cause):
@@ -223,14 +228,12 @@ def robot_namespaces(values):
 
 def collect(observer, namespace):
     """Return what the report needs of the robot in ``namespace``, copied from the observer."""
-    from snake_graph.graph import CONTROLLER_NODE
+    from snake_graph.graph import CONTROLLER_NODE, SERIES_TOPICS
+    from snake_graph.recorded import SERIES
     prefix = '' if namespace == '/' else namespace.strip('/') + '/'
     return {
-        'series': {key: observer.snapshot(key, namespace) for key in (
-            'true_pose', 'measured_pose', 'joint_states', 'commands')},
-        'counts': {key: observer.count(key, namespace) for key in (
-            'sim_true_head_pose', 'head_pose', 'joint_states', 'joint_velocity_command',
-            'controller_metrics')},
+        'series': {key: observer.snapshot(key, namespace) for key in SERIES},
+        'counts': {key: observer.count(key, namespace) for key in SERIES_TOPICS},
         'first_received': observer.first_received_in(namespace),
         # Status names begin with the node's name in its namespace (snake_b/driver_node: ...).
         'diagnostics': {name[len(prefix):]: values for name, values in

@@ -18,19 +18,21 @@ from snake_graph.graph import observation_rows, SERIES_TOPICS
 SERIES = ('true_pose', 'measured_pose', 'joint_states', 'commands')
 
 
-def recorded_series(bag_folders, namespace='/', until=None):
+def recorded_series(bag_folders, namespaces=('/',), until=None):
     """
-    Return ``{'series', 'counts', 'first_received'}`` of the robot in ``namespace``.
+    Return namespace -> ``{'series', 'counts', 'first_received'}`` of each robot, in one pass.
 
     As :func:`snake_graph.experiment_cli.collect` gives them from an observer: ``series`` name ->
     rows (:data:`SERIES`), ``counts`` topic key -> messages, ``first_received`` topic key -> the
     first one's reception [s, wall clock].  Messages received after ``until`` [s, wall clock] are
-    left out.  A bag that cannot be read raises :class:`~snake_graph.errors.GraphError` naming it.
+    left out.  A bag that cannot be read (a recorder killed before it closed its bag: ``snake bag
+    recover`` mends it) raises :class:`~snake_graph.errors.GraphError` naming it.
     """
-    names = {TOPICS[key].resolved_name(namespace): key for key in SERIES_TOPICS}
-    series = {name: [] for name in SERIES}
-    counts = dict.fromkeys(SERIES_TOPICS, 0)
-    first_received = {}
+    names = {TOPICS[key].resolved_name(namespace): (namespace, key)
+             for namespace in namespaces for key in SERIES_TOPICS}
+    recorded = {namespace: {'series': {name: [] for name in SERIES},
+                            'counts': dict.fromkeys(SERIES_TOPICS, 0), 'first_received': {}}
+                for namespace in namespaces}
     end_ns = None if until is None else int(until * 1e9)
     for folder in bag_folders:
         try:
@@ -39,15 +41,16 @@ def recorded_series(bag_folders, namespace='/', until=None):
                 if not topics:
                     continue
                 for message in reader.messages(topics, end_ns=end_ns):
-                    key = names[message.topic]
+                    namespace, key = names[message.topic]
+                    robot = recorded[namespace]
                     received = message.log_time_ns * 1e-9
-                    counts[key] += 1
-                    first_received.setdefault(key, received)
+                    robot['counts'][key] += 1
+                    robot['first_received'].setdefault(key, received)
                     decoded = decode_cdr(message.type_name, message.data)
                     for name, row in observation_rows(key, decoded, received):
-                        if name in series:
-                            series[name].append(row)
+                        if name in robot['series']:
+                            robot['series'][name].append(row)
         except BagError as error:
             raise GraphError(f'the bag {folder} cannot be read: {describe_error(error)} '
                              '(snake bag recover may mend it)') from None
-    return {'series': series, 'counts': counts, 'first_received': first_received}
+    return recorded

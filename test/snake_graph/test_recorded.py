@@ -21,7 +21,7 @@ from snake_graph.recorded import recorded_series
 
 def test_the_series_are_the_bag_s_messages_as_the_observer_keeps_them(tmp_path):
     result = write_system_bag(str(tmp_path / 'bag'), seconds=2.0)
-    recorded = recorded_series([str(tmp_path / 'bag')])
+    recorded = recorded_series([str(tmp_path / 'bag')])['/']
     poses = recorded['series']['measured_pose']
     assert len(poses) == len(result.times)
     stamps = np.array([row[0] for row in poses])
@@ -41,7 +41,7 @@ def test_the_series_are_the_bag_s_messages_as_the_observer_keeps_them(tmp_path):
 def test_messages_after_until_are_left_out(tmp_path):
     result = write_system_bag(str(tmp_path / 'bag'), seconds=2.0, with_command=False)
     until = T0 * 1e-9 + 1.0
-    recorded = recorded_series([str(tmp_path / 'bag')], until=until)
+    recorded = recorded_series([str(tmp_path / 'bag')], until=until)['/']
     kept = np.count_nonzero(result.times < 1.0 - 1e-9)
     assert recorded['counts']['head_pose'] == pytest.approx(kept, abs=1)
     assert max(row[0] for row in recorded['series']['measured_pose']) < until
@@ -63,8 +63,10 @@ def test_a_namespaced_robot_and_a_respawned_recorder_s_second_bag(tmp_path):
             writer.write(other, pose_cdr(ns, -1.0, 0.0, 0.5), ns + 1, ns + 1)
         writer.close()
         folders.append(folder)
-    recorded = recorded_series(folders, '/snake_b')
+    both = recorded_series(folders, ('/', '/snake_b'))
+    recorded = both['/snake_b']
     truth = recorded['series']['true_pose']
+    assert [row[1] for row in both['/']['series']['true_pose']] == [-1.0] * 20
     assert [round(row[1] * 100) for row in truth] == list(range(10)) + list(range(100, 110))
     assert truth[0][3] == pytest.approx(0.5)
     assert recorded['counts']['sim_true_head_pose'] == 20
@@ -105,10 +107,22 @@ def test_an_observer_that_stops_observing_a_topic_leaves_its_publisher_s_readers
         assert not observer.observes('joint_states') and observer.observes('head_pose')
         count = observer.count('joint_states')
         assert observer.latest('joint_states')[2] == [0.25]      # what it had stays
-        for _ in range(20):
+        # A probe of the test's own proves the messages went out while the observer was deaf.
+        probe = []
+        node.create_subscription(spec.message_class(), spec.name, probe.append,
+                                 spec.subscription_qos_profile())
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+
+        def probe_heard_twenty():
             publisher.publish(message)
+            executor.spin_once(timeout_sec=0.01)
+            return len(probe) >= 20
+        wait_for(probe_heard_twenty, 20.0, interval=0.01, what='20 joint states at the probe')
         assert observer.silent_for() < 1.0                        # still spinning
         assert observer.count('joint_states') == count
+        executor.shutdown()
         node.destroy_node()
     finally:
         context.try_shutdown()
