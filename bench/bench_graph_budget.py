@@ -252,10 +252,10 @@ def run_graph(seconds, settle, images):
         figures['cpu_graph_total'] = (total, 'cores')
         figures.update(bag_figures(os.path.join(folder, 'bag'), (window_start, window_end),
                                    activated_at))
-        bag_bytes = sum(os.path.getsize(os.path.join(folder, 'bag', name))
-                        for name in os.listdir(os.path.join(folder, 'bag')))
-        figures['bag_bytes_per_s'] = (bag_bytes / (window_end - activated_at + settle) / 1e6,
-                                      'MB/s')
+        from snake_bag.reader import BagReader
+        with BagReader(os.path.join(folder, 'bag')) as reader:     # over the bag's own span
+            figures['bag_bytes_per_s'] = (reader.size_bytes / (reader.duration_ns * 1e-9) / 1e6,
+                                          'MB/s')
     return figures
 
 
