@@ -341,7 +341,7 @@ class StereoRenderer:
             def inside(x, y):
                 return in_outline(x, y) & region.inside(x, y)
         x0, y0, x1, y1 = self._pixel_box(pixels)
-        pixel_to_floor = np.linalg.inv(self.world_projections[side][:, [0, 1, 3]])
+        pixel_to_floor = self._pixel_to_plane(side, 0.0)
         for ty in range(y0, y1, _TILE):
             for tx in range(x0, x1, _TILE):
                 tile = (tx, ty, min(tx + _TILE, x1), min(ty + _TILE, y1))
