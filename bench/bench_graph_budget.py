@@ -434,6 +434,8 @@ def floor_physics_step():
 def floor_render_pair():
     """Return the simulator's CPU [s] to render one stereo pair of the demo's robot."""
     from snake_common.config import resolve_config
+    from snake_sim.cameras.renderer import render_on_one_thread
+    render_on_one_thread()                   # as the simulator node draws
     from snake_sim.experiment import load_experiment
     from snake_sim.sim_node import SimulatedRobot, VISION_FILES
     robot = SimulatedRobot(load_experiment('case2'),

@@ -357,7 +357,6 @@ class SimulatedRobot:
         self.experiment = experiment
         self.robot = experiment.robot
         self.rng = np.random.default_rng(seed)
-        render_on_one_thread()
         renderer = StereoRenderer.from_files(
             vision_files['cameras'], vision_files['extrinsics'], vision_files['markers'],
             experiment.robot_path, vision_files['scene'])
@@ -449,6 +448,7 @@ class SimNode(Node):
         hooks = {name: check_fault_hook(name, parameter(name, default, parameter_descriptor(
             description, 'bool' if isinstance(default, bool) else 'double')).value)
             for name, (default, description) in FAULT_HOOKS.items()}
+        render_on_one_thread()
         self.simulation = SimulatedRobot(experiment, files, seed=seed,
                                          servo_time_constant=time_constant,
                                          physics_rate=physics_rate, port_link=link,
