@@ -47,6 +47,7 @@ class KinematicPlant:
         self.w_index, self.theta_index = state_indices(robot)
         # plant_w_rate without its per-call checks and lookups (bitwise the same w')
         self._solve = plant_solver(robot)
+        self._perturb = self._slip if self.lateral_slip > 0 else None
 
     def _slip(self, constraint_velocity):
         """Return the wheel compliance of the module docstring, applied to ``B u``."""
@@ -55,7 +56,7 @@ class KinematicPlant:
 
     def w_rate(self, q, u):
         """``w'`` for active joint velocities ``u`` at ``q`` (least squares, see module doc)."""
-        return plant_w_rate(self.robot, q, u, self._slip if self.lateral_slip > 0 else None)
+        return plant_w_rate(self.robot, q, u, self._perturb)
 
     def step(self, dt, active_angles, active_velocities):
         """
@@ -65,8 +66,7 @@ class KinematicPlant:
         ``active_velocities`` [rad/s]; returns the new ``q``.
         """
         q = self.state.q
-        rate = self._solve(q, np.asarray(active_velocities, dtype=float),
-                           self._slip if self.lateral_slip > 0 else None)
+        rate = self._solve(q, np.asarray(active_velocities, dtype=float), self._perturb)
         q = q.copy()
         q[self.w_index] += dt * rate
         q[self.theta_index] = active_angles
