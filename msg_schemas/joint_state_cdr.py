@@ -4,11 +4,11 @@ r"""
 rclpy turns every received message into Python objects (a list of str, three ``array.array``)
 before the callback runs; a node that takes the bytes (``raw=True``) and reads only what it
 needs spends a fraction of that (measured: docs/budget.md).  Plain CDR, little endian
-(encapsulation ``00 01``, then two option bytes), alignment counted from the end of the 4-byte encapsulation
-header; the body: ``header.stamp`` (int32 sec, uint32 nanosec), ``header.frame_id`` string,
-``name`` sequence<string>, ``position``, ``velocity``, ``effort`` sequence<float64>.  A string is
-a uint32 length (the terminating NUL included), the bytes, the NUL; a sequence a uint32 count
-and its elements, float64 aligned to 8.
+(encapsulation ``00 01``, then two option bytes), alignment counted from the end of the 4-byte
+encapsulation header; the body: ``header.stamp`` (int32 sec, uint32 nanosec),
+``header.frame_id`` string, ``name`` sequence<string>, ``position``, ``velocity``, ``effort``
+sequence<float64>.  A string is a uint32 length (the terminating NUL included), the bytes, the
+NUL; a sequence a uint32 count and its elements, float64 aligned to 8.
 
     >>> from rclpy.serialization import serialize_message
     >>> from sensor_msgs.msg import JointState
